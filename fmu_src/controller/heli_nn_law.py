@@ -1,0 +1,326 @@
+"""Adaptive RBF neural-network control law with a disturbance observer.
+
+The control law of Zhang, Yang, Zhao and Hong, "Adaptive Neural Network
+Control of a 2-DOF Helicopter System with Input Saturation" (equation numbers
+below are the paper's), as a plain discrete-time object: no FMI, no I/O.
+The FMU adapter ``heli_controller_fmu`` is a thin shell around it.
+
+Signals (SI units throughout):
+
+* ``x1 = [theta, phi]`` pitch and yaw angle [rad]
+* ``x2 = [theta_dot, phi_dot]`` angular rates [rad/s]
+* ``xd, xd_dot, xd_ddot`` reference and its first two derivatives
+  [rad, rad/s, rad/s^2]
+* ``u`` the control before saturation, ``sat(u)`` the applied voltages [V]
+
+The law, per axis pair, at each sample t_n:
+
+* z1 = x1 - xd;  alpha = -k1 z1 + xd_dot                          (29)
+* z2 = x2 - alpha;  alpha_dot = -k1 (x2 - xd_dot) + xd_ddot
+* H = exp(-|X - c_j|^2 / b^2),  X = [x1, x2, xd, xd_dot, u]        (13), (15)
+* v = (P P^T + gamma I)^-1 (-Q - F^-1 W^T H + alpha_dot - z1 - k2 z2 - Xi)  (34)
+* u = P^T v;  applied input sat(u), clipped to +-S_max             (8)
+* W_dot = Gamma_w (H (F^-1 z2)^T - sigma_1 W)                       (35)
+* observer: Xi = F (x2 - z3),  z3_dot = Q + (P P^T + gamma I) v + F^-1 W^T H + Xi
+                                                                    (18)-(19)
+
+Choices where the paper is silent or inconsistent (each is documented in the
+README as well):
+
+* Observer reading.  (18) as printed, ``dXi/dt = F (x2 - z3)``, cannot yield
+  (20), ``dXi/dt = F (x2_dot - z3_dot)``; (20) follows from the algebraic
+  form ``Xi = F (x2 - z3)`` with only z3 integrated by (19).  We implement
+  that reading.  z3 starts at the first measured x2, so Xi(0) = 0.
+* Algebraic loop.  The NN input (15) contains u, which the law computes from
+  the NN output.  We use the previous sample's u (zero at the first sample).
+* Adaptive law (35) prints ``H F^-1 z2^T``, which has no consistent matrix
+  dimensions for q > 2; the Lyapunov argument of (37)-(38) needs
+  ``H (F^-1 z2)^T`` (q x 2), which equals ``H z2^T F^-1`` for symmetric F.
+* k3 of (23)-(45) appears only in the stability proof; it has no role in the
+  law and is not a parameter.
+* Q and P are evaluated with the controller's own nominal plant parameters;
+  a mismatch with the real plant is the uncertainty (Delta Q, Delta P) of (4).
+* RBF network: q nodes (``nn_nodes``), centres drawn uniformly in [-1, 1]^10
+  from ``nn_seed`` in the scaled input space, one common width ``nn_width``.
+  Inputs are scaled per signal kind (angles by ``nn_scale_angle`` [rad],
+  rates by ``nn_scale_rate`` [rad/s], u by ``nn_scale_u`` [V]) so that the
+  operating region maps into the unit box.  Initial weights are zero.
+* Discretisation.  At each sample the outputs are computed from the current
+  measurements and state; then W and z3 are advanced over the sample period
+  h by explicit Euler with the derivatives evaluated at that sample (the law
+  is a sampled-data controller with zero-order hold on its output).
+
+This module must not import anything FMI-related: it is imported both inside
+the FMU and directly by tests.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+from typing import List, NamedTuple
+
+import numpy as np
+
+__all__ = [
+    "NominalModel",
+    "LawParameters",
+    "LawOutput",
+    "AdaptiveNNLaw",
+    "nominal_q",
+    "nominal_p",
+    "rbf_centres",
+    "saturate",
+]
+
+NN_INPUTS = 10  # X = [x1 (2), x2 (2), xd (2), xd_dot (2), u (2)]  (15)
+
+
+@dataclass
+class NominalModel:
+    """Plant parameters the controller believes in (paper Table 1).
+
+    Attributes are SI: ``Jp``, ``Jy`` [kg m^2]; ``Ma`` [kg]; ``Dp``, ``Dy``
+    viscous friction [N m s/rad] (printed as "N/V" in Table 1); ``la`` [m];
+    ``Kpp``, ``Kpy``, ``Kyp``, ``Kyy`` thrust-torque constants [N m/V];
+    ``g`` [m/s^2].
+    """
+
+    Jp: float = 0.0215
+    Jy: float = 0.0237
+    Ma: float = 1.0750
+    Dp: float = 0.0071
+    Dy: float = 0.0220
+    la: float = 0.002
+    Kpp: float = 0.0011
+    Kpy: float = 0.0021
+    Kyp: float = -0.0027
+    Kyy: float = 0.0022
+    g: float = 9.81
+
+
+def nominal_q(m: NominalModel, theta: float, theta_dot: float, phi_dot: float):
+    """Drift vector Q(x1, x2) of (6) [rad/s^2], as a tuple (q_pitch, q_yaw)."""
+    s, c = math.sin(theta), math.cos(theta)
+    mal2 = m.Ma * m.la * m.la
+    q1 = (-m.Ma * m.g * m.la * c - m.Dp * theta_dot - mal2 * phi_dot * phi_dot * s * c) / (m.Jp + mal2)
+    q2 = (-m.Dy * phi_dot + 2.0 * mal2 * phi_dot * theta_dot * s * c) / (m.Jy + mal2 * c * c)
+    return q1, q2
+
+
+def nominal_p(m: NominalModel, theta: float):
+    """Input matrix P(x1) of (7) [rad/(s^2 V)], as ((p11, p12), (p21, p22))."""
+    c = math.cos(theta)
+    mal2 = m.Ma * m.la * m.la
+    jp = m.Jp + mal2
+    jy = m.Jy + mal2 * c * c
+    return (m.Kpp / jp, m.Kpy / jp), (m.Kyp / jy, m.Kyy / jy)
+
+
+def saturate(u: float, s_max: float) -> float:
+    """sat(u) of (8): clip ``u`` [V] to [-s_max, s_max]."""
+    if u >= s_max:
+        return s_max
+    if u <= -s_max:
+        return -s_max
+    return u
+
+
+def rbf_centres(nodes: int, seed: int) -> np.ndarray:
+    """RBF centres, shape (nodes, 10), uniform in [-1, 1] (scaled input space).
+
+    Reproducible from ``seed`` with numpy's PCG64 generator.
+    """
+    rng = np.random.Generator(np.random.PCG64(seed))
+    return rng.uniform(-1.0, 1.0, size=(nodes, NN_INPUTS))
+
+
+@dataclass
+class LawParameters:
+    """Design parameters of the law; defaults are the paper's Section 4 values.
+
+    ``k1_*`` [1/s] and ``k2_*`` [1/s] are the diagonal gains of (29) and
+    (34); ``gamma`` [-] regularises P P^T in (9); ``F_*`` [1/s] is the
+    observer / NN scaling F of (10), (18); ``Gamma_w`` [-] the adaptation
+    gain (Gamma_w I) of (35); ``sigma_1`` [-] its sigma-modification;
+    ``S_max`` [V] the saturation bound of (8).
+    """
+
+    k1_pitch: float = 15.0
+    k1_yaw: float = 15.0
+    k2_pitch: float = 20.0
+    k2_yaw: float = 20.0
+    gamma: float = 0.1
+    F_pitch: float = 15.0
+    F_yaw: float = 15.0
+    Gamma_w: float = 15.0
+    sigma_1: float = 0.1
+    S_max: float = 24.0
+    use_observer: bool = True
+    use_nn: bool = True
+    nn_nodes: int = 32
+    nn_width: float = 2.0
+    nn_seed: int = 1
+    nn_scale_angle: float = 0.5
+    nn_scale_rate: float = 1.0
+    nn_scale_u: float = 24.0
+    nominal: NominalModel = field(default_factory=NominalModel)
+
+    def problems(self) -> List[str]:
+        """Every invalid value, one message each (empty when all are valid)."""
+        out = []
+        positive = ["k1_pitch", "k1_yaw", "k2_pitch", "k2_yaw", "gamma", "F_pitch", "F_yaw",
+                    "Gamma_w", "sigma_1", "S_max", "nn_width", "nn_scale_angle",
+                    "nn_scale_rate", "nn_scale_u"]
+        for name in positive:
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                out.append(f"{name} must be a finite number > 0, got {value!r}")
+        if not (isinstance(self.nn_nodes, int) and self.nn_nodes >= 1):
+            out.append(f"nn_nodes must be an integer >= 1, got {self.nn_nodes!r}")
+        if not (isinstance(self.nn_seed, int) and self.nn_seed >= 0):
+            out.append(f"nn_seed must be an integer >= 0, got {self.nn_seed!r}")
+        for f in fields(NominalModel):
+            value = getattr(self.nominal, f.name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value)):
+                out.append(f"{f.name}_nom must be a finite number, got {value!r}")
+        for name in ("Jp", "Jy", "Ma", "la", "g"):
+            value = getattr(self.nominal, name)
+            if isinstance(value, (int, float)) and math.isfinite(value) and value <= 0:
+                out.append(f"{name}_nom must be > 0, got {value!r}")
+        return out
+
+
+class LawOutput(NamedTuple):
+    """One sample of the law's outputs (pitch, yaw pairs)."""
+
+    sat_u_pitch: float  # applied voltage sat(u) [V]
+    sat_u_yaw: float
+    u_pitch: float  # u before saturation [V]
+    u_yaw: float
+    e_pitch: float  # z1 = x1 - xd [rad]
+    e_yaw: float
+    xi_hat_pitch: float  # observer estimate of the lumped disturbance [rad/s^2]
+    xi_hat_yaw: float
+    nn_pitch: float  # NN term F^-1 W^T H [rad/s^2]
+    nn_yaw: float
+
+
+class AdaptiveNNLaw:
+    """The discrete-time controller.  Call :meth:`step` once per sample.
+
+    Parameters
+    ----------
+    params : LawParameters
+        Design parameters; validated here (``ValueError`` listing every
+        problem).
+    """
+
+    def __init__(self, params: LawParameters):
+        problems = params.problems()
+        if problems:
+            raise ValueError("; ".join(problems))
+        self.params = params
+        self.centres = rbf_centres(params.nn_nodes, params.nn_seed)
+        self._centres_sq = np.einsum("ij,ij->i", self.centres, self.centres)
+        self._inv_b2 = 1.0 / (params.nn_width * params.nn_width)
+        p = params
+        self._scale = np.array([1 / p.nn_scale_angle] * 2 + [1 / p.nn_scale_rate] * 2
+                               + [1 / p.nn_scale_angle] * 2 + [1 / p.nn_scale_rate] * 2
+                               + [1 / p.nn_scale_u] * 2)
+        self._x = np.zeros(NN_INPUTS)
+        self.reset()
+
+    def reset(self) -> None:
+        """Return to the initial state: zero weights, observer unset, u = 0."""
+        self.weights = np.zeros((self.params.nn_nodes, 2))  # W_hat, q x 2
+        self.z3 = [0.0, 0.0]  # observer state [rad/s]
+        self.u_prev = [0.0, 0.0]  # u of the previous sample [V]
+        self.steps = 0  # samples taken
+
+    def basis(self, x: np.ndarray) -> np.ndarray:
+        """Gaussian basis vector H(X) of (13) for the raw (unscaled) input X."""
+        xs = x * self._scale
+        d2 = self._centres_sq - 2.0 * (self.centres @ xs) + xs @ xs
+        return np.exp(-d2 * self._inv_b2)
+
+    def step(self, theta, phi, theta_dot, phi_dot,
+             theta_ref, phi_ref, theta_ref_dot, phi_ref_dot,
+             theta_ref_ddot, phi_ref_ddot, h: float) -> LawOutput:
+        """Compute the control for this sample and advance the state by ``h`` [s]."""
+        p = self.params
+        m = p.nominal
+        if self.steps == 0:
+            self.z3 = [theta_dot, phi_dot]
+
+        k1p, k1y, k2p, k2y = p.k1_pitch, p.k1_yaw, p.k2_pitch, p.k2_yaw
+        z1p, z1y = theta - theta_ref, phi - phi_ref
+        z2p = theta_dot - (-k1p * z1p + theta_ref_dot)
+        z2y = phi_dot - (-k1y * z1y + phi_ref_dot)
+        adot_p = -k1p * (theta_dot - theta_ref_dot) + theta_ref_ddot
+        adot_y = -k1y * (phi_dot - phi_ref_dot) + phi_ref_ddot
+
+        q1, q2 = nominal_q(m, theta, theta_dot, phi_dot)
+        (p11, p12), (p21, p22) = nominal_p(m, theta)
+        # M = P P^T + gamma I (symmetric 2 x 2)
+        m11 = p11 * p11 + p12 * p12 + p.gamma
+        m12 = p11 * p21 + p12 * p22
+        m22 = p21 * p21 + p22 * p22 + p.gamma
+        det = m11 * m22 - m12 * m12
+
+        if p.use_nn:
+            x = self._x
+            x[0], x[1], x[2], x[3] = theta, phi, theta_dot, phi_dot
+            x[4], x[5], x[6], x[7] = theta_ref, phi_ref, theta_ref_dot, phi_ref_dot
+            x[8], x[9] = self.u_prev
+            hvec = self.basis(x)
+            j1, j2 = (hvec @ self.weights).tolist()  # W^T H
+            nn_p, nn_y = j1 / p.F_pitch, j2 / p.F_yaw
+        else:
+            nn_p = nn_y = 0.0
+
+        if p.use_observer:
+            xi_p = p.F_pitch * (theta_dot - self.z3[0])
+            xi_y = p.F_yaw * (phi_dot - self.z3[1])
+        else:
+            xi_p = xi_y = 0.0
+
+        r1 = -q1 - nn_p + adot_p - z1p - k2p * z2p - xi_p
+        r2 = -q2 - nn_y + adot_y - z1y - k2y * z2y - xi_y
+        v1 = (m22 * r1 - m12 * r2) / det
+        v2 = (m11 * r2 - m12 * r1) / det
+        u1 = p11 * v1 + p21 * v2  # u = P^T v
+        u2 = p12 * v1 + p22 * v2
+
+        # Advance the adaptive states over [t_n, t_n + h] (explicit Euler).
+        if p.use_nn:
+            decay = 1.0 - h * p.Gamma_w * p.sigma_1
+            self.weights *= decay
+            g = h * p.Gamma_w
+            self.weights += np.outer(hvec, (g * z2p / p.F_pitch, g * z2y / p.F_yaw))
+        if p.use_observer:
+            # z3_dot = Q + M v + F^-1 W^T H + Xi   (19)
+            self.z3[0] += h * (q1 + m11 * v1 + m12 * v2 + nn_p + xi_p)
+            self.z3[1] += h * (q2 + m12 * v1 + m22 * v2 + nn_y + xi_y)
+        self.u_prev = [u1, u2]
+        self.steps += 1
+
+        s = p.S_max
+        return LawOutput(saturate(u1, s), saturate(u2, s), u1, u2, z1p, z1y,
+                         xi_p, xi_y, nn_p, nn_y)
+
+    # State capture, for FMU state get/set and serialisation (JSON-friendly).
+    def get_state(self) -> dict:
+        """Everything the law's future depends on, as plain Python values."""
+        return {"weights": self.weights.tolist(), "z3": list(self.z3),
+                "u_prev": list(self.u_prev), "steps": self.steps}
+
+    def set_state(self, state: dict) -> None:
+        """Restore a state produced by :meth:`get_state`."""
+        weights = np.array(state["weights"], dtype=float)
+        if weights.shape != self.weights.shape:
+            raise ValueError(f"state has {weights.shape} weights, law has {self.weights.shape}")
+        self.weights = weights
+        self.z3 = [float(v) for v in state["z3"]]
+        self.u_prev = [float(v) for v in state["u_prev"]]
+        self.steps = int(state["steps"])

@@ -1,0 +1,115 @@
+/* HeliPlant physics: the 2-DOF helicopter of eqs (1)-(2), disturbance added
+ * at the acceleration level as in (4), voltages clipped by the amplifier,
+ * integrated with fixed-step classical RK4.  No FMI here. */
+#include <math.h>
+#include <stdio.h>
+
+#include "heli_plant.h"
+
+const char *VARIABLE_NAMES[N_VARIABLES] = {
+    "Vp", "Vy", "d_pitch", "d_yaw", "theta", "phi", "theta_dot", "phi_dot",
+    "Jp", "Jy", "Ma", "Dp", "Dy", "la", "Kpp", "Kpy", "Kyp", "Kyy", "g",
+    "V_max", "theta_0", "phi_0", "theta_dot_0", "phi_dot_0", "max_internal_step",
+};
+
+/* Table 1 of the paper, g = 9.81 m/s2, 24 V amplifier, 0.25 ms RK4 step. */
+const double DEFAULT_VALUES[N_VARIABLES] = {
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+    0.0215, 0.0237, 1.0750, 0.0071, 0.0220, 0.002, 0.0011, 0.0021, -0.0027, 0.0022, 9.81,
+    24.0, 0.0, 0.0, 0.0, 0.0, 0.25e-3,
+};
+
+int model_check_parameters(const ModelData *m, char *msg, size_t len) {
+    int vr;
+    const double *v = m->v;
+    for (vr = FIRST_PARAMETER; vr < N_VARIABLES; vr++) {
+        if (!isfinite(v[vr])) {
+            snprintf(msg, len, "parameter %s = %g is not finite", VARIABLE_NAMES[vr], v[vr]);
+            return 0;
+        }
+    }
+    {
+        static const int positive[] = {VR_Jp, VR_Jy, VR_g, VR_V_max, VR_max_internal_step};
+        size_t i;
+        for (i = 0; i < sizeof(positive) / sizeof(positive[0]); i++) {
+            if (!(v[positive[i]] > 0.0)) {
+                snprintf(msg, len, "parameter %s = %g must be > 0", VARIABLE_NAMES[positive[i]],
+                         v[positive[i]]);
+                return 0;
+            }
+        }
+    }
+    {
+        static const int nonnegative[] = {VR_Ma, VR_Dp, VR_Dy, VR_la};
+        size_t i;
+        for (i = 0; i < sizeof(nonnegative) / sizeof(nonnegative[0]); i++) {
+            if (!(v[nonnegative[i]] >= 0.0)) {
+                snprintf(msg, len, "parameter %s = %g must be >= 0", VARIABLE_NAMES[nonnegative[i]],
+                         v[nonnegative[i]]);
+                return 0;
+            }
+        }
+    }
+    return 1;
+}
+
+void model_apply_initial_state(ModelData *m) {
+    m->v[VR_theta] = m->v[VR_theta_0];
+    m->v[VR_phi] = m->v[VR_phi_0];
+    m->v[VR_theta_dot] = m->v[VR_theta_dot_0];
+    m->v[VR_phi_dot] = m->v[VR_phi_dot_0];
+}
+
+static double clip(double u, double bound) {
+    if (u > bound) return bound;
+    if (u < -bound) return -bound;
+    return u;
+}
+
+/* x = [theta, phi, theta_dot, phi_dot]; writes dx/dt. */
+static void derivatives(const double *v, double Vp, double Vy, const double *x, double *dx) {
+    const double s = sin(x[0]), c = cos(x[0]);
+    const double mal2 = v[VR_Ma] * v[VR_la] * v[VR_la];
+    const double thd = x[2], phd = x[3];
+    dx[0] = thd;
+    dx[1] = phd;
+    /* (1): (Jp + Ma la^2) theta'' = Kpp Vp + Kpy Vy - Ma g la cos - Dp theta' - Ma la^2 phi'^2 sin cos */
+    dx[2] = (v[VR_Kpp] * Vp + v[VR_Kpy] * Vy - v[VR_Ma] * v[VR_g] * v[VR_la] * c - v[VR_Dp] * thd
+             - mal2 * phd * phd * s * c) / (v[VR_Jp] + mal2) + v[VR_d_pitch];
+    /* (2): (Jy + Ma la^2 cos^2) phi'' = Kyp Vp + Kyy Vy - Dy phi' + 2 Ma la^2 phi' theta' sin cos */
+    dx[3] = (v[VR_Kyp] * Vp + v[VR_Kyy] * Vy - v[VR_Dy] * phd + 2.0 * mal2 * phd * thd * s * c)
+            / (v[VR_Jy] + mal2 * c * c) + v[VR_d_yaw];
+}
+
+int model_step(ModelData *m, double h) {
+    double *v = m->v;
+    const double Vp = clip(v[VR_Vp], v[VR_V_max]);
+    const double Vy = clip(v[VR_Vy], v[VR_V_max]);
+    double x[4], k1[4], k2[4], k3[4], k4[4], tmp[4];
+    long n, i;
+    int j;
+    double dt;
+
+    /* Smallest number of equal substeps no larger than max_internal_step; the
+     * relative slack keeps h = N * max_internal_step from rounding up to N + 1. */
+    n = (long)ceil(h / v[VR_max_internal_step] * (1.0 - 1e-12));
+    if (n < 1) n = 1;
+    dt = h / (double)n;
+
+    for (j = 0; j < 4; j++) x[j] = v[VR_theta + j];
+    for (i = 0; i < n; i++) {
+        derivatives(v, Vp, Vy, x, k1);
+        for (j = 0; j < 4; j++) tmp[j] = x[j] + 0.5 * dt * k1[j];
+        derivatives(v, Vp, Vy, tmp, k2);
+        for (j = 0; j < 4; j++) tmp[j] = x[j] + 0.5 * dt * k2[j];
+        derivatives(v, Vp, Vy, tmp, k3);
+        for (j = 0; j < 4; j++) tmp[j] = x[j] + dt * k3[j];
+        derivatives(v, Vp, Vy, tmp, k4);
+        for (j = 0; j < 4; j++) x[j] += dt / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]);
+    }
+    for (j = 0; j < 4; j++) {
+        if (!isfinite(x[j])) return 0;
+    }
+    for (j = 0; j < 4; j++) v[VR_theta + j] = x[j];
+    return 1;
+}

@@ -1,0 +1,77 @@
+/* HeliPlant: the contract of the 2-DOF helicopter plant FMU.
+ *
+ * Value references, the model data and the physics hooks.  The FMI glue in
+ * fmi2_glue.c is generic over this header; heli_plant.c holds only the
+ * equations of motion (1)-(2) and their integration.
+ */
+#ifndef HELI_PLANT_H
+#define HELI_PLANT_H
+
+#include <stddef.h>
+
+#define MODEL_IDENTIFIER HeliPlant
+#define MODEL_GUID "{6b2f3c1e-7d4a-4f0e-9a51-2d8c5e0b7a13}"
+
+/* Value references: keep in the order of modelDescription.xml. */
+typedef enum {
+    VR_Vp = 0,            /* input: pitch motor voltage [V] */
+    VR_Vy,                /* input: yaw motor voltage [V] */
+    VR_d_pitch,           /* input: pitch disturbance [rad/s2] */
+    VR_d_yaw,             /* input: yaw disturbance [rad/s2] */
+    VR_theta,             /* output: pitch angle [rad] */
+    VR_phi,               /* output: yaw angle [rad] */
+    VR_theta_dot,         /* output: pitch rate [rad/s] */
+    VR_phi_dot,           /* output: yaw rate [rad/s] */
+    VR_Jp,                /* parameter [kg.m2] */
+    VR_Jy,                /* parameter [kg.m2] */
+    VR_Ma,                /* parameter [kg] */
+    VR_Dp,                /* parameter [N.m.s/rad] */
+    VR_Dy,                /* parameter [N.m.s/rad] */
+    VR_la,                /* parameter [m] */
+    VR_Kpp,               /* parameter [N.m/V] */
+    VR_Kpy,               /* parameter [N.m/V] */
+    VR_Kyp,               /* parameter [N.m/V] */
+    VR_Kyy,               /* parameter [N.m/V] */
+    VR_g,                 /* parameter [m/s2] */
+    VR_V_max,             /* parameter [V] */
+    VR_theta_0,           /* parameter [rad] */
+    VR_phi_0,             /* parameter [rad] */
+    VR_theta_dot_0,       /* parameter [rad/s] */
+    VR_phi_dot_0,         /* parameter [rad/s] */
+    VR_max_internal_step, /* parameter [s] */
+    N_VARIABLES
+} ValueReference;
+
+#define FIRST_INPUT VR_Vp
+#define LAST_INPUT VR_d_yaw
+#define FIRST_OUTPUT VR_theta
+#define LAST_OUTPUT VR_phi_dot
+#define FIRST_PARAMETER VR_Jp
+
+extern const char *VARIABLE_NAMES[N_VARIABLES];
+extern const double DEFAULT_VALUES[N_VARIABLES];
+
+/* Everything the future of an instance depends on; plain data, so that the
+ * FMU state is a byte copy of it. */
+typedef struct {
+    double v[N_VARIABLES]; /* every variable, indexed by value reference */
+    double time;           /* current communication point [s] */
+    double stop_time;      /* [s], meaningful when stop_time_defined */
+    int stop_time_defined;
+    int mode;              /* ModelMode of fmi2_glue.c */
+} ModelData;
+
+/* Physics hooks (heli_plant.c). */
+
+/* Writes a message naming the first invalid parameter into msg and returns 0,
+ * or returns 1 when all parameters are valid. */
+int model_check_parameters(const ModelData *m, char *msg, size_t len);
+
+/* Set the outputs (state) from the initial-value parameters. */
+void model_apply_initial_state(ModelData *m);
+
+/* Advance the state over h [s] with inputs held; returns 0 when the state
+ * became non-finite. */
+int model_step(ModelData *m, double h);
+
+#endif

@@ -1,0 +1,14 @@
+"""heli-cosim: an adaptive RBF-NN helicopter controller as an FMI 2.0 FMU,
+the plant it controls, and the fmpy co-simulation master that runs them.
+
+Layers, each importing only those above it: ``scenario`` / ``signals`` (pure
+data), ``fmu`` (loading FMUs with fmpy), ``master`` (the co-simulation loop),
+``metrics``, ``plots`` / ``results``, ``cli``.  ``build`` makes the FMUs.
+"""
+
+from .errors import BuildError, CosimError, FmuLoadError, HeliCosimError, ScenarioError
+
+__version__ = "0.1.0"
+
+__all__ = ["BuildError", "CosimError", "FmuLoadError", "HeliCosimError", "ScenarioError",
+           "__version__"]

@@ -1,0 +1,162 @@
+"""Build the FMU artifacts from ``fmu_src/``.
+
+* ``HeliPlant.fmu``: a C source FMU (sources plus the FMI 2.0 headers that
+  fmpy ships), compiled for this platform with ``fmpy.build``.  It keeps its
+  sources, so any platform can recompile it.
+* ``HeliController.fmu``: built by pythonfmu from the adapter
+  ``heli_controller_fmu.py`` and the law ``heli_nn_law.py``, with a
+  ``requirements.txt`` resource.  pythonfmu runs in a child process so that
+  building never imports the FMU's modules into the caller.
+
+Each artifact is written to a temporary name and renamed into place, so a
+failed build leaves the previous artifact untouched.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import zipfile
+from pathlib import Path
+from typing import Dict
+
+from .errors import BuildError
+
+__all__ = ["SOURCE_ROOT", "DEFAULT_BUILD_DIR", "build_all", "build_plant", "build_controller",
+           "ensure_built", "FMU_NAMES"]
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+SOURCE_ROOT = REPO_ROOT / "fmu_src"
+DEFAULT_BUILD_DIR = REPO_ROOT / "build"
+FMU_NAMES = ("HeliPlant", "HeliController")
+
+_PLANT_DIR = SOURCE_ROOT / "plant"
+_CONTROLLER_DIR = SOURCE_ROOT / "controller"
+_FMI2_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
+
+
+def _require_sources() -> None:
+    if not SOURCE_ROOT.is_dir():
+        raise BuildError(f"FMU sources not found at {SOURCE_ROOT}: install heli-cosim from a "
+                         "checkout with 'pip install -e .'")
+
+
+def _zip_dir(folder: Path, target: Path) -> None:
+    """Zip ``folder``'s contents into ``target`` atomically."""
+    tmp = target.with_name(target.name + ".part")
+    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
+        for path in sorted(folder.rglob("*")):
+            if path.is_file():
+                zf.write(path, path.relative_to(folder).as_posix())
+    os.replace(tmp, target)
+
+
+def build_plant(build_dir: Path = DEFAULT_BUILD_DIR, quiet: bool = True) -> Path:
+    """Build ``HeliPlant.fmu`` into ``build_dir``; returns its path."""
+    import fmpy
+    from fmpy.build import build_platform_binary
+
+    _require_sources()
+    build_dir = Path(build_dir).resolve()
+    build_dir.mkdir(parents=True, exist_ok=True)
+    header_dir = Path(fmpy.__file__).parent / "c-code"
+    with tempfile.TemporaryDirectory(prefix="heliplant_") as tmp:
+        unzip = Path(tmp) / "fmu"
+        sources = unzip / "sources"
+        sources.mkdir(parents=True)
+        shutil.copy2(_PLANT_DIR / "modelDescription.xml", unzip / "modelDescription.xml")
+        for src in sorted((_PLANT_DIR / "sources").iterdir()):
+            if src.suffix in (".c", ".h"):
+                shutil.copy2(src, sources / src.name)
+        for header in _FMI2_HEADERS:
+            shutil.copy2(header_dir / header, sources / header)
+        cmake_build = Path(tmp) / "cmake"
+        cmake_build.mkdir()
+        out = subprocess.DEVNULL if quiet else None
+        # fmpy.build runs cmake through check_call; silence it by redirecting
+        # this process's stdout for the duration when quiet.
+        try:
+            with _redirect_fd(1, out), _redirect_fd(2, out):
+                build_platform_binary(unzip, cmake_build,
+                                      cmake_options={"CMAKE_SHARED_LINKER_FLAGS:STRING": "-lm",
+                                                     "CMAKE_C_FLAGS:STRING": "-O2 -Wall"})
+        except (subprocess.CalledProcessError, OSError) as exc:
+            raise BuildError(f"compiling HeliPlant failed ({exc}); rerun 'heli-cosim build "
+                             "--verbose' to see the compiler output") from exc
+        target = build_dir / "HeliPlant.fmu"
+        _zip_dir(unzip, target)
+    return target
+
+
+class _redirect_fd:
+    """Temporarily point a file descriptor at ``target`` (None: leave it)."""
+
+    def __init__(self, fd: int, target):
+        self.fd, self.target, self.saved = fd, target, None
+
+    def __enter__(self):
+        if self.target is subprocess.DEVNULL:
+            sys.stdout.flush()
+            sys.stderr.flush()
+            self.saved = os.dup(self.fd)
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, self.fd)
+            os.close(devnull)
+        return self
+
+    def __exit__(self, *exc):
+        if self.saved is not None:
+            os.dup2(self.saved, self.fd)
+            os.close(self.saved)
+        return False
+
+
+def build_controller(build_dir: Path = DEFAULT_BUILD_DIR, quiet: bool = True) -> Path:
+    """Build ``HeliController.fmu`` with pythonfmu into ``build_dir``; returns its path."""
+    _require_sources()
+    build_dir = Path(build_dir).resolve()
+    build_dir.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="helictrl_") as tmp:
+        cmd = [sys.executable, "-m", "pythonfmu", "build",
+               "-f", str(_CONTROLLER_DIR / "heli_controller_fmu.py"),
+               "-d", tmp, "--handle-state", "--serialize-state",
+               str(_CONTROLLER_DIR / "heli_nn_law.py"),
+               str(_CONTROLLER_DIR / "requirements.txt")]
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        built = Path(tmp) / "HeliController.fmu"
+        if proc.returncode != 0 or not built.is_file():
+            raise BuildError("pythonfmu failed to build HeliController:\n"
+                             + (proc.stderr.strip() or proc.stdout.strip()))
+        if not quiet and proc.stdout:
+            print(proc.stdout, end="")
+        target = build_dir / "HeliController.fmu"
+        tmp_target = target.with_name(target.name + ".part")
+        shutil.copyfile(built, tmp_target)
+        os.replace(tmp_target, target)
+    return target
+
+
+def build_all(build_dir: Path = DEFAULT_BUILD_DIR, quiet: bool = True) -> Dict[str, Path]:
+    """Build both FMUs; returns ``{"HeliPlant": path, "HeliController": path}``."""
+    return {"HeliPlant": build_plant(build_dir, quiet), "HeliController": build_controller(build_dir, quiet)}
+
+
+def _newest_source_mtime() -> float:
+    return max(p.stat().st_mtime for p in SOURCE_ROOT.rglob("*") if p.is_file())
+
+
+def ensure_built(build_dir: Path = DEFAULT_BUILD_DIR) -> Dict[str, Path]:
+    """Return the FMU paths in ``build_dir``, building any that is missing or
+    older than the sources in ``fmu_src/``."""
+    build_dir = Path(build_dir)
+    paths = {name: build_dir / f"{name}.fmu" for name in FMU_NAMES}
+    stale = not all(p.is_file() for p in paths.values())
+    if not stale and SOURCE_ROOT.is_dir():
+        newest = _newest_source_mtime()
+        stale = any(p.stat().st_mtime < newest for p in paths.values())
+    if stale:
+        return build_all(build_dir)
+    return paths

@@ -1,0 +1,223 @@
+"""Loading FMUs with fmpy: extraction, the interface by name, typed setters.
+
+An :class:`FmuFile` is extracted once and can create any number of
+:class:`FmuInstance` objects.  Value references are always looked up by name
+from the model description.  FMI failures become :class:`CosimError` with the
+messages the FMU logged, raised in one place (:meth:`FmuInstance.call`).
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+import tempfile
+import zipfile
+from ctypes import byref
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Dict, List, Optional, Sequence
+
+import fmpy
+from fmpy import read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+from fmpy.fmi2 import fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE
+
+from .errors import CosimError, FmuLoadError
+
+__all__ = ["FmuFile", "FmuInstance", "Variable"]
+
+
+@dataclass(frozen=True)
+class Variable:
+    """One model variable as the model description declares it."""
+
+    name: str
+    valueReference: int
+    type: str  # "Real", "Integer", "Boolean", "String"
+    causality: str
+    variability: str
+    start: Any
+    unit: Optional[str]
+    min: Optional[float]
+    max: Optional[float]
+    description: str
+
+
+def _number(text) -> Optional[float]:
+    return None if text is None else float(text)
+
+
+class FmuFile:
+    """An FMU on disk, extracted once into a private temporary folder.
+
+    Parameters
+    ----------
+    path : path to the ``.fmu`` file.
+    model_name : optional expected ``modelIdentifier``; a mismatch is an
+        :class:`FmuLoadError` naming the file.
+    """
+
+    def __init__(self, path, model_name: Optional[str] = None):
+        self.path = Path(path)
+        if not self.path.is_file():
+            raise FmuLoadError(f"{self.path}: no such FMU file (run 'heli-cosim build')")
+        try:
+            self.model_description = read_model_description(str(self.path))
+        except (zipfile.BadZipFile, KeyError, OSError, ValueError, Exception) as exc:
+            raise FmuLoadError(f"{self.path}: not a readable FMU ({exc})") from exc
+        md = self.model_description
+        if md.coSimulation is None:
+            raise FmuLoadError(f"{self.path}: not a Co-Simulation FMU")
+        self.model_identifier = md.coSimulation.modelIdentifier
+        if model_name is not None and self.model_identifier != model_name:
+            raise FmuLoadError(f"{self.path}: model identifier is {self.model_identifier!r}, "
+                               f"expected {model_name!r}")
+        self.variables: Dict[str, Variable] = {}
+        for v in md.modelVariables:
+            self.variables[v.name] = Variable(
+                name=v.name, valueReference=v.valueReference, type=v.type, causality=v.causality,
+                variability=v.variability, start=v.start, unit=v.unit or (v.declaredType.unit if v.declaredType else None),
+                min=_number(v.min), max=_number(v.max), description=v.description or "")
+        self._tmp = tempfile.mkdtemp(prefix=f"{self.model_identifier}_")
+        try:
+            self.unzip_dir = fmpy.extract(str(self.path), unzipdir=self._tmp)
+        except Exception as exc:
+            shutil.rmtree(self._tmp, ignore_errors=True)
+            raise FmuLoadError(f"{self.path}: cannot extract ({exc})") from exc
+        binary = Path(self.unzip_dir) / "binaries" / fmpy.platform / (self.model_identifier + fmpy.sharedLibraryExtension)
+        if not binary.is_file():
+            self.close()
+            raise FmuLoadError(f"{self.path}: no binary for this platform ({fmpy.platform}); "
+                               "rebuild it with 'heli-cosim build'")
+
+    def names(self, causality: str) -> List[str]:
+        """Names of the variables with the given causality, in declaration order."""
+        return [v.name for v in self.variables.values() if v.causality == causality]
+
+    def vr(self, names: Sequence[str]) -> List[int]:
+        """Value references of ``names`` (``KeyError`` naming the unknown one)."""
+        out = []
+        for n in names:
+            if n not in self.variables:
+                raise KeyError(f"{self.model_identifier} has no variable {n!r}")
+            out.append(self.variables[n].valueReference)
+        return out
+
+    def instantiate(self, instance_name: Optional[str] = None, logging_on: bool = False) -> "FmuInstance":
+        return FmuInstance(self, instance_name or self.model_identifier, logging_on)
+
+    def close(self) -> None:
+        """Delete the extracted files (instances must be freed first)."""
+        if self._tmp:
+            shutil.rmtree(self._tmp, ignore_errors=True)
+            self._tmp = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+
+class FmuInstance:
+    """One instantiated Co-Simulation slave.
+
+    ``fmu`` is the raw :class:`fmpy.fmi2.FMU2Slave`; the master uses its
+    ``fmi2*`` methods directly with preallocated ctypes arrays on the hot
+    path.  ``messages`` collects every message the FMU logs, as
+    ``(status, text)``.
+    """
+
+    def __init__(self, file: FmuFile, instance_name: str, logging_on: bool):
+        self.file = file
+        self.name = instance_name
+        self.messages: List[tuple] = []
+        self.fmu = FMU2Slave(guid=file.model_description.guid, unzipDirectory=file.unzip_dir,
+                             modelIdentifier=file.model_identifier, instanceName=instance_name)
+        self._callbacks = fmi2CallbackFunctions()
+        self._logger = fmi2CallbackLoggerTYPE(self._log)  # keep a reference: ctypes callback
+        self._callbacks.logger = self._logger
+        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
+        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(fmpy.free)
+        try:
+            from fmpy.logging import addLoggerProxy
+            addLoggerProxy(byref(self._callbacks))
+        except Exception:  # pragma: no cover - the proxy only formats messages
+            pass
+        self.call("instantiate", callbacks=self._callbacks, loggingOn=logging_on)
+        self._freed = False
+
+    def _log(self, env, instance_name, status, category, message):
+        self.messages.append((int(status), message.decode("utf-8", "replace")))
+
+    def last_messages(self, n: int = 3) -> str:
+        return " | ".join(text for _, text in self.messages[-n:])
+
+    def call(self, method: str, *args, time: Optional[float] = None, **kwargs):
+        """Call an FMU2Slave method; an FMI failure becomes a CosimError."""
+        try:
+            return getattr(self.fmu, method)(*args, **kwargs)
+        except FMICallException as exc:
+            raise self.error(exc, time) from None
+        except Exception as exc:
+            if method == "instantiate":
+                raise CosimError(f"{self.name}: instantiation failed ({exc}): {self.last_messages()}") from None
+            raise
+
+    def error(self, exc: FMICallException, time: Optional[float]) -> CosimError:
+        where = f" at t = {time:.6g} s" if time is not None else ""
+        logged = self.last_messages()
+        return CosimError(f"{self.name}: {exc}{where}" + (f": {logged}" if logged else ""), time)
+
+    def set(self, values: Dict[str, Any]) -> None:
+        """Set variables by name, dispatching on their declared type."""
+        by_type: Dict[str, tuple] = {}
+        for name, value in values.items():
+            var = self.file.variables[name]
+            vrs, vals = by_type.setdefault(var.type, ([], []))
+            vrs.append(var.valueReference)
+            vals.append(value)
+        for typ, (vrs, vals) in by_type.items():
+            if typ == "Real":
+                self.call("setReal", vrs, [float(v) for v in vals])
+            elif typ == "Integer":
+                self.call("setInteger", vrs, [int(v) for v in vals])
+            elif typ == "Boolean":
+                self.call("setBoolean", vrs, [bool(v) for v in vals])
+            else:
+                self.call("setString", vrs, [str(v) for v in vals])
+
+    def get_real(self, names: Sequence[str]) -> List[float]:
+        return self.call("getReal", self.file.vr(names))
+
+    def free(self) -> None:
+        if not self._freed:
+            self._freed = True
+            try:
+                self.fmu.freeInstance()
+            except Exception:
+                pass
+
+
+def check_value(var: Variable, value: Any) -> Optional[str]:
+    """A message when ``value`` is not acceptable for ``var`` (type, finiteness,
+    min/max), else ``None``."""
+    if var.type == "Boolean":
+        return None if isinstance(value, bool) else f"must be true or false, got {value!r}"
+    if var.type == "Integer":
+        if isinstance(value, bool) or not isinstance(value, int):
+            return f"must be an integer, got {value!r}"
+    elif var.type == "Real":
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            return f"must be a number, got {value!r}"
+        if not math.isfinite(value):
+            return f"must be finite, got {value!r}"
+    else:
+        return None if isinstance(value, str) else f"must be a string, got {value!r}"
+    if var.min is not None and value < var.min:
+        return f"must be >= {var.min:g}, got {value!r}"
+    if var.max is not None and value > var.max:
+        return f"must be <= {var.max:g}, got {value!r}"
+    return None

@@ -1,0 +1,230 @@
+"""The co-simulation master: controller FMU and plant FMU in closed loop, on fmpy.
+
+Coupling is Gauss-Seidel, controller first.  At each communication point
+t_n = t_0 + n h (time from the step counter, never accumulated):
+
+1. the controller receives the plant outputs x(t_n) and the references at t_n,
+   and ``doStep(t_n, h)`` computes u_n from them (a sampled-data controller:
+   no artificial one-step delay);
+2. the plant receives sat(u_n) and the disturbance d(t_n), holds them over
+   [t_n, t_n + h] and ``doStep(t_n, h)`` integrates to x(t_{n+1}).
+
+Jacobi coupling (both FMUs fed the previous outputs) would add one
+communication step of delay to the loop; for a controller that is a
+measurable phase lag, so the controller-first order is the one a real
+digital controller has.
+
+A recorded row at t_n pairs the plant state x(t_n) and the references with
+the control the controller computed from them; rows are taken every
+``output_interval`` from t_0 up to the last communication point before the
+stop time.
+
+The hot loop calls the fmpy FMI functions with preallocated ctypes arrays;
+the plant writes its outputs straight into the controller's input buffer and
+vice versa, so nothing is allocated per step.
+"""
+
+from __future__ import annotations
+
+import time as _time
+from ctypes import c_double, c_uint
+from dataclasses import dataclass
+from typing import Callable, List, Optional
+
+import numpy as np
+from fmpy.fmi1 import FMICallException
+
+from .errors import CosimError
+from .fmu import FmuFile, FmuInstance
+from .scenario import Scenario, check_overrides
+from .signals import stack
+
+__all__ = ["RunResult", "Master", "COLUMNS", "CONTROLLER_INPUTS", "CONTROLLER_OUTPUTS",
+           "PLANT_INPUTS", "PLANT_OUTPUTS", "simulate"]
+
+PLANT_INPUTS = ("Vp", "Vy", "d_pitch", "d_yaw")
+PLANT_OUTPUTS = ("theta", "phi", "theta_dot", "phi_dot")
+REFERENCE_SIGNALS = ("theta_ref", "phi_ref", "theta_ref_dot", "phi_ref_dot",
+                     "theta_ref_ddot", "phi_ref_ddot")
+CONTROLLER_INPUTS = PLANT_OUTPUTS + REFERENCE_SIGNALS
+CONTROLLER_OUTPUTS = ("Vp", "Vy", "u_pitch", "u_yaw", "e_pitch", "e_yaw",
+                      "xi_hat_pitch", "xi_hat_yaw", "nn_pitch", "nn_yaw")
+COLUMNS = ("time",) + CONTROLLER_INPUTS + ("d_pitch", "d_yaw") + CONTROLLER_OUTPUTS
+
+_CHUNK = 8192  # steps of signals evaluated at once (bounded memory on long runs)
+
+
+@dataclass
+class RunResult:
+    """What a run produced.
+
+    ``data`` is a numpy structured array with the fields of :data:`COLUMNS`
+    (SI units); ``complete`` is False when the run stopped early, with the
+    reason in ``error`` and the rows up to the failure in ``data``.
+    """
+
+    scenario: Scenario
+    data: np.ndarray
+    complete: bool
+    error: Optional[str]
+    wall_time: float
+    steps_done: int
+
+
+ProgressCallback = Callable[[int, int], None]
+
+
+class Master:
+    """Runs scenarios on one controller FMU and one plant FMU.
+
+    Instances are created on the first run and reused with ``fmi2Reset`` on
+    later runs (extraction and instantiation happen once).
+    """
+
+    def __init__(self, controller: FmuFile, plant: FmuFile):
+        self.controller_file = controller
+        self.plant_file = plant
+        self.controller: Optional[FmuInstance] = None
+        self.plant: Optional[FmuInstance] = None
+        self._used = False
+
+    # -- setup ----------------------------------------------------------------
+    def _instances(self):
+        if self.controller is None:
+            self.controller = self.controller_file.instantiate("controller")
+            self.plant = self.plant_file.instantiate("plant")
+        elif self._used:
+            for name in ("controller", "plant"):
+                inst = getattr(self, name)
+                try:
+                    inst.fmu.reset()
+                except FMICallException:
+                    # A fatal error leaves an instance that cannot be reset: start afresh.
+                    inst.free()
+                    file = self.controller_file if name == "controller" else self.plant_file
+                    setattr(self, name, file.instantiate(name))
+                inst = getattr(self, name)
+                inst.messages.clear()
+        self._used = True
+        return self.controller, self.plant
+
+    def close(self) -> None:
+        for inst in (self.controller, self.plant):
+            if inst is not None:
+                inst.free()
+        self.controller = self.plant = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+    # -- run -------------------------------------------------------------------
+    def run(self, scenario: Scenario, progress: Optional[ProgressCallback] = None) -> RunResult:
+        """Run ``scenario``; see the module docstring for the coupling.
+
+        Bad parameter overrides raise :class:`~heli_cosim.errors.ScenarioError`
+        before any FMU call; a failure during initialisation raises
+        :class:`CosimError`; a failure during stepping returns an incomplete
+        :class:`RunResult`.
+        """
+        check_overrides(scenario, {"plant": self.plant_file, "controller": self.controller_file})
+        ctrl, plant = self._instances()
+        t0, h = scenario.start_time, scenario.step_size
+        n_steps, every = scenario.n_steps, scenario.record_every
+        t_stop = t0 + n_steps * h
+        for inst, overrides in ((ctrl, scenario.controller), (plant, scenario.plant)):
+            inst.call("setupExperiment", startTime=t0, stopTime=t_stop)
+            inst.set(overrides)
+            inst.call("enterInitializationMode")
+        for inst in (plant, ctrl):
+            inst.call("exitInitializationMode")
+
+        cf, pf = ctrl.fmu, plant.fmu
+        cc, pc = cf.component, pf.component
+        # Controller inputs: [plant outputs (4), references (6)].
+        c_in_vr = (c_uint * 10)(*self.controller_file.vr(CONTROLLER_INPUTS))
+        c_in = (c_double * 10)()
+        x_view = (c_double * 4).from_buffer(c_in)  # plant outputs land here
+        c_in_np = np.ctypeslib.as_array(c_in)
+        c_u_vr = (c_uint * 2)(*self.controller_file.vr(("Vp", "Vy")))
+        c_out_vr = (c_uint * 10)(*self.controller_file.vr(CONTROLLER_OUTPUTS))
+        c_out = (c_double * 10)()
+        c_out_np = np.ctypeslib.as_array(c_out)
+        p_in_vr = (c_uint * 4)(*self.plant_file.vr(PLANT_INPUTS))
+        p_in = (c_double * 4)()
+        u_view = (c_double * 2).from_buffer(p_in)  # controller's Vp, Vy land here
+        p_in_np = np.ctypeslib.as_array(p_in)
+        p_out_vr = (c_uint * 4)(*self.plant_file.vr(PLANT_OUTPUTS))
+
+        c_set, c_step, c_get = cf.fmi2SetReal, cf.fmi2DoStep, cf.fmi2GetReal
+        p_set, p_step, p_get = pf.fmi2SetReal, pf.fmi2DoStep, pf.fmi2GetReal
+
+        n_rows = (n_steps + every - 1) // every
+        buf = np.empty((n_rows, len(COLUMNS)))
+        row = 0
+        signals = [scenario.references["theta"], scenario.references["phi"]]
+        dist_signals = [scenario.disturbances["pitch"], scenario.disturbances["yaw"]]
+        ref_order = [0, 3, 1, 4, 2, 5]  # [th, th', th'', ph, ph', ph''] -> FMU input order
+        error = None
+        n = 0
+        who = plant
+        started = _time.perf_counter()
+        try:
+            p_get(pc, p_out_vr, 4, x_view)  # initial state x(t_0)
+            while n < n_steps:
+                stop = min(n + _CHUNK, n_steps)
+                times = t0 + np.arange(n, stop) * h
+                refs = stack(signals, times)[:, ref_order]
+                dists = stack(dist_signals, times)[:, [0, 3]]
+                for i in range(stop - n):
+                    t = times[i]
+                    who = ctrl
+                    c_in_np[4:] = refs[i]
+                    c_set(cc, c_in_vr, 10, c_in)
+                    c_step(cc, t, h, 1)
+                    if n % every == 0:
+                        c_get(cc, c_out_vr, 10, c_out)
+                        u_view[0], u_view[1] = c_out[0], c_out[1]
+                        r = buf[row]
+                        r[0] = t
+                        r[1:11] = c_in_np
+                        r[11:13] = dists[i]
+                        r[13:] = c_out_np
+                        row += 1
+                    else:
+                        c_get(cc, c_u_vr, 2, u_view)
+                    who = plant
+                    p_in_np[2:] = dists[i]
+                    p_set(pc, p_in_vr, 4, p_in)
+                    p_step(pc, t, h, 1)
+                    p_get(pc, p_out_vr, 4, x_view)
+                    n += 1
+                if progress is not None:
+                    progress(n, n_steps)
+            for inst in (ctrl, plant):
+                inst.call("terminate")
+        except FMICallException as exc:
+            error = str(who.error(exc, t0 + n * h))
+        except KeyboardInterrupt:
+            error = f"interrupted at t = {t0 + n * h:.6g} s"
+            wall = _time.perf_counter() - started
+            self._last = RunResult(scenario, _structured(buf[:row]), False, error, wall, n)
+            raise
+        wall = _time.perf_counter() - started
+        return RunResult(scenario, _structured(buf[:row]), error is None, error, wall, n)
+
+
+def _structured(buf: np.ndarray) -> np.ndarray:
+    dtype = np.dtype([(name, np.float64) for name in COLUMNS])
+    return np.ascontiguousarray(buf).view(dtype).reshape(-1)
+
+
+def simulate(scenario: Scenario, controller_fmu, plant_fmu,
+             progress: Optional[ProgressCallback] = None) -> RunResult:
+    """Run one scenario on the FMU files at the given paths (convenience)."""
+    with FmuFile(controller_fmu, "HeliController") as cfile, FmuFile(plant_fmu, "HeliPlant") as pfile:
+        with Master(cfile, pfile) as master:
+            return master.run(scenario, progress)
