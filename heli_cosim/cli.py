@@ -1,0 +1,220 @@
+"""The ``heli-cosim`` command line.
+
+Exit codes: 0 success, 1 the simulation (or a build) failed, 2 bad input
+(scenario, run folder or FMU file).  Errors are printed as one line per
+problem, without a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+from typing import List, Optional
+
+from .errors import HeliCosimError, ScenarioError
+
+__all__ = ["main", "create_parser"]
+
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+
+
+class _Progress:
+    """A one-line progress bar on stderr, shown only on a terminal and only
+    once a run has taken more than about a second."""
+
+    def __init__(self, enabled: bool):
+        self.enabled = enabled and sys.stderr.isatty()
+        self.start = time.perf_counter()
+        self.shown = False
+
+    def __call__(self, done: int, total: int) -> None:
+        if not self.enabled:
+            return
+        elapsed = time.perf_counter() - self.start
+        if elapsed < 1.0 and done < total:
+            return
+        frac = done / total if total else 1.0
+        eta = elapsed * (1 - frac) / frac if frac > 0 else 0.0
+        bar = "#" * int(30 * frac)
+        sys.stderr.write(f"\r[{bar:<30}] {100 * frac:5.1f}%  ETA {eta:5.1f} s")
+        self.shown = True
+        if done >= total:
+            self.close()
+
+    def close(self) -> None:
+        if self.shown:
+            sys.stderr.write("\n")
+            self.shown = False
+
+
+def _fmu_info(file) -> dict:
+    md = file.model_description
+    return {"path": str(file.path), "guid": md.guid, "generationTool": md.generationTool,
+            "generationDateAndTime": md.generationDateAndTime}
+
+
+def cmd_build(args) -> int:
+    from .build import build_all
+    paths = build_all(Path(args.build_dir), quiet=not args.verbose)
+    for name, path in paths.items():
+        print(f"{name}: {path}")
+    return EXIT_OK
+
+
+def cmd_run(args) -> int:
+    from .build import ensure_built
+    from .fmu import FmuFile
+    from .master import Master
+    from .metrics import compute_metrics, format_table
+    from .results import write_run
+    from .scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)  # bad input stops here, before any build or write
+    paths = ensure_built(Path(args.build_dir))
+    out = Path(args.out) if args.out else Path("results") / scenario.name
+    progress = _Progress(not args.quiet)
+    with FmuFile(paths["HeliController"], "HeliController") as cfile, \
+            FmuFile(paths["HeliPlant"], "HeliPlant") as pfile, Master(cfile, pfile) as master:
+        result = master.run(scenario, progress)
+        progress.close()
+        s_max = scenario.controller.get("S_max", cfile.variables["S_max"].start)
+        metrics = compute_metrics(result.data, scenario.settle_time)
+        written = write_run(result, out, metrics, {"HeliController": _fmu_info(cfile),
+                                                   "HeliPlant": _fmu_info(pfile)},
+                            plot=not args.no_plot, s_max=float(s_max))
+    if not args.quiet:
+        sim = result.steps_done * scenario.step_size
+        print(f"{scenario.name}: {result.steps_done} steps, {sim:g} s simulated in "
+              f"{result.wall_time:.2f} s wall (x{sim / max(result.wall_time, 1e-9):.0f} real time)")
+        print(format_table({scenario.name: metrics}))
+        for kind, path in written.items():
+            print(f"{kind}: {path}")
+    if not result.complete:
+        print(f"error: {result.error}; results up to that point are in {out} "
+              "(marked incomplete in summary.json)", file=sys.stderr)
+        return EXIT_FAILED
+    return EXIT_OK
+
+
+def cmd_plot(args) -> int:
+    from .plots import plot_run
+    from .results import PLOT_NAME, load_run
+    data, summary = load_run(args.run)
+    out = Path(args.out) if args.out else Path(args.run) / PLOT_NAME
+    s_max = (summary.get("controller_overrides") or {}).get("S_max", 24.0)
+    plot_run(data, out, summary.get("scenario", Path(args.run).name), s_max=s_max)
+    print(out)
+    return EXIT_OK
+
+
+def cmd_compare(args) -> int:
+    from .metrics import format_table
+    from .plots import plot_compare
+    from .results import load_run
+    runs = []
+    problems: List[str] = []
+    for run in (args.run_a, args.run_b):
+        try:
+            runs.append((run, *load_run(run)))
+        except ScenarioError as exc:
+            problems += exc.problems
+    if problems:
+        raise ScenarioError(problems)
+    labels = [summary.get("scenario", Path(run).name) for run, _, summary in runs]
+    if labels[0] == labels[1]:
+        labels = [str(run) for run, _, _ in runs]
+    print(format_table({label: summary["metrics"] for label, (_, _, summary) in zip(labels, runs)}))
+    out = Path(args.out) if args.out else Path(args.run_a).parent / f"compare_{labels[0]}_vs_{labels[1]}.png"
+    s_max = (runs[0][2].get("controller_overrides") or {}).get("S_max", 24.0)
+    plot_compare([(label, data) for label, (_, data, _) in zip(labels, runs)], out,
+                 f"{labels[0]} (solid) vs {labels[1]} (dashed)", s_max=s_max)
+    print(f"plot: {out}")
+    return EXIT_OK
+
+
+def cmd_info(args) -> int:
+    from .fmu import FmuFile
+    with FmuFile(args.fmu) as f:
+        md = f.model_description
+        print(f"{md.modelName} (FMI {md.fmiVersion} Co-Simulation, {md.generationTool})")
+        if md.description:
+            print(md.description)
+        rows = [("name", "causality", "type", "start", "unit", "min", "max", "description")]
+        order = {"input": 0, "output": 1, "parameter": 2}
+        for v in sorted(f.variables.values(), key=lambda v: order.get(v.causality, 3)):
+            rows.append((v.name, v.causality, v.type, "" if v.start is None else str(v.start),
+                         v.unit or "", "" if v.min is None else f"{v.min:g}",
+                         "" if v.max is None else f"{v.max:g}", v.description))
+        widths = [max(len(r[i]) for r in rows) for i in range(7)]
+        for i, r in enumerate(rows):
+            print("  ".join(c.ljust(w) for c, w in zip(r[:7], widths)) + "  " + r[7])
+            if i == 0:
+                print("  ".join("-" * w for w in widths) + "  " + "-" * 11)
+    return EXIT_OK
+
+
+def create_parser() -> argparse.ArgumentParser:
+    from .build import DEFAULT_BUILD_DIR
+    parser = argparse.ArgumentParser(
+        prog="heli-cosim",
+        description="Build and co-simulate the adaptive NN 2-DOF helicopter controller FMU with its plant FMU.",
+        epilog="Exit codes: 0 ok, 1 simulation or build failed, 2 bad input.")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser("build", help="build HeliPlant.fmu and HeliController.fmu",
+                       description="Build HeliPlant.fmu (C, compiled here) and HeliController.fmu (pythonfmu).")
+    p.add_argument("--build-dir", default=str(DEFAULT_BUILD_DIR), help="output folder (default: %(default)s)")
+    p.add_argument("--verbose", action="store_true", help="show compiler and pythonfmu output")
+    p.set_defaults(func=cmd_build)
+
+    p = sub.add_parser("run", help="run a scenario file",
+                       description="Run a scenario (building the FMUs first if needed); writes results.csv, "
+                                   "summary.json and tracking.png and prints the metrics.")
+    p.add_argument("scenario", help="scenario TOML file, e.g. scenarios/paper_case1.toml")
+    p.add_argument("--out", help="output folder (default: results/<scenario name>)")
+    p.add_argument("--quiet", action="store_true", help="print nothing but errors; no progress bar")
+    p.add_argument("--no-plot", action="store_true", help="skip the PNG")
+    p.add_argument("--build-dir", default=str(DEFAULT_BUILD_DIR), help="where the FMUs are (default: %(default)s)")
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("plot", help="redraw the figure of a run folder",
+                       description="Redraw the Fig. 2-style figure of a run folder.")
+    p.add_argument("run", help="run folder written by 'heli-cosim run'")
+    p.add_argument("--out", help="PNG file (default: RUN/tracking.png)")
+    p.set_defaults(func=cmd_plot)
+
+    p = sub.add_parser("compare", help="overlay two runs and print their metrics side by side",
+                       description="Overlay two run folders (A solid, B dashed) and print both metric tables.")
+    p.add_argument("run_a", help="first run folder")
+    p.add_argument("run_b", help="second run folder")
+    p.add_argument("--out", help="PNG file (default: next to RUN_A)")
+    p.set_defaults(func=cmd_compare)
+
+    p = sub.add_parser("info", help="print an FMU's interface with units",
+                       description="Print the variables of an FMU: causality, type, start, unit, range.")
+    p.add_argument("fmu", help=".fmu file")
+    p.set_defaults(func=cmd_info)
+    return parser
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    parser = create_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except ScenarioError as exc:
+        for problem in exc.problems:
+            print(f"error: {problem}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except HeliCosimError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,136 @@
+"""Run folders: ``results.csv`` (fmpy.util CSV format), ``summary.json`` and
+``tracking.png``.  Every file is written under a temporary name and renamed
+into place, so a folder never holds a half-written file.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+from pathlib import Path
+from typing import Any, Dict, Optional, Tuple
+
+import numpy as np
+
+from .errors import ScenarioError
+from .master import COLUMNS, RunResult
+
+__all__ = ["write_run", "load_run", "UNITS", "CSV_NAME", "SUMMARY_NAME", "PLOT_NAME"]
+
+CSV_NAME, SUMMARY_NAME, PLOT_NAME = "results.csv", "summary.json", "tracking.png"
+
+UNITS = {"time": "s", "theta": "rad", "phi": "rad", "theta_dot": "rad/s", "phi_dot": "rad/s",
+         "theta_ref": "rad", "phi_ref": "rad", "theta_ref_dot": "rad/s", "phi_ref_dot": "rad/s",
+         "theta_ref_ddot": "rad/s2", "phi_ref_ddot": "rad/s2", "d_pitch": "rad/s2", "d_yaw": "rad/s2",
+         "Vp": "V", "Vy": "V", "u_pitch": "V", "u_yaw": "V", "e_pitch": "rad", "e_yaw": "rad",
+         "xi_hat_pitch": "rad/s2", "xi_hat_yaw": "rad/s2", "nn_pitch": "rad/s2", "nn_yaw": "rad/s2"}
+
+
+def _atomic_write(path: Path, write) -> None:
+    tmp = path.with_name(path.name + ".part")
+    try:
+        with open(tmp, "w", newline="") as fh:
+            write(fh)
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+def write_csv(path: Path, data: np.ndarray) -> None:
+    """The fmpy.util CSV format: quoted header, one row per sample, %.17g."""
+    def write(fh):
+        fh.write(",".join(f'"{n}"' for n in data.dtype.names) + "\n")
+        if len(data):
+            plain = data.view(np.float64).reshape(len(data), -1)
+            np.savetxt(fh, plain, delimiter=",", fmt="%.17g")
+    _atomic_write(path, write)
+
+
+def _versions() -> Dict[str, str]:
+    import fmpy
+    import matplotlib
+    out = {"python": platform.python_version(), "numpy": np.__version__, "fmpy": fmpy.__version__,
+           "matplotlib": matplotlib.__version__}
+    try:
+        import pythonfmu
+        out["pythonfmu"] = pythonfmu.__version__
+    except Exception:  # pragma: no cover
+        pass
+    return out
+
+
+def summary_dict(result: RunResult, metrics: Dict[str, Any], fmus: Dict[str, Any]) -> Dict[str, Any]:
+    sc = result.scenario
+    simulated = result.steps_done * sc.step_size
+    return {
+        "scenario": sc.name,
+        "description": sc.description,
+        "source": str(sc.source) if sc.source else None,
+        "complete": result.complete,
+        "error": result.error,
+        "simulation": {"start_time": sc.start_time, "stop_time": sc.stop_time,
+                       "step_size": sc.step_size, "output_interval": sc.output_interval,
+                       "settle_time": sc.settle_time, "steps_done": result.steps_done,
+                       "simulated_time": simulated},
+        "wall_time_s": result.wall_time,
+        "real_time_factor": simulated / result.wall_time if result.wall_time > 0 else None,
+        "coupling": "Gauss-Seidel, controller first, zero-order hold over each communication step",
+        "metrics": metrics,
+        "plant_overrides": sc.plant,
+        "controller_overrides": sc.controller,
+        "fmus": fmus,
+        "columns": {name: UNITS[name] for name in COLUMNS},
+        "versions": _versions(),
+    }
+
+
+def write_run(result: RunResult, out_dir, metrics: Dict[str, Any], fmus: Dict[str, Any],
+              plot: bool = True, s_max: Optional[float] = None) -> Dict[str, Path]:
+    """Write the run folder; returns the paths written."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = {"csv": out / CSV_NAME, "summary": out / SUMMARY_NAME}
+    write_csv(paths["csv"], result.data)
+    summary = summary_dict(result, metrics, fmus)
+    if plot and len(result.data):
+        from .plots import plot_run
+        paths["plot"] = out / PLOT_NAME
+        status = "" if result.complete else " (incomplete)"
+        plot_run(result.data, paths["plot"], f"{result.scenario.name}{status}", s_max=s_max)
+    _atomic_write(paths["summary"], lambda fh: json.dump(_json_safe(summary), fh, indent=2))
+    return paths
+
+
+def _json_safe(obj):
+    """Strict JSON: non-finite floats become null."""
+    if isinstance(obj, float):
+        return obj if np.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_json_safe(v) for v in obj]
+    return obj
+
+
+def load_run(run_dir) -> Tuple[np.ndarray, Dict[str, Any]]:
+    """Read a run folder written by :func:`write_run`: (structured data, summary)."""
+    run = Path(run_dir)
+    problems = [f"{run / n}: missing (not a heli-cosim run folder?)"
+                for n in (CSV_NAME, SUMMARY_NAME) if not (run / n).is_file()]
+    if problems:
+        raise ScenarioError(problems)
+    try:
+        summary = json.loads((run / SUMMARY_NAME).read_text())
+        with open(run / CSV_NAME) as fh:
+            names = [n.strip().strip('"') for n in fh.readline().strip().split(",")]
+            plain = np.loadtxt(fh, delimiter=",", ndmin=2)
+    except (ValueError, OSError) as exc:
+        raise ScenarioError([f"{run}: unreadable run folder ({exc})"]) from None
+    missing = [n for n in COLUMNS if n not in names]
+    if missing:
+        raise ScenarioError([f"{run / CSV_NAME}: missing columns {', '.join(missing)}"])
+    dtype = np.dtype([(n, np.float64) for n in names])
+    data = np.ascontiguousarray(plain).view(dtype).reshape(-1) if plain.size else np.zeros(0, dtype)
+    return data, summary
