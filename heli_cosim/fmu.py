@@ -8,6 +8,7 @@ messages the FMU logged, raised in one place (:meth:`FmuInstance.call`).
 
 from __future__ import annotations
 
+import itertools
 import math
 import shutil
 import tempfile
@@ -104,7 +105,9 @@ class FmuFile:
             out.append(self.variables[n].valueReference)
         return out
 
-    def instantiate(self, instance_name: Optional[str] = None, logging_on: bool = False) -> "FmuInstance":
+    def instantiate(self, instance_name: Optional[str] = None, logging_on: bool = True) -> "FmuInstance":
+        """A new instance.  Logging is on by default: pythonfmu passes an FMU's
+        messages (errors included) to the logger only when it is."""
         return FmuInstance(self, instance_name or self.model_identifier, logging_on)
 
     def close(self) -> None:
@@ -136,21 +139,11 @@ class FmuInstance:
         self.messages: List[tuple] = []
         self.fmu = FMU2Slave(guid=file.model_description.guid, unzipDirectory=file.unzip_dir,
                              modelIdentifier=file.model_identifier, instanceName=instance_name)
-        self._callbacks = fmi2CallbackFunctions()
-        self._logger = fmi2CallbackLoggerTYPE(self._log)  # keep a reference: ctypes callback
-        self._callbacks.logger = self._logger
-        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
-        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(fmpy.free)
-        try:
-            from fmpy.logging import addLoggerProxy
-            addLoggerProxy(byref(self._callbacks))
-        except Exception:  # pragma: no cover - the proxy only formats messages
-            pass
-        self.call("instantiate", callbacks=self._callbacks, loggingOn=logging_on)
+        self._env = next(_ENV_IDS)
+        _MESSAGES[self._env] = self.messages
+        self._callbacks = _callbacks(self._env)
         self._freed = False
-
-    def _log(self, env, instance_name, status, category, message):
-        self.messages.append((int(status), message.decode("utf-8", "replace")))
+        self.call("instantiate", callbacks=self._callbacks, loggingOn=logging_on)
 
     def last_messages(self, n: int = 3) -> str:
         return " | ".join(text for _, text in self.messages[-n:])
@@ -169,7 +162,7 @@ class FmuInstance:
     def error(self, exc: FMICallException, time: Optional[float]) -> CosimError:
         where = f" at t = {time:.6g} s" if time is not None else ""
         logged = self.last_messages()
-        return CosimError(f"{self.name}: {exc}{where}" + (f": {logged}" if logged else ""), time)
+        return CosimError(f"{self.name}: {str(exc).rstrip('.')}{where}" + (f": {logged}" if logged else ""), time)
 
     def set(self, values: Dict[str, Any]) -> None:
         """Set variables by name, dispatching on their declared type."""
@@ -199,6 +192,40 @@ class FmuInstance:
                 self.fmu.freeInstance()
             except Exception:
                 pass
+            _MESSAGES.pop(self._env, None)
+
+
+# fmpy's native logger proxy (which formats the variadic message) keeps ONE
+# Python logger in a C global, so every instance shares the single logger
+# below, which routes each message by the componentEnvironment it was given.
+_ENV_IDS = itertools.count(1)
+_MESSAGES: Dict[int, List[tuple]] = {}
+
+
+def _route(env, instance_name, status, category, message):
+    sink = _MESSAGES.get(env or 0)
+    text = message.decode("utf-8", "replace") if message else ""
+    if sink is not None:
+        sink.append((int(status), text))
+
+
+_LOGGER = fmi2CallbackLoggerTYPE(_route)
+_ALLOCATE = fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
+_FREE = fmi2CallbackFreeMemoryTYPE(fmpy.free)
+
+
+def _callbacks(env: int) -> fmi2CallbackFunctions:
+    cb = fmi2CallbackFunctions()
+    cb.logger = _LOGGER
+    cb.allocateMemory = _ALLOCATE
+    cb.freeMemory = _FREE
+    cb.componentEnvironment = env
+    try:
+        from fmpy.logging import addLoggerProxy
+        addLoggerProxy(byref(cb))
+    except Exception:  # pragma: no cover - without the proxy messages stay unformatted
+        pass
+    return cb
 
 
 def check_value(var: Variable, value: Any) -> Optional[str]:

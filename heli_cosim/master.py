@@ -169,6 +169,7 @@ class Master:
         dist_signals = [scenario.disturbances["pitch"], scenario.disturbances["yaw"]]
         ref_order = [0, 3, 1, 4, 2, 5]  # [th, th', th'', ph, ph', ph''] -> FMU input order
         error = None
+        limit = scenario.angle_limit
         n = 0
         who = plant
         started = _time.perf_counter()
@@ -194,6 +195,8 @@ class Master:
                         r[11:13] = dists[i]
                         r[13:] = c_out_np
                         row += 1
+                        if limit is not None and (abs(r[1]) > limit or abs(r[2]) > limit):
+                            raise _Diverged(t)
                     else:
                         c_get(cc, c_u_vr, 2, u_view)
                     who = plant
@@ -208,13 +211,16 @@ class Master:
                 inst.call("terminate")
         except FMICallException as exc:
             error = str(who.error(exc, t0 + n * h))
-        except KeyboardInterrupt:
-            error = f"interrupted at t = {t0 + n * h:.6g} s"
-            wall = _time.perf_counter() - started
-            self._last = RunResult(scenario, _structured(buf[:row]), False, error, wall, n)
-            raise
+        except _Diverged as exc:
+            error = (f"diverged: |theta| or |phi| exceeded angle_limit = {limit:g} rad at "
+                     f"t = {exc.time:.6g} s")
         wall = _time.perf_counter() - started
         return RunResult(scenario, _structured(buf[:row]), error is None, error, wall, n)
+
+
+class _Diverged(Exception):
+    def __init__(self, time: float):
+        self.time = time
 
 
 def _structured(buf: np.ndarray) -> np.ndarray:

@@ -25,7 +25,7 @@ __all__ = ["Scenario", "load_scenario", "parse_scenario", "check_overrides"]
 REFERENCE_AXES = ("theta", "phi")
 DISTURBANCE_AXES = ("pitch", "yaw")
 _TOP_KEYS = {"name", "description", "simulation", "reference", "disturbance", "plant", "controller"}
-_SIM_KEYS = {"start_time", "stop_time", "step_size", "output_interval", "settle_time"}
+_SIM_KEYS = {"start_time", "stop_time", "step_size", "output_interval", "settle_time", "angle_limit"}
 _SIGNAL_KEYS = {
     "constant": ({"value"}, set()),
     "sine": (set(), {"amplitude", "omega", "phase", "offset", "terms"}),
@@ -52,6 +52,7 @@ class Scenario:
     plant: Dict[str, Any] = field(default_factory=dict)
     controller: Dict[str, Any] = field(default_factory=dict)
     description: str = ""
+    angle_limit: Optional[float] = None  # [rad]; |theta| or |phi| beyond it stops the run
     data: Dict[str, Any] = field(default_factory=dict)  # the file's content, for the summary
 
     @property
@@ -230,7 +231,7 @@ def parse_scenario(data: Dict[str, Any], where: str = "<scenario>", base_dir: Pa
         p.add("description", f"must be a string, got {description!r}")
 
     sim = data.get("simulation")
-    start = stop = step = interval = settle = None
+    start = stop = step = interval = settle = angle_limit = None
     if not isinstance(sim, dict):
         p.add("simulation", "missing (required table with stop_time and step_size)"
               if sim is None else f"must be a table, got {sim!r}")
@@ -241,7 +242,8 @@ def parse_scenario(data: Dict[str, Any], where: str = "<scenario>", base_dir: Pa
         step = _number(p, sim, "step_size", "simulation", required=True, positive=True)
         interval = _number(p, sim, "output_interval", "simulation", positive=True,
                            default=None)
-        settle = _number(p, sim, "settle_time", "simulation", nonnegative=True, default=10.0)
+        settle = _number(p, sim, "settle_time", "simulation", nonnegative=True, default=None)
+        angle_limit = _number(p, sim, "angle_limit", "simulation", positive=True, default=None)
         if start is not None and stop is not None and not stop > start:
             p.add("simulation.stop_time", f"must be greater than start_time ({start!r}), got {stop!r}")
         elif start is not None and stop is not None and step is not None:
@@ -251,6 +253,8 @@ def parse_scenario(data: Dict[str, Any], where: str = "<scenario>", base_dir: Pa
             elif abs(n - round(n)) > 1e-6 * max(1.0, n):
                 p.add("simulation.step_size", f"{step!r} does not divide stop_time - start_time "
                                               f"({stop - start!r}) into whole steps")
+            if settle is None and "settle_time" not in sim:
+                settle = min(10.0, 0.5 * (stop - start))  # 10 s, or half of a shorter run
             if settle is not None and settle >= stop - start:
                 p.add("simulation.settle_time", f"must be shorter than the run ({stop - start!r} s), "
                                                 f"got {settle!r}")
@@ -304,7 +308,8 @@ def parse_scenario(data: Dict[str, Any], where: str = "<scenario>", base_dir: Pa
     return Scenario(name=name, source=None, start_time=start, stop_time=stop, step_size=step,
                     output_interval=interval, settle_time=settle, references=references,
                     disturbances=disturbances, plant=overrides["plant"],
-                    controller=overrides["controller"], description=description, data=data)
+                    controller=overrides["controller"], description=description,
+                    angle_limit=angle_limit, data=data)
 
 
 def load_scenario(path) -> Scenario:

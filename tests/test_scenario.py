@@ -1,0 +1,126 @@
+"""Scenario parsing and validation: every problem reported with its key path."""
+
+import copy
+import tomllib
+
+import pytest
+
+from heli_cosim.errors import ScenarioError
+from heli_cosim.scenario import check_overrides, load_scenario, parse_scenario
+from heli_cosim.signals import Sine, SmoothStep, Table
+
+from conftest import SCENARIOS
+
+BASE = {"simulation": {"stop_time": 2.0, "step_size": 0.001}}
+
+
+def test_paper_scenarios_load():
+    s1 = load_scenario(SCENARIOS / "paper_case1.toml")
+    s2 = load_scenario(SCENARIOS / "paper_case2.toml")
+    assert s1.n_steps == 40000 and s1.record_every == 10 and s1.settle_time == 10.0
+    assert s1.controller["use_observer"] is True and s2.controller["use_observer"] is False
+    assert isinstance(s1.references["phi"], Sine)
+    assert len(s1.disturbances["yaw"].terms) == 2
+    data1, data2 = (tomllib.loads(p.read_text()) for p in (s1.source, s2.source))
+    data2["controller"]["use_observer"] = True
+    data1.pop("name"), data2.pop("name"), data1.pop("description"), data2.pop("description")
+    assert data1 == data2  # case 2 differs from case 1 only by the observer
+
+
+def test_defaults():
+    s = parse_scenario(copy.deepcopy(BASE))
+    assert s.output_interval == 0.01 and s.start_time == 0.0
+    assert s.disturbances["pitch"].evaluate([1.0])[0][0] == 0.0
+
+
+def with_(path, value):
+    data = copy.deepcopy(BASE)
+    node = data
+    keys = path.split(".")
+    for k in keys[:-1]:
+        node = node.setdefault(k, {})
+    if value is DELETE:
+        node.pop(keys[-1])
+    else:
+        node[keys[-1]] = value
+    return data
+
+
+DELETE = object()
+
+
+@pytest.mark.parametrize("path,value,expect", [
+    ("simulation.step_size", 0.0, "simulation.step_size: must be > 0"),
+    ("simulation.step_size", -1e-3, "simulation.step_size: must be > 0"),
+    ("simulation.step_size", "fast", "simulation.step_size: must be a number"),
+    ("simulation.stop_time", DELETE, "simulation.stop_time: missing"),
+    ("simulation.stop_time", -1.0, "simulation.stop_time: must be greater than start_time"),
+    ("simulation.stop_time", float("inf"), "simulation.stop_time: must be finite"),
+    ("simulation.stop_time", 1e300, "absurd"),
+    ("simulation.output_interval", 0.0015, "simulation.output_interval: must be a whole multiple"),
+    ("simulation.step_size", 0.0007, "does not divide"),
+    ("simulation.settle_time", 5.0, "simulation.settle_time: must be shorter than the run"),
+    ("simulation.speed", 1, "simulation.speed: unknown key"),
+    ("colour", "red", "colour: unknown key"),
+    ("reference.theta", {"kind": "square"}, "reference.theta.kind: must be one of"),
+    ("reference.theta", {"kind": "none"}, "reference.theta.kind: must be one of"),
+    ("reference.theta", {"kind": "sine", "amplitude": 1.0}, "reference.theta.omega: missing"),
+    ("reference.theta", {"kind": "sine", "amplitude": True, "omega": 1.0}, "reference.theta.amplitude: must be a number"),
+    ("reference.phi", {"kind": "step", "final": 1.0, "time": 1.0, "rise_time": 0.0}, "reference.phi.rise_time: must be > 0"),
+    ("reference.phi", {"kind": "table", "file": "missing.csv"}, "reference.phi.file: table file"),
+    ("disturbance.yaw", {"kind": "sine", "terms": [{"amplitude": 1.0}]}, "disturbance.yaw.terms[0].omega: missing"),
+    ("disturbance.roll", {"kind": "none"}, "disturbance.roll: unknown key"),
+    ("plant.Ma", [1, 2], "plant.Ma: must be a single value"),
+    ("name", "../x", "name: must be a non-empty string"),
+], ids=lambda v: v if isinstance(v, str) else None)
+def test_each_problem_names_its_key(path, value, expect):
+    with pytest.raises(ScenarioError) as info:
+        parse_scenario(with_(path, value), where="case.toml")
+    assert len(info.value.problems) == 1, info.value.problems
+    assert info.value.problems[0].startswith("case.toml: ")
+    assert expect in info.value.problems[0]
+
+
+def test_all_problems_at_once():
+    data = {"simulation": {"stop_time": "x", "step_size": -1}, "reference": {"theta": {"kind": "?"}},
+            "bogus": 1}
+    with pytest.raises(ScenarioError) as info:
+        parse_scenario(data, where="f.toml")
+    assert len(info.value.problems) == 4
+
+
+def test_invalid_toml_and_missing_file(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[simulation\nstop_time = 1")
+    with pytest.raises(ScenarioError, match="invalid TOML"):
+        load_scenario(bad)
+    with pytest.raises(ScenarioError, match="no such scenario file"):
+        load_scenario(tmp_path / "nope.toml")
+
+
+def test_table_and_step_signals(tmp_path):
+    (tmp_path / "ref.csv").write_text("time,value\n0,0\n1,0.1\n2,0.1\n")
+    (tmp_path / "s.toml").write_text(
+        '[simulation]\nstop_time = 2.0\nstep_size = 0.001\n'
+        '[reference.theta]\nkind = "table"\nfile = "ref.csv"\n'
+        '[reference.phi]\nkind = "step"\nfinal = 0.5\ntime = 0.5\nrise_time = 1.0\n')
+    s = load_scenario(tmp_path / "s.toml")
+    assert isinstance(s.references["theta"], Table) and isinstance(s.references["phi"], SmoothStep)
+    (tmp_path / "ref.csv").write_text("time,value\n0,0\n0,0.1\n")
+    with pytest.raises(ScenarioError, match="strictly increasing"):
+        load_scenario(tmp_path / "s.toml")
+
+
+def test_overrides_checked_against_model_descriptions(controller_file, plant_file):
+    data = copy.deepcopy(BASE)
+    data["plant"] = {"Ma": 1.2, "Jp": -0.1, "mass": 3.0}
+    data["controller"] = {"nn_nodes": 0, "use_nn": 1, "gamma": float("nan"), "k1_pitch": 20}
+    s = parse_scenario(data, where="o.toml")
+    s.source = "o.toml"
+    with pytest.raises(ScenarioError) as info:
+        check_overrides(s, {"plant": plant_file, "controller": controller_file})
+    problems = info.value.problems
+    assert len(problems) == 5, problems
+    text = "\n".join(problems)
+    for key in ("plant.Jp", "plant.mass", "controller.nn_nodes", "controller.use_nn", "controller.gamma"):
+        assert f"o.toml: {key}:" in text
