@@ -137,6 +137,36 @@ class HeliController(Fmi2Slave):
                                        variability=Fmi2Variability.fixed,
                                        description="Seed of the RBF centre draw (numpy PCG64)"))
 
+    # -- fast Real access ----------------------------------------------------
+    # pythonfmu's get_real/set_real dispatch every value through a lambda and an
+    # isinstance check; on a 1 kHz loop that costs more than the control law.
+    # These do the same lookups (same errors for unknown or non-Real references)
+    # straight on the instance dictionary.
+    def _real_names(self):
+        names = self.__dict__.get("_real_by_vr")
+        if names is None:
+            names = {vr: v.name for vr, v in self.vars.items() if isinstance(v, Real)}
+            self._real_by_vr = names
+        return names
+
+    def set_real(self, vrs, values):
+        names = self._real_names()
+        d = self.__dict__
+        for vr, value in zip(vrs, values):
+            name = names.get(vr)
+            if name is None:
+                raise TypeError(f"Variable with valueReference={vr} is not of type Real!")
+            d[name] = value
+
+    def get_real(self, vrs):
+        names = self._real_names()
+        d = self.__dict__
+        try:
+            return [float(d[names[vr]]) for vr in vrs]
+        except KeyError:
+            bad = next(vr for vr in vrs if vr not in names)
+            raise TypeError(f"Variable with valueReference={bad} is not of type Real!") from None
+
     # -- modelDescription: units, bounds ------------------------------------
     def to_xml(self, model_options=dict()) -> Element:
         root = super().to_xml(model_options)

@@ -206,6 +206,9 @@ class LawOutput(NamedTuple):
     nn_yaw: float
 
 
+_new_output = tuple.__new__  # builds a LawOutput without NamedTuple's Python-level __new__
+
+
 class AdaptiveNNLaw:
     """The discrete-time controller.  Call :meth:`step` once per sample.
 
@@ -222,66 +225,101 @@ class AdaptiveNNLaw:
             raise ValueError("; ".join(problems))
         self.params = params
         self.centres = rbf_centres(params.nn_nodes, params.nn_seed)
-        self._centres_sq = np.einsum("ij,ij->i", self.centres, self.centres)
-        self._inv_b2 = 1.0 / (params.nn_width * params.nn_width)
         p = params
-        self._scale = np.array([1 / p.nn_scale_angle] * 2 + [1 / p.nn_scale_rate] * 2
-                               + [1 / p.nn_scale_angle] * 2 + [1 / p.nn_scale_rate] * 2
-                               + [1 / p.nn_scale_u] * 2)
-        self._x = np.zeros(NN_INPUTS)
+        scale = np.array([1 / p.nn_scale_angle] * 2 + [1 / p.nn_scale_rate] * 2
+                         + [1 / p.nn_scale_angle] * 2 + [1 / p.nn_scale_rate] * 2
+                         + [1 / p.nn_scale_u] * 2)
+        inv_b2 = 1.0 / (p.nn_width * p.nn_width)
+        # -|s*X - c|^2 / b^2 = sum_i (2 c_i s_i X_i - s_i^2 X_i^2) / b^2 - |c|^2 / b^2, so the
+        # exponent of every node is one matrix-vector product with [X, X^2, 1]: one numpy
+        # call instead of five on the controller's hot path.
+        self._basis_matrix = np.hstack([
+            2.0 * inv_b2 * self.centres * scale,
+            np.tile(-inv_b2 * scale * scale, (p.nn_nodes, 1)),
+            -inv_b2 * np.einsum("ij,ij->i", self.centres, self.centres)[:, None],
+        ])
+        # Work buffers of the hot path (numpy calls with out= allocate nothing).
+        self._hvec = np.empty(p.nn_nodes)
+        self._hcol = self._hvec[:, None]
+        self._coef = np.empty(2)
+        self._outer = np.empty((p.nn_nodes, 2))
+        m = p.nominal
+        # The parameters are read once: the hot path unpacks this tuple instead of
+        # ~40 attribute lookups.  Build a new law to change a parameter.
+        self._constants = (p.k1_pitch, p.k1_yaw, p.k2_pitch, p.k2_yaw, p.gamma, p.F_pitch, p.F_yaw,
+                           p.Gamma_w, p.Gamma_w * p.sigma_1, p.S_max, bool(p.use_nn),
+                           bool(p.use_observer), m.Jp, m.Jy, m.Ma * m.la * m.la, m.Ma * m.g * m.la,
+                           m.Dp, m.Dy, m.Kpp, m.Kpy, m.Kyp, m.Kyy)
         self.reset()
 
     def reset(self) -> None:
         """Return to the initial state: zero weights, observer unset, u = 0."""
-        self.weights = np.zeros((self.params.nn_nodes, 2))  # W_hat, q x 2
+        self.weights = np.zeros((self.params.nn_nodes, 2))
         self.z3 = [0.0, 0.0]  # observer state [rad/s]
         self.u_prev = [0.0, 0.0]  # u of the previous sample [V]
         self.steps = 0  # samples taken
 
-    def basis(self, x: np.ndarray) -> np.ndarray:
-        """Gaussian basis vector H(X) of (13) for the raw (unscaled) input X."""
-        xs = x * self._scale
-        d2 = self._centres_sq - 2.0 * (self.centres @ xs) + xs @ xs
-        return np.exp(-d2 * self._inv_b2)
+    # W_hat (q x 2) is held as scale * _v: the sigma-modification's decay of
+    # every weight then costs one float multiplication per step, not an array op.
+    @property
+    def weights(self) -> np.ndarray:
+        """The NN weight estimate W_hat, shape (nn_nodes, 2) (a copy)."""
+        return self._scale * self._v
+
+    @weights.setter
+    def weights(self, value) -> None:
+        self._v = np.array(value, dtype=float)
+        self._scale = 1.0
+
+    def basis(self, x) -> np.ndarray:
+        """Gaussian basis vector H(X) of (13) for the raw (unscaled) input X (10 values)."""
+        x = [float(v) for v in x]
+        return np.exp(self._basis_matrix @ np.array(x + [v * v for v in x] + [1.0]))
 
     def step(self, theta, phi, theta_dot, phi_dot,
              theta_ref, phi_ref, theta_ref_dot, phi_ref_dot,
              theta_ref_ddot, phi_ref_ddot, h: float) -> LawOutput:
         """Compute the control for this sample and advance the state by ``h`` [s]."""
-        p = self.params
-        m = p.nominal
+        (k1p, k1y, k2p, k2y, gamma, f_p, f_y, gamma_w, decay_rate, s_max, use_nn, use_obs,
+         jp0, jy0, mal2, mgl, dp, dy, kpp, kpy, kyp, kyy) = self._constants
         if self.steps == 0:
             self.z3 = [theta_dot, phi_dot]
 
-        k1p, k1y, k2p, k2y = p.k1_pitch, p.k1_yaw, p.k2_pitch, p.k2_yaw
         z1p, z1y = theta - theta_ref, phi - phi_ref
         z2p = theta_dot - (-k1p * z1p + theta_ref_dot)
         z2y = phi_dot - (-k1y * z1y + phi_ref_dot)
         adot_p = -k1p * (theta_dot - theta_ref_dot) + theta_ref_ddot
         adot_y = -k1y * (phi_dot - phi_ref_dot) + phi_ref_ddot
 
-        q1, q2 = nominal_q(m, theta, theta_dot, phi_dot)
-        (p11, p12), (p21, p22) = nominal_p(m, theta)
+        # Q (6) and P (7), inlined with one sin/cos on the hot path; nominal_q and
+        # nominal_p state the same equations for readers and tests.
+        sn, cs = math.sin(theta), math.cos(theta)
+        jp = jp0 + mal2
+        jy = jy0 + mal2 * cs * cs
+        q1 = (-mgl * cs - dp * theta_dot - mal2 * phi_dot * phi_dot * sn * cs) / jp
+        q2 = (-dy * phi_dot + 2.0 * mal2 * phi_dot * theta_dot * sn * cs) / jy
+        p11, p12, p21, p22 = kpp / jp, kpy / jp, kyp / jy, kyy / jy
         # M = P P^T + gamma I (symmetric 2 x 2)
-        m11 = p11 * p11 + p12 * p12 + p.gamma
+        m11 = p11 * p11 + p12 * p12 + gamma
         m12 = p11 * p21 + p12 * p22
-        m22 = p21 * p21 + p22 * p22 + p.gamma
+        m22 = p21 * p21 + p22 * p22 + gamma
         det = m11 * m22 - m12 * m12
 
-        if p.use_nn:
-            x = self._x
-            x[0], x[1], x[2], x[3] = theta, phi, theta_dot, phi_dot
-            x[4], x[5], x[6], x[7] = theta_ref, phi_ref, theta_ref_dot, phi_ref_dot
-            x[8], x[9] = self.u_prev
-            hvec = self.basis(x)
-            j1, j2 = (hvec @ self.weights).tolist()  # W^T H
-            nn_p, nn_y = j1 / p.F_pitch, j2 / p.F_yaw
+        if use_nn:
+            u1p, u2p = self.u_prev
+            x = [theta, phi, theta_dot, phi_dot, theta_ref, phi_ref, theta_ref_dot, phi_ref_dot, u1p, u2p]
+            hvec = np.exp(np.dot(self._basis_matrix, np.array(x + [v * v for v in x] + [1.0])),
+                          out=self._hvec)
+            j1, j2 = np.dot(hvec, self._v).tolist()  # W^T H / scale
+            w_scale = self._scale
+            nn_p, nn_y = w_scale * j1 / f_p, w_scale * j2 / f_y
         else:
             nn_p = nn_y = 0.0
 
-        if p.use_observer:
-            xi_p = p.F_pitch * (theta_dot - self.z3[0])
-            xi_y = p.F_yaw * (phi_dot - self.z3[1])
+        if use_obs:
+            z3 = self.z3
+            xi_p = f_p * (theta_dot - z3[0])
+            xi_y = f_y * (phi_dot - z3[1])
         else:
             xi_p = xi_y = 0.0
 
@@ -293,34 +331,45 @@ class AdaptiveNNLaw:
         u2 = p12 * v1 + p22 * v2
 
         # Advance the adaptive states over [t_n, t_n + h] (explicit Euler).
-        if p.use_nn:
-            decay = 1.0 - h * p.Gamma_w * p.sigma_1
-            self.weights *= decay
-            g = h * p.Gamma_w
-            self.weights += np.outer(hvec, (g * z2p / p.F_pitch, g * z2y / p.F_yaw))
-        if p.use_observer:
+        if use_nn:
+            # W <- (1 - h Gamma_w sigma_1) W + h Gamma_w H (F^-1 z2)^T
+            w_scale *= 1.0 - h * decay_rate
+            if not w_scale > 1e-150:  # renormalise (also for a step so long that decay <= 0)
+                self._v *= w_scale
+                w_scale = 1.0
+            g = h * gamma_w / w_scale
+            c = self._coef
+            c[0] = g * z2p / f_p
+            c[1] = g * z2y / f_y
+            np.multiply(self._hcol, c, out=self._outer)  # H (F^-1 z2)^T, no allocation
+            np.add(self._v, self._outer, out=self._v)
+            self._scale = w_scale
+        if use_obs:
             # z3_dot = Q + M v + F^-1 W^T H + Xi   (19)
-            self.z3[0] += h * (q1 + m11 * v1 + m12 * v2 + nn_p + xi_p)
-            self.z3[1] += h * (q2 + m12 * v1 + m22 * v2 + nn_y + xi_y)
+            z3[0] += h * (q1 + m11 * v1 + m12 * v2 + nn_p + xi_p)
+            z3[1] += h * (q2 + m12 * v1 + m22 * v2 + nn_y + xi_y)
         self.u_prev = [u1, u2]
         self.steps += 1
 
-        s = p.S_max
-        return LawOutput(saturate(u1, s), saturate(u2, s), u1, u2, z1p, z1y,
-                         xi_p, xi_y, nn_p, nn_y)
+        s = s_max
+        return _new_output(LawOutput, (saturate(u1, s), saturate(u2, s), u1, u2, z1p, z1y,
+                                       xi_p, xi_y, nn_p, nn_y))
 
     # State capture, for FMU state get/set and serialisation (JSON-friendly).
     def get_state(self) -> dict:
         """Everything the law's future depends on, as plain Python values."""
-        return {"weights": self.weights.tolist(), "z3": list(self.z3),
+        # The weights' scale factor is stored as is, so a restored law continues bit
+        # for bit; W_hat = weight_scale * weights.
+        return {"weights": self._v.tolist(), "weight_scale": self._scale, "z3": list(self.z3),
                 "u_prev": list(self.u_prev), "steps": self.steps}
 
     def set_state(self, state: dict) -> None:
         """Restore a state produced by :meth:`get_state`."""
         weights = np.array(state["weights"], dtype=float)
-        if weights.shape != self.weights.shape:
-            raise ValueError(f"state has {weights.shape} weights, law has {self.weights.shape}")
-        self.weights = weights
+        if weights.shape != self._v.shape:
+            raise ValueError(f"state has {weights.shape} weights, law has {self._v.shape}")
+        self._v = weights
+        self._scale = float(state.get("weight_scale", 1.0))
         self.z3 = [float(v) for v in state["z3"]]
         self.u_prev = [float(v) for v in state["u_prev"]]
         self.steps = int(state["steps"])

@@ -1,0 +1,122 @@
+"""Core speed figures, printed (never asserted):
+
+1. one controller step through fmpy (set 10 inputs, doStep, get 10 outputs)
+   against the same calls on a do-nothing pythonfmu FMU with the same
+   interface, measured side by side in this process: ratio of medians;
+2. one plant step through fmpy (set 4 inputs, doStep 1 ms, get 4 outputs);
+3. the 40 s paper case 2 run end to end through the master (recording every
+   10 ms): wall time and real-time factor, median of several runs.
+
+    python bench/bench_core.py [--steps 20000] [--runs 5]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from ctypes import c_double, c_uint
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from heli_cosim.build import build_all  # noqa: E402
+from heli_cosim.fmu import FmuFile  # noqa: E402
+from heli_cosim.master import CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, Master  # noqa: E402
+from heli_cosim.scenario import load_scenario  # noqa: E402
+
+
+def build_floor(dest: Path) -> Path:
+    src = ROOT / "bench" / "floor_fmu" / "heli_floor_fmu.py"
+    subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", str(src), "-d", str(dest),
+                    str(ROOT / "fmu_src" / "controller" / "heli_controller_fmu.py"),
+                    str(ROOT / "fmu_src" / "controller" / "heli_nn_law.py")],
+                   check=True, capture_output=True,
+                   env=dict(os.environ, PYTHONPATH=str(ROOT / "fmu_src" / "controller")))
+    return dest / "HeliFloor.fmu"
+
+
+def step_latencies(file: FmuFile, steps: int, in_names, out_names, inputs: np.ndarray):
+    """Per-step wall time [s] of set inputs + doStep + get outputs through fmpy."""
+    inst = file.instantiate("bench")
+    inst.call("setupExperiment", startTime=0.0)
+    inst.call("enterInitializationMode")
+    inst.call("exitInitializationMode")
+    f, c = inst.fmu, inst.fmu.component
+    vr_in = (c_uint * len(in_names))(*file.vr(in_names))
+    vr_out = (c_uint * len(out_names))(*file.vr(out_names))
+    buf_in = (c_double * len(in_names))()
+    buf_out = (c_double * len(out_names))()
+    n_in, n_out = len(in_names), len(out_names)
+    out = np.empty(steps)
+    clock = time.perf_counter
+    for k in range(steps):
+        buf_in[:] = inputs[k % len(inputs)]
+        t0 = clock()
+        f.fmi2SetReal(c, vr_in, n_in, buf_in)
+        f.fmi2DoStep(c, k * 1e-3, 1e-3, 1)
+        f.fmi2GetReal(c, vr_out, n_out, buf_out)
+        out[k] = clock() - t0
+    inst.free()
+    return out
+
+
+def fmt_us(x):
+    return f"{x * 1e6:.1f} us"
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--steps", type=int, default=20000)
+    ap.add_argument("--runs", type=int, default=5)
+    args = ap.parse_args(argv)
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        paths = build_all(Path(tmp))
+        floor_path = build_floor(Path(tmp))
+        rng = np.random.default_rng(0)
+        ctrl_inputs = rng.normal(0, 0.2, (1000, 10))
+        with FmuFile(paths["HeliController"]) as cf, FmuFile(floor_path) as ff, FmuFile(paths["HeliPlant"]) as pf:
+            # Interleave controller and floor blocks so both see the same machine load.
+            ctrl, floor = [], []
+            block = max(1, args.steps // 4)
+            for _ in range(4):
+                floor.append(step_latencies(ff, block, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, ctrl_inputs))
+                ctrl.append(step_latencies(cf, block, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, ctrl_inputs))
+            ctrl, floor = np.concatenate(ctrl), np.concatenate(floor)
+            plant = step_latencies(pf, args.steps, ["Vp", "Vy", "d_pitch", "d_yaw"],
+                                   ["theta", "phi", "theta_dot", "phi_dot"], rng.normal(5, 1, (1000, 4)))
+            rows.append(("controller step (set 10, doStep, get 10)", fmt_us(np.median(ctrl)),
+                         fmt_us(np.percentile(ctrl, 99))))
+            rows.append(("do-nothing pythonfmu floor, same calls", fmt_us(np.median(floor)),
+                         fmt_us(np.percentile(floor, 99))))
+            rows.append(("ratio controller / floor (medians)", f"{np.median(ctrl) / np.median(floor):.2f}", ""))
+            rows.append(("plant step, 1 ms (set 4, doStep, get 4)", fmt_us(np.median(plant)),
+                         fmt_us(np.percentile(plant, 99))))
+            scenario = load_scenario(ROOT / "scenarios" / "paper_case2.toml")
+            walls = []
+            with Master(cf, pf) as master:
+                for _ in range(args.runs):
+                    r = master.run(scenario)
+                    assert r.complete, r.error
+                    walls.append(r.wall_time)
+            wall = statistics.median(walls)
+            rows.append((f"paper case 2, 40 s at 1 kHz, median of {args.runs} runs", f"{wall:.3f} s wall",
+                         f"x{40.0 / wall:.1f} real time"))
+    print(f"# heli-cosim core benchmark ({platform.processor() or platform.machine()}, "
+          f"Python {platform.python_version()})\n")
+    print("| figure | median | p99 / note |\n|---|---|---|")
+    for r in rows:
+        print(f"| {r[0]} | {r[1]} | {r[2]} |")
+
+
+if __name__ == "__main__":
+    main()
