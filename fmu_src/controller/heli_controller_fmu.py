@@ -42,8 +42,8 @@ OUTPUTS = (
     ("nn_yaw", "rad/s2", "NN compensation term F^-1 W_hat^T H, yaw"),
 )
 
-# name, unit, description, min (exclusive lower bounds are given as a tiny
-# positive number), max
+# name, unit, description, min, max.  FMI min is inclusive: "must be > 0" is
+# declared as min = 1e-12 (the law itself rejects 0 exactly).
 REAL_PARAMETERS = (
     ("k1_pitch", "1/s", "Virtual-control gain k1 (pitch), eq. (29)", 1e-12, None),
     ("k1_yaw", "1/s", "Virtual-control gain k1 (yaw), eq. (29)", 1e-12, None),
@@ -61,10 +61,10 @@ REAL_PARAMETERS = (
     ("nn_scale_u", "V", "NN input scaling of the previous control u", 1e-12, None),
     ("Jp_nom", "kg.m2", "Nominal pitch moment of inertia J_p", 1e-12, None),
     ("Jy_nom", "kg.m2", "Nominal yaw moment of inertia J_y", 1e-12, None),
-    ("Ma_nom", "kg", "Nominal body mass M_a", 1e-12, None),
-    ("Dp_nom", "N.m.s/rad", "Nominal pitch viscous friction D_p", None, None),
-    ("Dy_nom", "N.m.s/rad", "Nominal yaw viscous friction D_y", None, None),
-    ("la_nom", "m", "Nominal centre-of-mass distance l_a", 1e-12, None),
+    ("Ma_nom", "kg", "Nominal body mass M_a", 0.0, None),
+    ("Dp_nom", "N.m.s/rad", "Nominal pitch viscous friction D_p", 0.0, None),
+    ("Dy_nom", "N.m.s/rad", "Nominal yaw viscous friction D_y", 0.0, None),
+    ("la_nom", "m", "Nominal centre-of-mass distance l_a", 0.0, None),
     ("Kpp_nom", "N.m/V", "Nominal thrust torque constant K_pp", None, None),
     ("Kpy_nom", "N.m/V", "Nominal thrust torque constant K_py", None, None),
     ("Kyp_nom", "N.m/V", "Nominal thrust torque constant K_yp", None, None),

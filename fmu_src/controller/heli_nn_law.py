@@ -184,10 +184,14 @@ class LawParameters:
             value = getattr(self.nominal, f.name)
             if not (isinstance(value, (int, float)) and math.isfinite(value)):
                 out.append(f"{f.name}_nom must be a finite number, got {value!r}")
-        for name in ("Jp", "Jy", "Ma", "la", "g"):
+        for name in ("Jp", "Jy", "g"):
             value = getattr(self.nominal, name)
             if isinstance(value, (int, float)) and math.isfinite(value) and value <= 0:
                 out.append(f"{name}_nom must be > 0, got {value!r}")
+        for name in ("Ma", "la", "Dp", "Dy"):
+            value = getattr(self.nominal, name)
+            if isinstance(value, (int, float)) and math.isfinite(value) and value < 0:
+                out.append(f"{name}_nom must be >= 0, got {value!r}")
         return out
 
 
