@@ -3,6 +3,8 @@
 * ``HeliPlant.fmu``: a C source FMU (sources plus the FMI 2.0 headers that
   fmpy ships), compiled for this platform with ``fmpy.build``.  It keeps its
   sources, so any platform can recompile it.
+* ``HeliSignals.fmu``: the same kind of C FMU, producing references and
+  disturbances, so that an exported SSP system is self-contained.
 * ``HeliController.fmu``: built by pythonfmu from the adapter
   ``heli_controller_fmu.py`` and the law ``heli_nn_law.py``, with a
   ``requirements.txt`` resource.  pythonfmu runs in a child process so that
@@ -25,16 +27,17 @@ from typing import Dict
 
 from .errors import BuildError
 
-__all__ = ["SOURCE_ROOT", "DEFAULT_BUILD_DIR", "build_all", "build_plant", "build_controller",
+__all__ = ["SOURCE_ROOT", "DEFAULT_BUILD_DIR", "build_all", "build_plant", "build_controller", "build_signals",
            "ensure_built", "FMU_NAMES"]
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 SOURCE_ROOT = REPO_ROOT / "fmu_src"
 DEFAULT_BUILD_DIR = REPO_ROOT / "build"
-FMU_NAMES = ("HeliPlant", "HeliController")
+FMU_NAMES = ("HeliPlant", "HeliController", "HeliSignals")
 
 _PLANT_DIR = SOURCE_ROOT / "plant"
 _CONTROLLER_DIR = SOURCE_ROOT / "controller"
+_GLUE = SOURCE_ROOT / "c_common" / "fmi2_glue.c"
 _FMI2_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
 
 
@@ -54,8 +57,9 @@ def _zip_dir(folder: Path, target: Path) -> None:
     os.replace(tmp, target)
 
 
-def build_plant(build_dir: Path = DEFAULT_BUILD_DIR, quiet: bool = True) -> Path:
-    """Build ``HeliPlant.fmu`` into ``build_dir``; returns its path."""
+def _build_c_fmu(name: str, source_dir: Path, model_description: str, build_dir: Path, quiet: bool) -> Path:
+    """Assemble a C source FMU (sources, shared glue, FMI headers, modelDescription),
+    compile it for this platform with fmpy.build and zip it into build_dir."""
     import fmpy
     from fmpy.build import build_platform_binary
 
@@ -63,12 +67,12 @@ def build_plant(build_dir: Path = DEFAULT_BUILD_DIR, quiet: bool = True) -> Path
     build_dir = Path(build_dir).resolve()
     build_dir.mkdir(parents=True, exist_ok=True)
     header_dir = Path(fmpy.__file__).parent / "c-code"
-    with tempfile.TemporaryDirectory(prefix="heliplant_") as tmp:
+    with tempfile.TemporaryDirectory(prefix=f"{name.lower()}_") as tmp:
         unzip = Path(tmp) / "fmu"
         sources = unzip / "sources"
         sources.mkdir(parents=True)
-        shutil.copy2(_PLANT_DIR / "modelDescription.xml", unzip / "modelDescription.xml")
-        for src in sorted((_PLANT_DIR / "sources").iterdir()):
+        (unzip / "modelDescription.xml").write_text(model_description, encoding="utf-8")
+        for src in sorted(source_dir.iterdir()) + [_GLUE]:
             if src.suffix in (".c", ".h"):
                 shutil.copy2(src, sources / src.name)
         for header in _FMI2_HEADERS:
@@ -77,18 +81,31 @@ def build_plant(build_dir: Path = DEFAULT_BUILD_DIR, quiet: bool = True) -> Path
         cmake_build.mkdir()
         out = subprocess.DEVNULL if quiet else None
         # fmpy.build runs cmake through check_call; silence it by redirecting
-        # this process's stdout for the duration when quiet.
+        # this process's output descriptors for the duration when quiet.
         try:
             with _redirect_fd(1, out), _redirect_fd(2, out):
                 build_platform_binary(unzip, cmake_build,
                                       cmake_options={"CMAKE_SHARED_LINKER_FLAGS:STRING": "-lm",
                                                      "CMAKE_C_FLAGS:STRING": "-O2 -Wall"})
         except (subprocess.CalledProcessError, OSError) as exc:
-            raise BuildError(f"compiling HeliPlant failed ({exc}); rerun 'heli-cosim build "
+            raise BuildError(f"compiling {name} failed ({exc}); rerun 'heli-cosim build "
                              "--verbose' to see the compiler output") from exc
-        target = build_dir / "HeliPlant.fmu"
+        target = build_dir / f"{name}.fmu"
         _zip_dir(unzip, target)
     return target
+
+
+def build_plant(build_dir: Path = DEFAULT_BUILD_DIR, quiet: bool = True) -> Path:
+    """Build ``HeliPlant.fmu`` into ``build_dir``; returns its path."""
+    md = (_PLANT_DIR / "modelDescription.xml").read_text(encoding="utf-8")
+    return _build_c_fmu("HeliPlant", _PLANT_DIR / "sources", md, build_dir, quiet)
+
+
+def build_signals(build_dir: Path = DEFAULT_BUILD_DIR, quiet: bool = True) -> Path:
+    """Build ``HeliSignals.fmu`` (reference / disturbance sources) into ``build_dir``."""
+    from .signal_source import model_description
+    return _build_c_fmu("HeliSignals", SOURCE_ROOT / "signals" / "sources", model_description(),
+                        build_dir, quiet)
 
 
 class _redirect_fd:
@@ -140,8 +157,9 @@ def build_controller(build_dir: Path = DEFAULT_BUILD_DIR, quiet: bool = True) ->
 
 
 def build_all(build_dir: Path = DEFAULT_BUILD_DIR, quiet: bool = True) -> Dict[str, Path]:
-    """Build both FMUs; returns ``{"HeliPlant": path, "HeliController": path}``."""
-    return {"HeliPlant": build_plant(build_dir, quiet), "HeliController": build_controller(build_dir, quiet)}
+    """Build every FMU; returns ``{"HeliPlant": path, "HeliController": path, "HeliSignals": path}``."""
+    return {"HeliPlant": build_plant(build_dir, quiet), "HeliController": build_controller(build_dir, quiet),
+            "HeliSignals": build_signals(build_dir, quiet)}
 
 
 def _newest_source_mtime() -> float:

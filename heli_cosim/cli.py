@@ -134,6 +134,18 @@ def cmd_compare(args) -> int:
     return EXIT_OK
 
 
+def cmd_export_ssp(args) -> int:
+    from .build import ensure_built
+    from .scenario import load_scenario
+    from .ssp import export_ssp
+    scenario = load_scenario(args.scenario)
+    paths = ensure_built(Path(args.build_dir))
+    out = Path(args.out) if args.out else Path(args.build_dir) / f"{scenario.name}.ssp"
+    export_ssp(scenario, paths, out)
+    print(out)
+    return EXIT_OK
+
+
 def cmd_info(args) -> int:
     from .fmu import FmuFile
     with FmuFile(args.fmu) as f:
@@ -191,6 +203,15 @@ def create_parser() -> argparse.ArgumentParser:
     p.add_argument("run_b", help="second run folder")
     p.add_argument("--out", help="PNG file (default: next to RUN_A)")
     p.set_defaults(func=cmd_compare)
+
+    p = sub.add_parser("export-ssp", help="export a scenario as a self-contained SSP 1.0 package",
+                       description="Write an SSP 1.0 package (SystemStructure.ssd plus HeliController, "
+                                   "HeliPlant and HeliSignals FMUs) with the scenario's parameters as "
+                                   "parameter bindings, runnable by a third-party master such as libcosim.")
+    p.add_argument("scenario", help="scenario TOML file (closed-form signals only)")
+    p.add_argument("--out", help="output .ssp file (default: BUILD_DIR/<scenario name>.ssp)")
+    p.add_argument("--build-dir", default=str(DEFAULT_BUILD_DIR), help="where the FMUs are (default: %(default)s)")
+    p.set_defaults(func=cmd_export_ssp)
 
     p = sub.add_parser("info", help="print an FMU's interface with units",
                        description="Print the variables of an FMU: causality, type, start, unit, range.")

@@ -9,10 +9,12 @@ t_n = t_0 + n h (time from the step counter, never accumulated):
 2. the plant receives sat(u_n) and the disturbance d(t_n), holds them over
    [t_n, t_n + h] and ``doStep(t_n, h)`` integrates to x(t_{n+1}).
 
-Jacobi coupling (both FMUs fed the previous outputs) would add one
-communication step of delay to the loop; for a controller that is a
-measurable phase lag, so the controller-first order is the one a real
-digital controller has.
+Jacobi coupling (``simulation.coupling = "jacobi"``: both FMUs fed the
+outputs of the previous communication point, as a master that steps every
+FMU in parallel does, e.g. libcosim) adds one communication step of delay to
+the loop: the plant integrates [t_n, t_n + h] with u_{n-1}.  For a
+controller that is a phase lag, so controller-first Gauss-Seidel, the timing
+of a real digital controller, is the default.
 
 A recorded row at t_n pairs the plant state x(t_n) and the references with
 the control the controller computed from them; rows are taken every
@@ -168,6 +170,9 @@ class Master:
         signals = [scenario.references["theta"], scenario.references["phi"]]
         dist_signals = [scenario.disturbances["pitch"], scenario.disturbances["yaw"]]
         ref_order = [0, 3, 1, 4, 2, 5]  # [th, th', th'', ph, ph', ph''] -> FMU input order
+        jacobi = scenario.coupling == "jacobi"
+        u_next = (c_double * 2)()
+        u_dest = u_next if jacobi else u_view
         error = None
         limit = scenario.angle_limit
         n = 0
@@ -188,7 +193,7 @@ class Master:
                     c_step(cc, t, h, 1)
                     if n % every == 0:
                         c_get(cc, c_out_vr, 10, c_out)
-                        u_view[0], u_view[1] = c_out[0], c_out[1]
+                        u_dest[0], u_dest[1] = c_out[0], c_out[1]
                         r = buf[row]
                         r[0] = t
                         r[1:11] = c_in_np
@@ -198,12 +203,14 @@ class Master:
                         if limit is not None and (abs(r[1]) > limit or abs(r[2]) > limit):
                             raise _Diverged(t)
                     else:
-                        c_get(cc, c_u_vr, 2, u_view)
+                        c_get(cc, c_u_vr, 2, u_dest)
                     who = plant
                     p_in_np[2:] = dists[i]
                     p_set(pc, p_in_vr, 4, p_in)
                     p_step(pc, t, h, 1)
                     p_get(pc, p_out_vr, 4, x_view)
+                    if jacobi:  # u_n reaches the plant one step later
+                        u_view[0], u_view[1] = u_next[0], u_next[1]
                     n += 1
                 if progress is not None:
                     progress(n, n_steps)

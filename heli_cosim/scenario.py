@@ -25,7 +25,9 @@ __all__ = ["Scenario", "load_scenario", "parse_scenario", "check_overrides"]
 REFERENCE_AXES = ("theta", "phi")
 DISTURBANCE_AXES = ("pitch", "yaw")
 _TOP_KEYS = {"name", "description", "simulation", "reference", "disturbance", "plant", "controller"}
-_SIM_KEYS = {"start_time", "stop_time", "step_size", "output_interval", "settle_time", "angle_limit"}
+_SIM_KEYS = {"start_time", "stop_time", "step_size", "output_interval", "settle_time", "angle_limit",
+             "coupling"}
+COUPLINGS = ("gauss-seidel", "jacobi")
 _SIGNAL_KEYS = {
     "constant": ({"value"}, set()),
     "sine": (set(), {"amplitude", "omega", "phase", "offset", "terms"}),
@@ -53,6 +55,7 @@ class Scenario:
     controller: Dict[str, Any] = field(default_factory=dict)
     description: str = ""
     angle_limit: Optional[float] = None  # [rad]; |theta| or |phi| beyond it stops the run
+    coupling: str = "gauss-seidel"  # or "jacobi" (see heli_cosim.master)
     data: Dict[str, Any] = field(default_factory=dict)  # the file's content, for the summary
 
     @property
@@ -232,6 +235,7 @@ def parse_scenario(data: Dict[str, Any], where: str = "<scenario>", base_dir: Pa
 
     sim = data.get("simulation")
     start = stop = step = interval = settle = angle_limit = None
+    coupling = "gauss-seidel"
     if not isinstance(sim, dict):
         p.add("simulation", "missing (required table with stop_time and step_size)"
               if sim is None else f"must be a table, got {sim!r}")
@@ -244,6 +248,9 @@ def parse_scenario(data: Dict[str, Any], where: str = "<scenario>", base_dir: Pa
                            default=None)
         settle = _number(p, sim, "settle_time", "simulation", nonnegative=True, default=None)
         angle_limit = _number(p, sim, "angle_limit", "simulation", positive=True, default=None)
+        coupling = sim.get("coupling", "gauss-seidel")
+        if coupling not in COUPLINGS:
+            p.add("simulation.coupling", f"must be one of {', '.join(COUPLINGS)}, got {coupling!r}")
         if start is not None and stop is not None and not stop > start:
             p.add("simulation.stop_time", f"must be greater than start_time ({start!r}), got {stop!r}")
         elif start is not None and stop is not None and step is not None:
@@ -309,7 +316,7 @@ def parse_scenario(data: Dict[str, Any], where: str = "<scenario>", base_dir: Pa
                     output_interval=interval, settle_time=settle, references=references,
                     disturbances=disturbances, plant=overrides["plant"],
                     controller=overrides["controller"], description=description,
-                    angle_limit=angle_limit, data=data)
+                    angle_limit=angle_limit, coupling=coupling, data=data)
 
 
 def load_scenario(path) -> Scenario:

@@ -4,7 +4,7 @@
 #include <math.h>
 #include <stdio.h>
 
-#include "heli_plant.h"
+#include "model.h"
 
 const char *VARIABLE_NAMES[N_VARIABLES] = {
     "Vp", "Vy", "d_pitch", "d_yaw", "theta", "phi", "theta_dot", "phi_dot",
@@ -19,10 +19,19 @@ const double DEFAULT_VALUES[N_VARIABLES] = {
     24.0, 0.0, 0.0, 0.0, 0.0, 0.25e-3,
 };
 
+#define I CAUSALITY_INPUT
+#define O CAUSALITY_OUTPUT
+#define P CAUSALITY_PARAMETER
+const int VARIABLE_CAUSALITY[N_VARIABLES] = {I, I, I, I, O, O, O, O, P, P, P, P, P, P, P, P, P, P, P, P, P, P, P, P, P};
+#undef I
+#undef O
+#undef P
+const int VARIABLE_TYPE[N_VARIABLES] = {TYPE_REAL}; /* all Real (TYPE_REAL is 0) */
+
 int model_check_parameters(const ModelData *m, char *msg, size_t len) {
     int vr;
     const double *v = m->v;
-    for (vr = FIRST_PARAMETER; vr < N_VARIABLES; vr++) {
+    for (vr = VR_Jp; vr < N_VARIABLES; vr++) {
         if (!isfinite(v[vr])) {
             snprintf(msg, len, "parameter %s = %g is not finite", VARIABLE_NAMES[vr], v[vr]);
             return 0;

@@ -1,16 +1,18 @@
 /* HeliPlant: the contract of the 2-DOF helicopter plant FMU.
  *
- * Value references, the model data and the physics hooks.  The FMI glue in
- * fmi2_glue.c is generic over this header; heli_plant.c holds only the
- * equations of motion (1)-(2) and their integration.
+ * Value references, the model data and the physics hooks.  The FMI glue
+ * (fmu_src/c_common/fmi2_glue.c, copied next to this file by the build) is
+ * generic over this header; heli_plant.c holds only the equations of motion
+ * (1)-(2) and their integration.
  */
-#ifndef HELI_PLANT_H
-#define HELI_PLANT_H
+#ifndef MODEL_H
+#define MODEL_H
 
 #include <stddef.h>
 
-#define MODEL_IDENTIFIER HeliPlant
+#define MODEL_NAME "HeliPlant"
 #define MODEL_GUID "{6b2f3c1e-7d4a-4f0e-9a51-2d8c5e0b7a13}"
+#define MODEL_STATE_MAGIC 0x48504c54u /* "HPLT" */
 
 /* Value references: keep in the order of modelDescription.xml. */
 typedef enum {
@@ -42,14 +44,13 @@ typedef enum {
     N_VARIABLES
 } ValueReference;
 
-#define FIRST_INPUT VR_Vp
-#define LAST_INPUT VR_d_yaw
-#define FIRST_OUTPUT VR_theta
-#define LAST_OUTPUT VR_phi_dot
-#define FIRST_PARAMETER VR_Jp
+enum { CAUSALITY_INPUT, CAUSALITY_OUTPUT, CAUSALITY_PARAMETER };
+enum { TYPE_REAL, TYPE_INTEGER };
 
 extern const char *VARIABLE_NAMES[N_VARIABLES];
 extern const double DEFAULT_VALUES[N_VARIABLES];
+extern const int VARIABLE_CAUSALITY[N_VARIABLES];
+extern const int VARIABLE_TYPE[N_VARIABLES];
 
 /* Everything the future of an instance depends on; plain data, so that the
  * FMU state is a byte copy of it. */

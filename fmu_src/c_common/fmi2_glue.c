@@ -1,4 +1,5 @@
-/* FMI 2.0 Co-Simulation glue for the model described by heli_plant.h.
+/* FMI 2.0 Co-Simulation glue shared by the C FMUs; each FMU's model.h describes
+ * its variables and physics hooks (see fmu_src/plant/sources/model.h).
  *
  * Defensive: every call checks its instance pointer, its arguments and that
  * it is legal in the current state (the state machine of FMI 2.0, section
@@ -12,7 +13,7 @@
 #include <string.h>
 
 #include "fmi2Functions.h"
-#include "heli_plant.h"
+#include "model.h"
 
 typedef enum {
     MODE_INSTANTIATED = 1 << 0,
@@ -25,7 +26,7 @@ typedef enum {
 
 #define ANY_MODE (MODE_INSTANTIATED | MODE_INITIALIZATION | MODE_STEP_COMPLETE | MODE_STEP_FAILED \
                   | MODE_TERMINATED | MODE_ERROR)
-#define STATE_MAGIC 0x48504c54u /* "HPLT" */
+#define STATE_MAGIC MODEL_STATE_MAGIC
 #define STATE_VERSION 1u
 
 typedef struct {
@@ -120,13 +121,13 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     (void)visible;
     if (!functions || !functions->logger) return NULL;
     if (!instanceName || !instanceName[0]) {
-        functions->logger(functions->componentEnvironment, "HeliPlant", fmi2Error, "logStatusError",
+        functions->logger(functions->componentEnvironment, MODEL_NAME, fmi2Error, "logStatusError",
                           "fmi2Instantiate: missing instance name");
         return NULL;
     }
     if (fmuType != fmi2CoSimulation) {
         functions->logger(functions->componentEnvironment, instanceName, fmi2Error, "logStatusError",
-                          "fmi2Instantiate: HeliPlant supports Co-Simulation only");
+                          "fmi2Instantiate: " MODEL_NAME " supports Co-Simulation only");
         return NULL;
     }
     if (!fmuGUID || strcmp(fmuGUID, MODEL_GUID) != 0) {
@@ -212,72 +213,97 @@ fmi2Status fmi2Reset(fmi2Component c) {
 
 /* ---- Getting and setting values ----------------------------------------- */
 
-fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
+/* Shared by the typed getters: checks, then copies each value (all values are
+ * stored as doubles, Integers exactly). */
+static fmi2Status get_values(fmi2Component c, const char *fn, const fmi2ValueReference vr[], size_t nvr,
+                             int type, const void *out) {
     Instance *inst = (Instance *)c;
     size_t i;
-    if (!allowed(c, "fmi2GetReal", ANY_MODE & ~MODE_ERROR)) return fmi2Error;
+    if (!allowed(c, fn, ANY_MODE & ~MODE_ERROR)) return fmi2Error;
     if (nvr == 0) return fmi2OK;
-    if (null_arg(inst, "fmi2GetReal", vr, "vr") || null_arg(inst, "fmi2GetReal", value, "value"))
-        return fmi2Error;
-    /* Before the first step the outputs are calculated from the initial-value parameters. */
-    if (inst->data.mode & (MODE_INSTANTIATED | MODE_INITIALIZATION)) model_apply_initial_state(&inst->data);
+    if (null_arg(inst, fn, vr, "vr") || null_arg(inst, fn, out, "value")) return fmi2Error;
     for (i = 0; i < nvr; i++) {
-        if (vr[i] >= N_VARIABLES) {
-            log_message(inst, fmi2Error, "fmi2GetReal: unknown value reference %u", vr[i]);
+        if (vr[i] >= N_VARIABLES || VARIABLE_TYPE[vr[i]] != type) {
+            log_message(inst, fmi2Error, "%s: value reference %u is not a variable of this type", fn, vr[i]);
             return fmi2Error;
         }
-        value[i] = inst->data.v[vr[i]];
+    }
+    /* Before the first step the outputs are calculated from the parameters. */
+    if (inst->data.mode & (MODE_INSTANTIATED | MODE_INITIALIZATION)) model_apply_initial_state(&inst->data);
+    for (i = 0; i < nvr; i++) {
+        if (type == TYPE_REAL) ((fmi2Real *)out)[i] = inst->data.v[vr[i]];
+        else ((fmi2Integer *)out)[i] = (fmi2Integer)inst->data.v[vr[i]];
     }
     return fmi2OK;
 }
 
-fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[]) {
+/* Shared by the typed setters.  The whole call is validated first, so that a
+ * refused call changes nothing. */
+static fmi2Status set_values(fmi2Component c, const char *fn, const fmi2ValueReference vr[], size_t nvr,
+                             int type, const double *values) {
     Instance *inst = (Instance *)c;
     size_t i;
-    if (!allowed(c, "fmi2SetReal", MODE_INSTANTIATED | MODE_INITIALIZATION | MODE_STEP_COMPLETE))
-        return fmi2Error;
+    if (!allowed(c, fn, MODE_INSTANTIATED | MODE_INITIALIZATION | MODE_STEP_COMPLETE)) return fmi2Error;
     if (nvr == 0) return fmi2OK;
-    if (null_arg(inst, "fmi2SetReal", vr, "vr") || null_arg(inst, "fmi2SetReal", value, "value"))
-        return fmi2Error;
-    /* Validate the whole call first, so that a refused call changes nothing. */
+    if (null_arg(inst, fn, vr, "vr") || null_arg(inst, fn, values, "value")) return fmi2Error;
     for (i = 0; i < nvr; i++) {
-        if (vr[i] >= N_VARIABLES) {
-            log_message(inst, fmi2Error, "fmi2SetReal: unknown value reference %u", vr[i]);
+        if (vr[i] >= N_VARIABLES || VARIABLE_TYPE[vr[i]] != type) {
+            log_message(inst, fmi2Error, "%s: value reference %u is not a variable of this type", fn, vr[i]);
             return fmi2Error;
         }
-        if (vr[i] >= FIRST_OUTPUT && vr[i] <= LAST_OUTPUT) {
-            log_message(inst, fmi2Error, "fmi2SetReal: %s is an output and cannot be set",
+        if (VARIABLE_CAUSALITY[vr[i]] == CAUSALITY_OUTPUT) {
+            log_message(inst, fmi2Error, "%s: %s is an output and cannot be set", fn, VARIABLE_NAMES[vr[i]]);
+            return fmi2Error;
+        }
+        if (VARIABLE_CAUSALITY[vr[i]] == CAUSALITY_PARAMETER
+            && !(inst->data.mode & (MODE_INSTANTIATED | MODE_INITIALIZATION))) {
+            log_message(inst, fmi2Error, "%s: parameter %s is fixed after initialization", fn,
                         VARIABLE_NAMES[vr[i]]);
             return fmi2Error;
         }
-        if (vr[i] >= FIRST_PARAMETER && !(inst->data.mode & (MODE_INSTANTIATED | MODE_INITIALIZATION))) {
-            log_message(inst, fmi2Error, "fmi2SetReal: parameter %s is fixed after initialization",
-                        VARIABLE_NAMES[vr[i]]);
-            return fmi2Error;
-        }
-        if (vr[i] <= LAST_INPUT && !isfinite(value[i])) {
-            log_message(inst, fmi2Error, "fmi2SetReal: input %s = %g is not finite", VARIABLE_NAMES[vr[i]],
-                        value[i]);
+        if (VARIABLE_CAUSALITY[vr[i]] == CAUSALITY_INPUT && !isfinite(values[i])) {
+            log_message(inst, fmi2Error, "%s: input %s = %g is not finite", fn, VARIABLE_NAMES[vr[i]],
+                        values[i]);
             return fmi2Error;
         }
     }
-    for (i = 0; i < nvr; i++) inst->data.v[vr[i]] = value[i];
+    for (i = 0; i < nvr; i++) inst->data.v[vr[i]] = values[i];
     return fmi2OK;
+}
+
+fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
+    return get_values(c, "fmi2GetReal", vr, nvr, TYPE_REAL, value);
+}
+
+fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[]) {
+    return get_values(c, "fmi2GetInteger", vr, nvr, TYPE_INTEGER, value);
+}
+
+fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[]) {
+    return set_values(c, "fmi2SetReal", vr, nvr, TYPE_REAL, value);
+}
+
+fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[]) {
+    double buf[N_VARIABLES];
+    size_t i;
+    if (nvr > N_VARIABLES) {
+        log_message((Instance *)c, fmi2Error, "fmi2SetInteger: %zu values for %d variables", nvr, N_VARIABLES);
+        return fmi2Error;
+    }
+    if (nvr > 0 && value == NULL) return set_values(c, "fmi2SetInteger", vr, nvr, TYPE_INTEGER, NULL);
+    for (i = 0; i < nvr; i++) buf[i] = (double)value[i];
+    return set_values(c, "fmi2SetInteger", vr, nvr, TYPE_INTEGER, buf);
 }
 
 static fmi2Status no_variables(fmi2Component c, const char *fn, size_t nvr) {
     if (!allowed(c, fn, ANY_MODE & ~MODE_ERROR)) return fmi2Error;
     if (nvr > 0) {
-        log_message((Instance *)c, fmi2Error, "%s: HeliPlant has no variables of this type", fn);
+        log_message((Instance *)c, fmi2Error, "%s: this FMU has no variables of this type", fn);
         return fmi2Error;
     }
     return fmi2OK;
 }
 
-fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[]) {
-    (void)vr; (void)value;
-    return no_variables(c, "fmi2GetInteger", nvr);
-}
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[]) {
     (void)vr; (void)value;
     return no_variables(c, "fmi2GetBoolean", nvr);
@@ -285,10 +311,6 @@ fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[]) {
     (void)vr; (void)value;
     return no_variables(c, "fmi2GetString", nvr);
-}
-fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[]) {
-    (void)vr; (void)value;
-    return no_variables(c, "fmi2SetInteger", nvr);
 }
 fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[]) {
     (void)vr; (void)value;
@@ -382,7 +404,7 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
     }
     memcpy(&s, serializedState, sizeof(s));
     if (s.magic != STATE_MAGIC || s.version != STATE_VERSION || s.n_variables != N_VARIABLES) {
-        log_message(inst, fmi2Error, "fmi2DeSerializeFMUstate: not a HeliPlant state of this version");
+        log_message(inst, fmi2Error, "fmi2DeSerializeFMUstate: not a " MODEL_NAME " state of this version");
         return fmi2Error;
     }
     copy = (ModelData *)(*FMUstate ? *FMUstate : malloc(sizeof(ModelData)));

@@ -1,0 +1,119 @@
+/* HeliSignals: evaluate every channel (value, rate, acceleration) at a time. */
+#include <math.h>
+#include <stdio.h>
+
+#include "model.h"
+
+#define CHANNEL_NAMES(p) \
+    p "_kind", p "_offset", p "_amplitude_1", p "_amplitude_2", p "_amplitude_3", p "_omega_1", \
+    p "_omega_2", p "_omega_3", p "_phase_1", p "_phase_2", p "_phase_3", p "_final", p "_time", \
+    p "_rise_time"
+
+const char *VARIABLE_NAMES[N_VARIABLES] = {
+    "theta_ref", "phi_ref", "theta_ref_dot", "phi_ref_dot", "theta_ref_ddot", "phi_ref_ddot",
+    "d_pitch", "d_yaw",
+    CHANNEL_NAMES("theta_ref"), CHANNEL_NAMES("phi_ref"), CHANNEL_NAMES("d_pitch"), CHANNEL_NAMES("d_yaw"),
+};
+
+/* Every channel defaults to constant 0; a step defaults to a 1 s rise. */
+#define CHANNEL_DEFAULTS 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1
+const double DEFAULT_VALUES[N_VARIABLES] = {
+    0, 0, 0, 0, 0, 0, 0, 0,
+    CHANNEL_DEFAULTS, CHANNEL_DEFAULTS, CHANNEL_DEFAULTS, CHANNEL_DEFAULTS,
+};
+
+#define O CAUSALITY_OUTPUT
+#define P CAUSALITY_PARAMETER
+#define CHANNEL_P P, P, P, P, P, P, P, P, P, P, P, P, P, P
+const int VARIABLE_CAUSALITY[N_VARIABLES] = {O, O, O, O, O, O, O, O, CHANNEL_P, CHANNEL_P, CHANNEL_P, CHANNEL_P};
+#undef O
+#undef P
+#define CHANNEL_T TYPE_INTEGER, TYPE_REAL, TYPE_REAL, TYPE_REAL, TYPE_REAL, TYPE_REAL, TYPE_REAL, \
+    TYPE_REAL, TYPE_REAL, TYPE_REAL, TYPE_REAL, TYPE_REAL, TYPE_REAL, TYPE_REAL
+const int VARIABLE_TYPE[N_VARIABLES] = {
+    TYPE_REAL, TYPE_REAL, TYPE_REAL, TYPE_REAL, TYPE_REAL, TYPE_REAL, TYPE_REAL, TYPE_REAL,
+    CHANNEL_T, CHANNEL_T, CHANNEL_T, CHANNEL_T,
+};
+
+int model_check_parameters(const ModelData *m, char *msg, size_t len) {
+    int vr, c, k;
+    for (vr = N_OUTPUTS; vr < N_VARIABLES; vr++) {
+        if (!isfinite(m->v[vr])) {
+            snprintf(msg, len, "parameter %s = %g is not finite", VARIABLE_NAMES[vr], m->v[vr]);
+            return 0;
+        }
+    }
+    for (c = 0; c < N_CHANNELS; c++) {
+        const double kind = m->v[PARAM(c, F_KIND)];
+        if (kind != 0 && kind != 1 && kind != 2) {
+            snprintf(msg, len, "parameter %s = %g must be 0 (constant), 1 (sines) or 2 (step)",
+                     VARIABLE_NAMES[PARAM(c, F_KIND)], kind);
+            return 0;
+        }
+        for (k = 0; k < 3; k++) {
+            if (m->v[PARAM(c, F_OMEGA_1 + k)] < 0) {
+                snprintf(msg, len, "parameter %s must be >= 0", VARIABLE_NAMES[PARAM(c, F_OMEGA_1 + k)]);
+                return 0;
+            }
+        }
+        if (kind == 2 && !(m->v[PARAM(c, F_RISE_TIME)] > 0)) {
+            snprintf(msg, len, "parameter %s must be > 0", VARIABLE_NAMES[PARAM(c, F_RISE_TIME)]);
+            return 0;
+        }
+    }
+    return 1;
+}
+
+/* value, first and second derivative of channel c at time t */
+static void evaluate(const double *v, int c, double t, double out[3]) {
+    const double *p = v + PARAM(c, 0);
+    int k;
+    out[0] = p[F_OFFSET];
+    out[1] = 0.0;
+    out[2] = 0.0;
+    if (p[F_KIND] == 1) {
+        for (k = 0; k < 3; k++) {
+            const double a = p[F_AMPLITUDE_1 + k], w = p[F_OMEGA_1 + k];
+            const double arg = w * t + p[F_PHASE_1 + k];
+            const double s = sin(arg), co = cos(arg);
+            out[0] += a * s;
+            out[1] += a * w * co;
+            out[2] -= a * w * w * s;
+        }
+    } else if (p[F_KIND] == 2) {
+        const double T = p[F_RISE_TIME], span = p[F_FINAL] - p[F_OFFSET];
+        double s = (t - p[F_TIME]) / T;
+        if (s <= 0.0) {
+            s = 0.0;
+        } else if (s >= 1.0) {
+            s = 1.0;
+        } else {
+            out[1] = span * 30.0 * s * s * (1.0 - s) * (1.0 - s) / T;
+            out[2] = span * 60.0 * s * (1.0 - s) * (1.0 - 2.0 * s) / (T * T);
+        }
+        out[0] = p[F_OFFSET] + span * s * s * s * (10.0 - 15.0 * s + 6.0 * s * s);
+    }
+}
+
+static void evaluate_all(ModelData *m, double t) {
+    double y[3];
+    evaluate(m->v, CH_THETA_REF, t, y);
+    m->v[VR_theta_ref] = y[0];
+    m->v[VR_theta_ref_dot] = y[1];
+    m->v[VR_theta_ref_ddot] = y[2];
+    evaluate(m->v, CH_PHI_REF, t, y);
+    m->v[VR_phi_ref] = y[0];
+    m->v[VR_phi_ref_dot] = y[1];
+    m->v[VR_phi_ref_ddot] = y[2];
+    evaluate(m->v, CH_D_PITCH, t, y);
+    m->v[VR_d_pitch] = y[0];
+    evaluate(m->v, CH_D_YAW, t, y);
+    m->v[VR_d_yaw] = y[0];
+}
+
+void model_apply_initial_state(ModelData *m) { evaluate_all(m, m->time); }
+
+int model_step(ModelData *m, double h) {
+    evaluate_all(m, m->time + h);
+    return 1;
+}
