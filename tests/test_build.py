@@ -7,7 +7,7 @@ from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
 
-@pytest.mark.parametrize("name", ["HeliPlant", "HeliController"])
+@pytest.mark.parametrize("name", ["HeliPlant", "HeliController", "HeliSignals"])
 def test_fmpy_validate_finds_no_problems(fmus, name):
     assert validate_fmu(str(fmus[name])) == []
 
