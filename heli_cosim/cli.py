@@ -146,6 +146,24 @@ def cmd_export_ssp(args) -> int:
     return EXIT_OK
 
 
+def cmd_sweep(args) -> int:
+    from .build import ensure_built
+    from .fmu import FmuFile
+    from .sweep import expand, load_sweep, run_sweep
+    spec = load_sweep(args.sweep)
+    paths = ensure_built(Path(args.build_dir))
+    with FmuFile(paths["HeliController"], "HeliController") as cfile, FmuFile(paths["HeliPlant"], "HeliPlant") as pfile:
+        runs = expand(spec, {"plant": pfile, "controller": cfile})
+    out = Path(args.out) if args.out else Path("results") / "sweeps" / spec.name
+    summary = run_sweep(spec, runs, paths, out, workers=args.workers, scheduler=args.scheduler,
+                        progress=not args.quiet)
+    if not args.quiet:
+        print((out / "summary.md").read_text())
+        print(f"table: {out / 'runs.csv'}  ({summary['runs_this_session']} runs this time, "
+              f"{summary['wall_time_s']:.1f} s)")
+    return EXIT_OK
+
+
 def cmd_info(args) -> int:
     from .fmu import FmuFile
     with FmuFile(args.fmu) as f:
@@ -212,6 +230,19 @@ def create_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="output .ssp file (default: BUILD_DIR/<scenario name>.ssp)")
     p.add_argument("--build-dir", default=str(DEFAULT_BUILD_DIR), help="where the FMUs are (default: %(default)s)")
     p.set_defaults(func=cmd_export_ssp)
+
+    p = sub.add_parser("sweep", help="run a grid / Monte Carlo sweep on dask",
+                       description="Expand a sweep file into runs and execute them on dask.distributed: "
+                                   "a local cluster of process workers, or an existing scheduler. Re-running "
+                                   "the same sweep skips the runs already in OUT/runs.csv.")
+    p.add_argument("sweep", help="sweep TOML file, e.g. scenarios/sweeps/robustness.toml")
+    p.add_argument("--workers", type=int, default=None, help="local worker processes (default: the number of cores)")
+    p.add_argument("--scheduler", help="address of an existing dask scheduler, e.g. tcp://HOST:8786 "
+                                       "(the workers need heli-cosim installed)")
+    p.add_argument("--out", help="output folder (default: results/sweeps/<sweep name>)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar, no summary print")
+    p.add_argument("--build-dir", default=str(DEFAULT_BUILD_DIR), help="where the FMUs are (default: %(default)s)")
+    p.set_defaults(func=cmd_sweep)
 
     p = sub.add_parser("info", help="print an FMU's interface with units",
                        description="Print the variables of an FMU: causality, type, start, unit, range.")

@@ -117,8 +117,22 @@ def test_corrupt_fmu_is_bad_input(tmp_path):
     assert proc.returncode == 2 and str(broken) in proc.stderr and "Traceback" not in proc.stderr
 
 
-@pytest.mark.parametrize("command", [[], ["build"], ["run"], ["plot"], ["compare"], ["info"]],
-                         ids=["main", "build", "run", "plot", "compare", "info"])
+@pytest.mark.parametrize("command", [[], ["build"], ["run"], ["plot"], ["compare"], ["info"], ["sweep"], ["export-ssp"]],
+                         ids=["main", "build", "run", "plot", "compare", "info", "sweep", "export-ssp"])
 def test_help_on_every_command(command):
     proc = cli(*command, "--help")
     assert proc.returncode == 0 and "usage: heli-cosim" in proc.stdout
+
+
+def test_sweep_command(tmp_path, build_dir):
+    base = (SCENARIOS / "paper_case2.toml").read_text().replace("stop_time = 40.0", "stop_time = 2.0") \
+        .replace("settle_time = 10.0", "settle_time = 1.0")
+    (tmp_path / "base.toml").write_text(base)
+    (tmp_path / "s.toml").write_text('base = "base.toml"\n[grid]\n"controller.k2_pitch" = [20.0, 30.0]\n')
+    proc = cli("sweep", tmp_path / "s.toml", "--workers", "1", "--out", tmp_path / "o", "--build-dir", build_dir)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "2 runs, 2 ok (100.0 %)" in proc.stdout and "controller.k2_pitch = 30.0" in proc.stdout
+    (tmp_path / "bad.toml").write_text('base = "base.toml"\n[grid]\n"controller.k2_pitch" = [-1.0]\n')
+    proc = cli("sweep", tmp_path / "bad.toml", "--out", tmp_path / "never", "--build-dir", build_dir)
+    assert proc.returncode == 2 and "controller.k2_pitch: must be >= 1e-12" in proc.stderr
+    assert not (tmp_path / "never").exists()
