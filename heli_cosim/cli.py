@@ -1,8 +1,8 @@
 """The ``heli-cosim`` command line.
 
 Exit codes: 0 success, 1 the simulation (or a build) failed, 2 bad input
-(scenario, run folder or FMU file).  Errors are printed as one line per
-problem, without a traceback.
+(scenario, run folder or FMU file), 130 interrupted (Ctrl-C).  Errors are
+printed as one line per problem, without a traceback.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from .errors import HeliCosimError, ScenarioError
 
 __all__ = ["main", "create_parser"]
 
-EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 
 class _Progress:
@@ -67,8 +67,8 @@ def cmd_run(args) -> int:
     from .build import ensure_built
     from .fmu import FmuFile
     from .master import Master
-    from .metrics import compute_metrics, format_table
-    from .results import write_run
+    from .metrics import format_table
+    from .results import CSV_NAME, CsvSink, write_run
     from .scenario import load_scenario
 
     scenario = load_scenario(args.scenario)  # bad input stops here, before any build or write
@@ -77,13 +77,16 @@ def cmd_run(args) -> int:
     progress = _Progress(not args.quiet)
     with FmuFile(paths["HeliController"], "HeliController") as cfile, \
             FmuFile(paths["HeliPlant"], "HeliPlant") as pfile, Master(cfile, pfile) as master:
-        result = master.run(scenario, progress)
+        # Rows stream to disk as they are recorded: memory stays flat on long runs.
+        sink = CsvSink(out / CSV_NAME, -(-scenario.n_steps // scenario.record_every),
+                       scenario.settle_time, scenario.output_interval)
+        result = master.run(scenario, progress, sink=sink)
         progress.close()
         s_max = scenario.controller.get("S_max", cfile.variables["S_max"].start)
-        metrics = compute_metrics(result.data, scenario.settle_time)
+        metrics = sink.metrics.result()
         written = write_run(result, out, metrics, {"HeliController": _fmu_info(cfile),
                                                    "HeliPlant": _fmu_info(pfile)},
-                            plot=not args.no_plot, s_max=float(s_max))
+                            plot=not args.no_plot, s_max=float(s_max), sink=sink)
     if not args.quiet:
         sim = result.steps_done * scenario.step_size
         print(f"{scenario.name}: {result.steps_done} steps, {sim:g} s simulated in "
@@ -92,9 +95,9 @@ def cmd_run(args) -> int:
         for kind, path in written.items():
             print(f"{kind}: {path}")
     if not result.complete:
-        print(f"error: {result.error}; results up to that point are in {out} "
-              "(marked incomplete in summary.json)", file=sys.stderr)
-        return EXIT_FAILED
+        print(f"{'interrupted' if result.interrupted else 'error'}: {result.error}; results up to that "
+              f"point are in {out} (marked incomplete in summary.json)", file=sys.stderr)
+        return EXIT_INTERRUPTED if result.interrupted else EXIT_FAILED
     return EXIT_OK
 
 
@@ -157,6 +160,10 @@ def cmd_sweep(args) -> int:
     out = Path(args.out) if args.out else Path("results") / "sweeps" / spec.name
     summary = run_sweep(spec, runs, paths, out, workers=args.workers, scheduler=args.scheduler,
                         progress=not args.quiet)
+    if summary.get("interrupted"):
+        print(f"interrupted: {summary['runs']} of {len(runs)} runs are in {out / 'runs.csv'}; run the "
+              "same command again to resume", file=sys.stderr)
+        return EXIT_INTERRUPTED
     if not args.quiet:
         print((out / "summary.md").read_text())
         print(f"table: {out / 'runs.csv'}  ({summary['runs_this_session']} runs this time, "
@@ -190,7 +197,7 @@ def create_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="heli-cosim",
         description="Build and co-simulate the adaptive NN 2-DOF helicopter controller FMU with its plant FMU.",
-        epilog="Exit codes: 0 ok, 1 simulation or build failed, 2 bad input.")
+        epilog="Exit codes: 0 ok, 1 simulation or build failed, 2 bad input, 130 interrupted.")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     p = sub.add_parser("build", help="build HeliPlant.fmu and HeliController.fmu",
@@ -264,8 +271,8 @@ def main(argv: Optional[List[str]] = None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return exc.exit_code
     except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        return 130
+        print("interrupted: nothing half-written was left behind", file=sys.stderr)
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":  # pragma: no cover

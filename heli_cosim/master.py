@@ -41,7 +41,7 @@ from .fmu import FmuFile, FmuInstance
 from .scenario import Scenario, check_overrides
 from .signals import stack
 
-__all__ = ["RunResult", "Master", "COLUMNS", "CONTROLLER_INPUTS", "CONTROLLER_OUTPUTS",
+__all__ = ["RunResult", "Master", "MemorySink", "COLUMNS", "CONTROLLER_INPUTS", "CONTROLLER_OUTPUTS",
            "PLANT_INPUTS", "PLANT_OUTPUTS", "simulate"]
 
 PLANT_INPUTS = ("Vp", "Vy", "d_pitch", "d_yaw")
@@ -54,6 +54,7 @@ CONTROLLER_OUTPUTS = ("Vp", "Vy", "u_pitch", "u_yaw", "e_pitch", "e_yaw",
 COLUMNS = ("time",) + CONTROLLER_INPUTS + ("d_pitch", "d_yaw") + CONTROLLER_OUTPUTS
 
 _CHUNK = 8192  # steps of signals evaluated at once (bounded memory on long runs)
+_CHUNK_ROWS = 4096  # recorded rows handed to the sink at once
 
 
 @dataclass
@@ -71,6 +72,7 @@ class RunResult:
     error: Optional[str]
     wall_time: float
     steps_done: int
+    interrupted: bool = False  # stopped by Ctrl-C (SIGINT)
 
 
 ProgressCallback = Callable[[int, int], None]
@@ -124,8 +126,15 @@ class Master:
         return False
 
     # -- run -------------------------------------------------------------------
-    def run(self, scenario: Scenario, progress: Optional[ProgressCallback] = None) -> RunResult:
+    def run(self, scenario: Scenario, progress: Optional[ProgressCallback] = None,
+            sink=None) -> RunResult:
         """Run ``scenario``; see the module docstring for the coupling.
+
+        Recorded rows go, in chunks of structured arrays, to ``sink.write``;
+        the default :class:`MemorySink` keeps them all and ``RunResult.data``
+        holds them.  A streaming sink (``heli_cosim.results.CsvSink``) keeps a
+        long run's memory flat; ``RunResult.data`` is then ``sink.data()`` if
+        the sink has one, else empty.
 
         Bad parameter overrides raise :class:`~heli_cosim.errors.ScenarioError`
         before any FMU call; a failure during initialisation raises
@@ -164,12 +173,14 @@ class Master:
         c_set, c_step, c_get = cf.fmi2SetReal, cf.fmi2DoStep, cf.fmi2GetReal
         p_set, p_step, p_get = pf.fmi2SetReal, pf.fmi2DoStep, pf.fmi2GetReal
 
-        n_rows = (n_steps + every - 1) // every
-        buf = np.empty((n_rows, len(COLUMNS)))
+        sink = MemorySink() if sink is None else sink
+        chunk_rows = _CHUNK_ROWS
+        buf = np.empty((chunk_rows, len(COLUMNS)))
         row = 0
         signals = [scenario.references["theta"], scenario.references["phi"]]
         dist_signals = [scenario.disturbances["pitch"], scenario.disturbances["yaw"]]
         ref_order = [0, 3, 1, 4, 2, 5]  # [th, th', th'', ph, ph', ph''] -> FMU input order
+        interrupted = False
         jacobi = scenario.coupling == "jacobi"
         u_next = (c_double * 2)()
         u_dest = u_next if jacobi else u_view
@@ -200,6 +211,9 @@ class Master:
                         r[11:13] = dists[i]
                         r[13:] = c_out_np
                         row += 1
+                        if row == chunk_rows:
+                            sink.write(_structured(buf))
+                            row = 0
                         if limit is not None and (abs(r[1]) > limit or abs(r[2]) > limit):
                             raise _Diverged(t)
                     else:
@@ -221,8 +235,31 @@ class Master:
         except _Diverged as exc:
             error = (f"diverged: |theta| or |phi| exceeded angle_limit = {limit:g} rad at "
                      f"t = {exc.time:.6g} s")
+        except KeyboardInterrupt:
+            # Ctrl-C: stop between steps, keep what was simulated; the caller
+            # decides what to write (see RunResult.interrupted).
+            error = f"interrupted at t = {t0 + n * h:.6g} s"
+            interrupted = True
+        if row:
+            sink.write(_structured(buf[:row]))
         wall = _time.perf_counter() - started
-        return RunResult(scenario, _structured(buf[:row]), error is None, error, wall, n)
+        data = sink.data() if hasattr(sink, "data") else _structured(buf[:0])
+        return RunResult(scenario, data, error is None, error, wall, n, interrupted)
+
+
+class MemorySink:
+    """Keeps every recorded row in memory (the default)."""
+
+    def __init__(self):
+        self._chunks: List[np.ndarray] = []
+
+    def write(self, rows: np.ndarray) -> None:
+        self._chunks.append(rows.copy())
+
+    def data(self) -> np.ndarray:
+        if not self._chunks:
+            return _structured(np.empty((0, len(COLUMNS))))
+        return np.concatenate(self._chunks)
 
 
 class _Diverged(Exception):

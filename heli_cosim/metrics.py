@@ -16,15 +16,77 @@ at that resolution.
 
 from __future__ import annotations
 
-from typing import Dict
+import math
+from typing import Dict, Optional
 
 import numpy as np
 
-__all__ = ["AXES", "compute_metrics", "METRIC_UNITS"]
+__all__ = ["AXES", "compute_metrics", "MetricsAccumulator", "METRIC_UNITS"]
 
 AXES = {"pitch": ("e_pitch", "Vp", "u_pitch"), "yaw": ("e_yaw", "Vy", "u_yaw")}
 METRIC_UNITS = {"rms_error": "rad", "max_abs_error": "rad", "iae": "rad.s",
                 "rms_voltage": "V", "saturated_fraction": "1", "peak_abs_u": "V"}
+
+
+class MetricsAccumulator:
+    """The metrics of :func:`compute_metrics`, accumulated chunk by chunk, so a
+    streamed run needs no copy of its samples.
+
+    Parameters
+    ----------
+    settle_time : float
+        [s]; samples before it are ignored.
+    dt : float or None
+        Recording interval [s] for the IAE; ``None``: taken from the first two
+        samples seen.
+    """
+
+    def __init__(self, settle_time: float, dt: Optional[float] = None):
+        self.settle_time = float(settle_time)
+        self.dt = dt
+        self.samples = 0
+        self._last_time = None
+        self._acc = {axis: dict(e2=0.0, emax=0.0, eabs=0.0, v2=0.0, sat=0, umax=0.0) for axis in AXES}
+
+    def update(self, data: np.ndarray) -> "MetricsAccumulator":
+        t = data["time"]
+        if self.dt is None and len(t):
+            if self._last_time is not None:
+                self.dt = float(t[0] - self._last_time)
+            elif len(t) > 1:
+                self.dt = float(t[1] - t[0])
+        if len(t):
+            self._last_time = float(t[-1])
+        mask = t >= self.settle_time - 1e-12
+        count = int(mask.sum())
+        if not count:
+            return self
+        self.samples += count
+        for axis, (e_name, v_name, u_name) in AXES.items():
+            e, v, u = data[e_name][mask], data[v_name][mask], data[u_name][mask]
+            a = self._acc[axis]
+            a["e2"] += float(np.dot(e, e))
+            a["emax"] = max(a["emax"], float(np.max(np.abs(e))))
+            a["eabs"] += float(np.sum(np.abs(e)))
+            a["v2"] += float(np.dot(v, v))
+            a["sat"] += int(np.count_nonzero(v != u))
+            a["umax"] = max(a["umax"], float(np.max(np.abs(u))))
+        return self
+
+    def result(self) -> Dict[str, object]:
+        out: Dict[str, object] = {"settle_time": self.settle_time, "samples": self.samples}
+        n = self.samples
+        for axis in AXES:
+            a = self._acc[axis]
+            out[axis] = {k: None for k in METRIC_UNITS} if not n else {
+                "rms_error": math.sqrt(a["e2"] / n),
+                "max_abs_error": a["emax"],
+                "iae": a["eabs"] * (self.dt or 0.0),
+                "rms_voltage": math.sqrt(a["v2"] / n),
+                "saturated_fraction": a["sat"] / n,
+                "peak_abs_u": a["umax"],
+            }
+        return out
 
 
 def compute_metrics(data: np.ndarray, settle_time: float) -> Dict[str, object]:
@@ -33,26 +95,7 @@ def compute_metrics(data: np.ndarray, settle_time: float) -> Dict[str, object]:
     With no sample after ``settle_time`` (a run that failed early) every
     metric is ``None``.
     """
-    t = data["time"]
-    mask = t >= settle_time - 1e-12
-    out: Dict[str, object] = {"settle_time": float(settle_time), "samples": int(mask.sum())}
-    dt = float(t[1] - t[0]) if len(t) > 1 else 0.0
-    for axis, (e_name, v_name, u_name) in AXES.items():
-        if not mask.any():
-            out[axis] = {k: None for k in METRIC_UNITS}
-            continue
-        e = data[e_name][mask]
-        v = data[v_name][mask]
-        u = data[u_name][mask]
-        out[axis] = {
-            "rms_error": float(np.sqrt(np.mean(e * e))),
-            "max_abs_error": float(np.max(np.abs(e))),
-            "iae": float(np.sum(np.abs(e)) * dt),
-            "rms_voltage": float(np.sqrt(np.mean(v * v))),
-            "saturated_fraction": float(np.mean(v != u)),
-            "peak_abs_u": float(np.max(np.abs(u))),
-        }
-    return out
+    return MetricsAccumulator(settle_time).update(data).result()
 
 
 def format_table(metrics_by_run: Dict[str, Dict[str, object]]) -> str:

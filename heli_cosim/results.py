@@ -16,7 +16,7 @@ import numpy as np
 from .errors import ScenarioError
 from .master import COLUMNS, RunResult
 
-__all__ = ["write_run", "load_run", "UNITS", "CSV_NAME", "SUMMARY_NAME", "PLOT_NAME"]
+__all__ = ["write_run", "load_run", "CsvSink", "UNITS", "CSV_NAME", "SUMMARY_NAME", "PLOT_NAME"]
 
 CSV_NAME, SUMMARY_NAME, PLOT_NAME = "results.csv", "summary.json", "tracking.png"
 
@@ -46,6 +46,47 @@ def write_csv(path: Path, data: np.ndarray) -> None:
             plain = data.view(np.float64).reshape(len(data), -1)
             np.savetxt(fh, plain, delimiter=",", fmt="%.17g")
     _atomic_write(path, write)
+
+
+class CsvSink:
+    """A master sink that streams rows to ``results.csv`` (under a temporary
+    name until :meth:`close`) and accumulates the metrics as it goes, so a
+    long run's memory stays flat.  It keeps a decimated copy (at most
+    ``plot_rows`` rows) for the figure.
+    """
+
+    def __init__(self, path, expected_rows: int, settle_time: float, dt: float, plot_rows: int = 20000):
+        from .metrics import MetricsAccumulator
+        self.path = Path(path)
+        self.tmp = self.path.with_name(self.path.name + ".part")
+        self.metrics = MetricsAccumulator(settle_time, dt)
+        self.keep_every = max(1, -(-expected_rows // plot_rows))
+        self.rows_written = 0
+        self._fh = None
+        self._plot: list = []
+
+    def write(self, rows: np.ndarray) -> None:
+        if self._fh is None:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._fh = open(self.tmp, "w", newline="")
+            self._fh.write(",".join(f'"{n}"' for n in rows.dtype.names) + "\n")
+        np.savetxt(self._fh, rows.view(np.float64).reshape(len(rows), -1), delimiter=",", fmt="%.17g")
+        self.metrics.update(rows)
+        first = (-self.rows_written) % self.keep_every
+        self._plot.append(rows[first::self.keep_every].copy())
+        self.rows_written += len(rows)
+
+    def plot_data(self) -> np.ndarray:
+        return np.concatenate(self._plot) if self._plot else np.zeros(0, dtype=[(c, float) for c in COLUMNS])
+
+    def close(self) -> Path:
+        """Put the complete file in place (a header-only file when no row came)."""
+        if self._fh is None:
+            write_csv(self.path, np.zeros(0, dtype=[(c, float) for c in COLUMNS]))
+            return self.path
+        self._fh.close()
+        os.replace(self.tmp, self.path)
+        return self.path
 
 
 def _versions() -> Dict[str, str]:
@@ -87,18 +128,25 @@ def summary_dict(result: RunResult, metrics: Dict[str, Any], fmus: Dict[str, Any
 
 
 def write_run(result: RunResult, out_dir, metrics: Dict[str, Any], fmus: Dict[str, Any],
-              plot: bool = True, s_max: Optional[float] = None) -> Dict[str, Path]:
-    """Write the run folder; returns the paths written."""
+              plot: bool = True, s_max: Optional[float] = None,
+              sink: Optional[CsvSink] = None) -> Dict[str, Path]:
+    """Write the run folder; returns the paths written.  With a ``sink`` the
+    CSV was streamed during the run and is only put in place here."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = {"csv": out / CSV_NAME, "summary": out / SUMMARY_NAME}
-    write_csv(paths["csv"], result.data)
+    if sink is not None:
+        sink.close()
+        plot_data = sink.plot_data()
+    else:
+        write_csv(paths["csv"], result.data)
+        plot_data = result.data
     summary = summary_dict(result, metrics, fmus)
-    if plot and len(result.data):
+    if plot and len(plot_data):
         from .plots import plot_run
         paths["plot"] = out / PLOT_NAME
         status = "" if result.complete else " (incomplete)"
-        plot_run(result.data, paths["plot"], f"{result.scenario.name}{status}", s_max=s_max)
+        plot_run(plot_data, paths["plot"], f"{result.scenario.name}{status}", s_max=s_max)
     _atomic_write(paths["summary"], lambda fh: json.dump(_json_safe(summary), fh, indent=2))
     return paths
 

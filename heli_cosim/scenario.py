@@ -36,6 +36,7 @@ _SIGNAL_KEYS = {
     "none": (set(), set()),
 }
 _MAX_STEPS = 10 ** 9
+DEFAULT_ANGLE_LIMIT = 100.0  # [rad] divergence guard (about 16 turns), not a physical stop
 
 
 @dataclass
@@ -54,7 +55,7 @@ class Scenario:
     plant: Dict[str, Any] = field(default_factory=dict)
     controller: Dict[str, Any] = field(default_factory=dict)
     description: str = ""
-    angle_limit: Optional[float] = None  # [rad]; |theta| or |phi| beyond it stops the run
+    angle_limit: Optional[float] = DEFAULT_ANGLE_LIMIT  # [rad]; |theta| or |phi| beyond it stops the run
     coupling: str = "gauss-seidel"  # or "jacobi" (see heli_cosim.master)
     data: Dict[str, Any] = field(default_factory=dict)  # the file's content, for the summary
 
@@ -247,7 +248,7 @@ def parse_scenario(data: Dict[str, Any], where: str = "<scenario>", base_dir: Pa
         interval = _number(p, sim, "output_interval", "simulation", positive=True,
                            default=None)
         settle = _number(p, sim, "settle_time", "simulation", nonnegative=True, default=None)
-        angle_limit = _number(p, sim, "angle_limit", "simulation", positive=True, default=None)
+        angle_limit = _number(p, sim, "angle_limit", "simulation", positive=True, default=DEFAULT_ANGLE_LIMIT)
         coupling = sim.get("coupling", "gauss-seidel")
         if coupling not in COUPLINGS:
             p.add("simulation.coupling", f"must be one of {', '.join(COUPLINGS)}, got {coupling!r}")

@@ -449,11 +449,12 @@ def run_sweep(spec: SweepSpec, runs: List[Run], fmu_paths: Dict[str, Path], out_
     todo = [r for r in runs if r.key not in done_rows]
     rows = list(done_rows.values())
     bar = _Bar(len(runs), progress)
-    failed = sum(1 for r in rows if r.get("status") != "ok")
-    bar.update(len(rows), failed)
+    bar.update(len(rows), sum(1 for r in rows if r.get("status") != "ok"))
     started = time.perf_counter()
 
     cluster = None
+    interrupted = False
+    execution_wall = 0.0
     config = {"distributed.scheduler.allowed-failures": 0,  # a run that kills its worker is not retried
               "distributed.scheduler.worker-saturation": 1.0}
     with dask.config.set(config):
@@ -484,23 +485,13 @@ def run_sweep(spec: SweepSpec, runs: List[Run], fmu_paths: Dict[str, Path], out_
                 exec_started = time.perf_counter()
                 for _ in range(min(slots, len(queue))):
                     submit()
-                last_write = time.perf_counter()
-                for fut in completed:
-                    run = by_future.pop(fut.key)
-                    try:
-                        row = fut.result()
-                    except Exception as exc:  # KilledWorker and friends: the worker died
-                        row = {"key": run.key, "index": run.index, "status": "crashed",
-                               "error": f"worker process died during the run ({type(exc).__name__})"}
-                    row.update({c: run.values.get(c) for c in value_columns})
-                    rows.append(row)
-                    failed += row["status"] != "ok"
-                    bar.update(len(rows), failed)
-                    if queue:
-                        submit()
-                    if time.perf_counter() - last_write > 2.0:
-                        _write_table(table, rows, value_columns)
-                        last_write = time.perf_counter()
+                try:
+                    _collect(completed, by_future, rows, value_columns, bar, queue, submit, table)
+                except KeyboardInterrupt:
+                    # Ctrl-C: keep every finished run, drop the ones in flight.
+                    interrupted = True
+                    for fut in list(completed.futures):
+                        fut.cancel()
                 execution_wall = time.perf_counter() - exec_started
             finally:
                 _write_table(table, rows, value_columns)
@@ -514,8 +505,32 @@ def run_sweep(spec: SweepSpec, runs: List[Run], fmu_paths: Dict[str, Path], out_
     summary["runs_this_session"] = len(todo)
     # From the first submission to the last result: cluster start-up excluded.
     summary["execution_wall_time_s"] = execution_wall if todo else 0.0
+    summary["interrupted"] = interrupted
     _write_summary(out, summary, _read_table(table), value_columns)
     return summary
+
+
+def _collect(completed, by_future, rows, value_columns, bar, queue, submit, table) -> None:
+    """Gather results as they come, submit the next run, rewrite the table
+    every couple of seconds."""
+    last_write = time.perf_counter()
+    failed = sum(1 for r in rows if r.get("status") != "ok")
+    for fut in completed:
+        run = by_future.pop(fut.key)
+        try:
+            row = fut.result()
+        except Exception as exc:  # KilledWorker and friends: the worker died
+            row = {"key": run.key, "index": run.index, "status": "crashed",
+                   "error": f"worker process died during the run ({type(exc).__name__})"}
+        row.update({c: run.values.get(c) for c in value_columns})
+        rows.append(row)
+        failed += row["status"] != "ok"
+        bar.update(len(rows), failed)
+        if queue:
+            submit()
+        if time.perf_counter() - last_write > 2.0:
+            _write_table(table, rows, value_columns)
+            last_write = time.perf_counter()
 
 
 # -- summary ------------------------------------------------------------------

@@ -188,6 +188,18 @@ class LawParameters:
             value = getattr(self.nominal, name)
             if isinstance(value, (int, float)) and math.isfinite(value) and value <= 0:
                 out.append(f"{name}_nom must be > 0, got {value!r}")
+        if not out:
+            # P P^T + gamma I is positive definite for gamma > 0, but a tiny gamma with a
+            # rank-deficient nominal P leaves it numerically singular; (34) inverts it.
+            for theta in (0.0, math.pi / 2):
+                (p11, p12), (p21, p22) = nominal_p(self.nominal, theta)
+                m = np.array([[p11 * p11 + p12 * p12 + self.gamma, p11 * p21 + p12 * p22],
+                              [p11 * p21 + p12 * p22, p21 * p21 + p22 * p22 + self.gamma]])
+                cond = np.linalg.cond(m)
+                if not cond < 1e12:
+                    out.append(f"gamma = {self.gamma!r} with the nominal P leaves P P^T + gamma I "
+                               f"numerically singular (condition number {cond:.3g} at theta = {theta:g} rad)")
+                    break
         for name in ("Ma", "la", "Dp", "Dy"):
             value = getattr(self.nominal, name)
             if isinstance(value, (int, float)) and math.isfinite(value) and value < 0:
