@@ -38,9 +38,11 @@ def build_floor(dest: Path) -> Path:
     src = ROOT / "bench" / "floor_fmu" / "heli_floor_fmu.py"
     subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", str(src), "-d", str(dest),
                     str(ROOT / "fmu_src" / "controller" / "heli_controller_fmu.py"),
-                    str(ROOT / "fmu_src" / "controller" / "heli_nn_law.py")],
+                    str(ROOT / "fmu_src" / "controller" / "heli_nn_law.py"),
+                    str(ROOT / "fmu_src" / "common" / "heli_fmu_common.py")],
                    check=True, capture_output=True,
-                   env=dict(os.environ, PYTHONPATH=str(ROOT / "fmu_src" / "controller")))
+                   env=dict(os.environ, PYTHONPATH=os.pathsep.join(
+                       [str(ROOT / "fmu_src" / "controller"), str(ROOT / "fmu_src" / "common")])))
     return dest / "HeliFloor.fmu"
 
 

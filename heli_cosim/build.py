@@ -6,8 +6,9 @@
 * ``HeliSignals.fmu``: the same kind of C FMU, producing references and
   disturbances, so that an exported SSP system is self-contained.
 * ``HeliController.fmu``: built by pythonfmu from the adapter
-  ``heli_controller_fmu.py`` and the law ``heli_nn_law.py``, with a
-  ``requirements.txt`` resource.  pythonfmu runs in a child process so that
+  ``heli_controller_fmu.py``, the law ``heli_nn_law.py`` and the shared
+  ``heli_fmu_common.py``, with a ``requirements.txt`` resource.
+* ``HeliLQRI.fmu``: the LQR + integral baseline, built the same way.  pythonfmu runs in a child process so that
   building never imports the FMU's modules into the caller.
 
 Each artifact is written to a temporary name and renamed into place, so a
@@ -28,15 +29,17 @@ from typing import Dict
 from .errors import BuildError
 
 __all__ = ["SOURCE_ROOT", "DEFAULT_BUILD_DIR", "build_all", "build_plant", "build_controller", "build_signals",
-           "ensure_built", "FMU_NAMES"]
+           "ensure_built", "FMU_NAMES", "CONTROLLER_FMUS", "build_lqri"]
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 SOURCE_ROOT = REPO_ROOT / "fmu_src"
 DEFAULT_BUILD_DIR = REPO_ROOT / "build"
-FMU_NAMES = ("HeliPlant", "HeliController", "HeliSignals")
+FMU_NAMES = ("HeliPlant", "HeliController", "HeliSignals", "HeliLQRI")
+CONTROLLER_FMUS = ("HeliController", "HeliLQRI")
 
 _PLANT_DIR = SOURCE_ROOT / "plant"
 _CONTROLLER_DIR = SOURCE_ROOT / "controller"
+_COMMON_DIR = SOURCE_ROOT / "common"
 _GLUE = SOURCE_ROOT / "c_common" / "fmi2_glue.c"
 _FMI2_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
 
@@ -131,35 +134,49 @@ class _redirect_fd:
         return False
 
 
-def build_controller(build_dir: Path = DEFAULT_BUILD_DIR, quiet: bool = True) -> Path:
-    """Build ``HeliController.fmu`` with pythonfmu into ``build_dir``; returns its path."""
+def _build_python_fmu(name: str, script: Path, project_files, build_dir: Path, quiet: bool) -> Path:
+    """Build a pythonfmu FMU in a child process (so that building never imports
+    the FMU's modules into the caller) and move it into build_dir atomically."""
     _require_sources()
     build_dir = Path(build_dir).resolve()
     build_dir.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(prefix="helictrl_") as tmp:
-        cmd = [sys.executable, "-m", "pythonfmu", "build",
-               "-f", str(_CONTROLLER_DIR / "heli_controller_fmu.py"),
-               "-d", tmp, "--handle-state", "--serialize-state",
-               str(_CONTROLLER_DIR / "heli_nn_law.py"),
-               str(_CONTROLLER_DIR / "requirements.txt")]
-        proc = subprocess.run(cmd, capture_output=True, text=True)
-        built = Path(tmp) / "HeliController.fmu"
+    with tempfile.TemporaryDirectory(prefix=f"{name.lower()}_") as tmp:
+        cmd = [sys.executable, "-m", "pythonfmu", "build", "-f", str(script), "-d", tmp,
+               "--handle-state", "--serialize-state", *map(str, project_files)]
+        # pythonfmu imports the script to read its interface: let it find the shared module.
+        env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(_COMMON_DIR), os.environ.get("PYTHONPATH", "")]))
+        proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
+        built = Path(tmp) / f"{name}.fmu"
         if proc.returncode != 0 or not built.is_file():
-            raise BuildError("pythonfmu failed to build HeliController:\n"
-                             + (proc.stderr.strip() or proc.stdout.strip()))
+            raise BuildError(f"pythonfmu failed to build {name}:\n" + (proc.stderr.strip() or proc.stdout.strip()))
         if not quiet and proc.stdout:
             print(proc.stdout, end="")
-        target = build_dir / "HeliController.fmu"
+        target = build_dir / f"{name}.fmu"
         tmp_target = target.with_name(target.name + ".part")
         shutil.copyfile(built, tmp_target)
         os.replace(tmp_target, target)
     return target
 
 
+def build_controller(build_dir: Path = DEFAULT_BUILD_DIR, quiet: bool = True) -> Path:
+    """Build ``HeliController.fmu`` with pythonfmu into ``build_dir``; returns its path."""
+    return _build_python_fmu("HeliController", _CONTROLLER_DIR / "heli_controller_fmu.py",
+                             [_CONTROLLER_DIR / "heli_nn_law.py", _COMMON_DIR / "heli_fmu_common.py",
+                              _CONTROLLER_DIR / "requirements.txt"], build_dir, quiet)
+
+
+def build_lqri(build_dir: Path = DEFAULT_BUILD_DIR, quiet: bool = True) -> Path:
+    """Build the baseline ``HeliLQRI.fmu`` (LQR + integral) into ``build_dir``."""
+    lqri = SOURCE_ROOT / "lqri"
+    return _build_python_fmu("HeliLQRI", lqri / "heli_lqri_fmu.py",
+                             [lqri / "heli_lqri_law.py", _COMMON_DIR / "heli_fmu_common.py",
+                              lqri / "requirements.txt"], build_dir, quiet)
+
+
 def build_all(build_dir: Path = DEFAULT_BUILD_DIR, quiet: bool = True) -> Dict[str, Path]:
-    """Build every FMU; returns ``{"HeliPlant": path, "HeliController": path, "HeliSignals": path}``."""
+    """Build every FMU; returns ``{model name: path}``."""
     return {"HeliPlant": build_plant(build_dir, quiet), "HeliController": build_controller(build_dir, quiet),
-            "HeliSignals": build_signals(build_dir, quiet)}
+            "HeliSignals": build_signals(build_dir, quiet), "HeliLQRI": build_lqri(build_dir, quiet)}
 
 
 def _newest_source_mtime() -> float:

@@ -75,7 +75,7 @@ def cmd_run(args) -> int:
     paths = ensure_built(Path(args.build_dir))
     out = Path(args.out) if args.out else Path("results") / scenario.name
     progress = _Progress(not args.quiet)
-    with FmuFile(paths["HeliController"], "HeliController") as cfile, \
+    with FmuFile(paths[scenario.controller_fmu], scenario.controller_fmu) as cfile, \
             FmuFile(paths["HeliPlant"], "HeliPlant") as pfile, Master(cfile, pfile) as master:
         # Rows stream to disk as they are recorded: memory stays flat on long runs.
         sink = CsvSink(out / CSV_NAME, -(-scenario.n_steps // scenario.record_every),
@@ -84,7 +84,7 @@ def cmd_run(args) -> int:
         progress.close()
         s_max = scenario.controller.get("S_max", cfile.variables["S_max"].start)
         metrics = sink.metrics.result()
-        written = write_run(result, out, metrics, {"HeliController": _fmu_info(cfile),
+        written = write_run(result, out, metrics, {scenario.controller_fmu: _fmu_info(cfile),
                                                    "HeliPlant": _fmu_info(pfile)},
                             plot=not args.no_plot, s_max=float(s_max), sink=sink)
     if not args.quiet:
@@ -151,12 +151,10 @@ def cmd_export_ssp(args) -> int:
 
 def cmd_sweep(args) -> int:
     from .build import ensure_built
-    from .fmu import FmuFile
-    from .sweep import expand, load_sweep, run_sweep
+    from .sweep import expand_with_fmus, load_sweep, run_sweep
     spec = load_sweep(args.sweep)
     paths = ensure_built(Path(args.build_dir))
-    with FmuFile(paths["HeliController"], "HeliController") as cfile, FmuFile(paths["HeliPlant"], "HeliPlant") as pfile:
-        runs = expand(spec, {"plant": pfile, "controller": cfile})
+    runs = expand_with_fmus(spec, paths)
     out = Path(args.out) if args.out else Path("results") / "sweeps" / spec.name
     summary = run_sweep(spec, runs, paths, out, workers=args.workers, scheduler=args.scheduler,
                         progress=not args.quiet)

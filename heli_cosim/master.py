@@ -28,6 +28,8 @@ vice versa, so nothing is allocated per step.
 
 from __future__ import annotations
 
+import signal
+import threading
 import time as _time
 from ctypes import c_double, c_uint
 from dataclasses import dataclass
@@ -189,6 +191,11 @@ class Master:
         n = 0
         who = plant
         started = _time.perf_counter()
+        # Ctrl-C must not land inside an FMU: a pythonfmu FMU runs in this very
+        # interpreter, and a KeyboardInterrupt raised in its code is fmi2Fatal.
+        # The handler only raises a flag; the loop stops between two steps.
+        stop_request = []
+        previous_handler = _catch_sigint(stop_request)
         try:
             p_get(pc, p_out_vr, 4, x_view)  # initial state x(t_0)
             while n < n_steps:
@@ -226,6 +233,8 @@ class Master:
                     if jacobi:  # u_n reaches the plant one step later
                         u_view[0], u_view[1] = u_next[0], u_next[1]
                     n += 1
+                    if stop_request:
+                        raise KeyboardInterrupt
                 if progress is not None:
                     progress(n, n_steps)
             for inst in (ctrl, plant):
@@ -240,11 +249,28 @@ class Master:
             # decides what to write (see RunResult.interrupted).
             error = f"interrupted at t = {t0 + n * h:.6g} s"
             interrupted = True
+        finally:
+            _restore_sigint(previous_handler)
         if row:
             sink.write(_structured(buf[:row]))
         wall = _time.perf_counter() - started
         data = sink.data() if hasattr(sink, "data") else _structured(buf[:0])
         return RunResult(scenario, data, error is None, error, wall, n, interrupted)
+
+
+def _catch_sigint(flag: list):
+    """Route SIGINT to ``flag.append`` while a run steps (main thread only)."""
+    if threading.current_thread() is not threading.main_thread():
+        return None
+    try:
+        return signal.signal(signal.SIGINT, lambda signum, frame: flag.append(signum))
+    except ValueError:  # pragma: no cover - not the main interpreter
+        return None
+
+
+def _restore_sigint(previous) -> None:
+    if previous is not None:
+        signal.signal(signal.SIGINT, previous)
 
 
 class MemorySink:
@@ -275,6 +301,6 @@ def _structured(buf: np.ndarray) -> np.ndarray:
 def simulate(scenario: Scenario, controller_fmu, plant_fmu,
              progress: Optional[ProgressCallback] = None) -> RunResult:
     """Run one scenario on the FMU files at the given paths (convenience)."""
-    with FmuFile(controller_fmu, "HeliController") as cfile, FmuFile(plant_fmu, "HeliPlant") as pfile:
+    with FmuFile(controller_fmu, scenario.controller_fmu) as cfile, FmuFile(plant_fmu, "HeliPlant") as pfile:
         with Master(cfile, pfile) as master:
             return master.run(scenario, progress)

@@ -24,7 +24,9 @@ __all__ = ["Scenario", "load_scenario", "parse_scenario", "check_overrides"]
 
 REFERENCE_AXES = ("theta", "phi")
 DISTURBANCE_AXES = ("pitch", "yaw")
-_TOP_KEYS = {"name", "description", "simulation", "reference", "disturbance", "plant", "controller"}
+_TOP_KEYS = {"name", "description", "controller_fmu", "simulation", "reference", "disturbance", "plant",
+             "controller"}
+CONTROLLER_FMUS = ("HeliController", "HeliLQRI")
 _SIM_KEYS = {"start_time", "stop_time", "step_size", "output_interval", "settle_time", "angle_limit",
              "coupling"}
 COUPLINGS = ("gauss-seidel", "jacobi")
@@ -56,6 +58,7 @@ class Scenario:
     controller: Dict[str, Any] = field(default_factory=dict)
     description: str = ""
     angle_limit: Optional[float] = DEFAULT_ANGLE_LIMIT  # [rad]; |theta| or |phi| beyond it stops the run
+    controller_fmu: str = "HeliController"  # which controller FMU: HeliController or HeliLQRI
     coupling: str = "gauss-seidel"  # or "jacobi" (see heli_cosim.master)
     data: Dict[str, Any] = field(default_factory=dict)  # the file's content, for the summary
 
@@ -230,6 +233,9 @@ def parse_scenario(data: Dict[str, Any], where: str = "<scenario>", base_dir: Pa
     name = data.get("name", default_name)
     if not isinstance(name, str) or not name or any(c in name for c in "/\\\0") or name in (".", ".."):
         p.add("name", f"must be a non-empty string usable as a folder name, got {name!r}")
+    controller_fmu = data.get("controller_fmu", "HeliController")
+    if controller_fmu not in CONTROLLER_FMUS:
+        p.add("controller_fmu", f"must be one of {', '.join(CONTROLLER_FMUS)}, got {controller_fmu!r}")
     description = data.get("description", "")
     if not isinstance(description, str):
         p.add("description", f"must be a string, got {description!r}")
@@ -317,7 +323,7 @@ def parse_scenario(data: Dict[str, Any], where: str = "<scenario>", base_dir: Pa
                     output_interval=interval, settle_time=settle, references=references,
                     disturbances=disturbances, plant=overrides["plant"],
                     controller=overrides["controller"], description=description,
-                    angle_limit=angle_limit, coupling=coupling, data=data)
+                    angle_limit=angle_limit, coupling=coupling, controller_fmu=controller_fmu, data=data)
 
 
 def load_scenario(path) -> Scenario:

@@ -31,6 +31,10 @@ __all__ = ["export_ssp", "CONNECTIONS", "COMPONENTS"]
 
 COMPONENTS = {"controller": "HeliController", "plant": "HeliPlant", "signals": "HeliSignals"}
 
+
+def _components(scenario: Scenario) -> Dict[str, str]:
+    return {**COMPONENTS, "controller": scenario.controller_fmu}
+
 # (start element, start connector, end element, end connector)
 CONNECTIONS: Tuple[Tuple[str, str, str, str], ...] = (
     *(("plant", v, "controller", v) for v in ("theta", "phi", "theta_dot", "phi_dot")),
@@ -87,7 +91,7 @@ def system_structure(scenario: Scenario, files: Dict[str, FmuFile]) -> str:
     """The SystemStructure.ssd text for ``scenario``."""
     params = {"controller": dict(scenario.controller), "plant": dict(scenario.plant),
               "signals": parameters_for(scenario)}
-    elements = "\n".join(_component_xml(n, files[n], params[n]) for n in COMPONENTS)
+    elements = "\n".join(_component_xml(n, files[n], params[n]) for n in _components(scenario))
     connections = "\n".join(
         f'      <ssd:Connection startElement="{a}" startConnector="{b}" endElement="{c}" endConnector="{d}"/>'
         for a, b, c, d in CONNECTIONS)
@@ -121,7 +125,7 @@ def export_ssp(scenario: Scenario, fmu_paths: Dict[str, Path], out_path: Path) -
     problems: List[str] = [f"{scenario.source or '<scenario>'}: {p}" for p in unsupported(scenario)]
     files: Dict[str, FmuFile] = {}
     try:
-        for comp, model in COMPONENTS.items():
+        for comp, model in _components(scenario).items():
             files[comp] = FmuFile(fmu_paths[model], model)
         try:
             check_overrides(scenario, {"plant": files["plant"], "controller": files["controller"]})
@@ -139,7 +143,7 @@ def export_ssp(scenario: Scenario, fmu_paths: Dict[str, Path], out_path: Path) -
     try:
         with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
             zf.writestr("SystemStructure.ssd", ssd)
-            for model in COMPONENTS.values():
+            for model in _components(scenario).values():
                 zf.write(fmu_paths[model], f"resources/{model}.fmu")
         os.replace(tmp, out_path)
     finally:

@@ -116,7 +116,7 @@ def _set(data, path: str, value) -> None:
     node[parts[-1]] = value
 
 
-_SECTIONS = ("simulation", "reference", "disturbance", "plant", "controller")
+_SECTIONS = ("simulation", "reference", "disturbance", "plant", "controller", "controller_fmu")
 
 
 def _path_problem(path: str) -> Optional[str]:
@@ -124,6 +124,8 @@ def _path_problem(path: str) -> Optional[str]:
         parts = _split(path)
     except ValueError:
         return "is not a key path like plant.Ma or disturbance.yaw.terms[0].amplitude"
+    if parts == ["controller_fmu"]:
+        return None
     if len(parts) < 2 or parts[0] not in _SECTIONS:
         return f"must start with one of {', '.join(_SECTIONS)} (e.g. plant.Ma)"
     return None
@@ -262,6 +264,20 @@ def _key(scenario: Dict[str, Any]) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
+def expand_with_fmus(spec: SweepSpec, fmu_paths: Dict[str, Path]) -> List[Run]:
+    """:func:`expand`, checking every run against the FMUs in ``fmu_paths``."""
+    from .fmu import FmuFile
+    files = {}
+    try:
+        for name in ("HeliPlant", "HeliController", "HeliLQRI"):
+            if name in fmu_paths:
+                files[name] = FmuFile(fmu_paths[name], name)
+        return expand(spec, files)
+    finally:
+        for f in files.values():
+            f.close()
+
+
 def expand(spec: SweepSpec, files: Optional[Dict[str, Any]] = None) -> List[Run]:
     """All runs of a sweep, validated (every problem of every run at once).
 
@@ -278,8 +294,9 @@ def expand(spec: SweepSpec, files: Optional[Dict[str, Any]] = None) -> List[Run]
         except (KeyError, IndexError, TypeError):
             value = None
             section, _, name = d.path.partition(".")
-            if files is not None and section in files and name in files[section].variables:
-                value = files[section].variables[name].start
+            f = _section_file(files, section, spec.base.get("controller_fmu", "HeliController"))
+            if f is not None and name in f.variables:
+                value = f.variables[name].start
         if d.relative and (value is None or isinstance(value, bool)):
             problems.append(f'{where}: monte_carlo.parameters."{d.path}": relative sampling needs a '
                             "nominal value, and neither the base scenario nor the FMU has one")
@@ -317,7 +334,8 @@ def expand(spec: SweepSpec, files: Optional[Dict[str, Any]] = None) -> List[Run]
             try:
                 scenario = parse_scenario(data, f"{where} (run {index})", spec.base_dir, spec.name)
                 if files is not None:
-                    check_overrides(scenario, files)
+                    check_overrides(scenario, {s: _section_file(files, s, scenario.controller_fmu)
+                                               for s in ("plant", "controller")})
             except ScenarioError as exc:
                 problems += exc.problems
                 continue
@@ -332,25 +350,34 @@ def expand(spec: SweepSpec, files: Optional[Dict[str, Any]] = None) -> List[Run]
     return runs
 
 
+def _section_file(files, section: str, controller_fmu: str):
+    """The FmuFile behind a scenario section: ``files`` maps model names (or,
+    for callers with one controller, "plant" / "controller") to FmuFiles."""
+    if not files:
+        return None
+    if section in files:
+        return files[section]
+    return files.get({"plant": "HeliPlant", "controller": controller_fmu}.get(section, ""))
+
+
 # -- running ----------------------------------------------------------------
 _WORKER_CACHE: Dict[str, Any] = {}
 
 
-def _worker_master(fmu_blobs: Dict[str, bytes]):
-    """The worker's Master, created once per worker process and FMU content."""
+def _worker_master(fmu_blobs: Dict[str, bytes], controller: str):
+    """The worker's Master for ``controller``, created once per worker process,
+    controller and FMU content."""
     from .fmu import FmuFile
     from .master import Master
-    digest = hashlib.sha256(b"".join(fmu_blobs[k] for k in sorted(fmu_blobs))).hexdigest()
+    digest = hashlib.sha256(fmu_blobs[controller] + fmu_blobs["HeliPlant"]).hexdigest()
     master = _WORKER_CACHE.get(digest)
     if master is None:
         folder = Path(tempfile.mkdtemp(prefix="heli_sweep_worker_"))
         paths = {}
-        for name, blob in fmu_blobs.items():
+        for name in (controller, "HeliPlant"):
             paths[name] = folder / f"{name}.fmu"
-            paths[name].write_bytes(blob)
-        master = Master(FmuFile(paths["HeliController"], "HeliController"),
-                        FmuFile(paths["HeliPlant"], "HeliPlant"))
-        _WORKER_CACHE.clear()
+            paths[name].write_bytes(fmu_blobs[name])
+        master = Master(FmuFile(paths[controller], controller), FmuFile(paths["HeliPlant"], "HeliPlant"))
         _WORKER_CACHE[digest] = master
     return master
 
@@ -361,7 +388,7 @@ def execute_run(fmu_blobs: Dict[str, bytes], run: Dict[str, Any]) -> Dict[str, A
     row: Dict[str, Any] = {"key": run["key"], "index": run["index"]}
     try:
         scenario = parse_scenario(run["scenario"], f"run {run['index']}", Path(run["base_dir"]))
-        result = _worker_master(fmu_blobs).run(scenario)
+        result = _worker_master(fmu_blobs, scenario.controller_fmu).run(scenario)
         metrics = compute_metrics(result.data, scenario.settle_time)
         row.update(_flat_metrics(metrics))
         if result.complete:
@@ -424,8 +451,27 @@ class _Bar:
             sys.stderr.write("\n")
 
 
+def _local_cluster(n_workers: int, log_level: int):
+    """A LocalCluster whose worker processes ignore SIGINT: a Ctrl-C on the
+    terminal reaches the whole process group, and inside a worker it would
+    land in FMU code (fmi2Fatal) and turn a good run into a failed row.  The
+    sweep's own process handles the interrupt and cancels the runs in flight."""
+    import signal
+    import threading
+    from dask.distributed import LocalCluster
+    ignore = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if ignore else None
+    try:
+        return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
+                            dashboard_address=None, silence_logs=log_level)
+    finally:
+        if ignore:
+            signal.signal(signal.SIGINT, previous)
+
+
 def _fmu_blobs(paths: Dict[str, Path]) -> Dict[str, bytes]:
-    return {name: Path(paths[name]).read_bytes() for name in ("HeliController", "HeliPlant")}
+    return {name: Path(paths[name]).read_bytes() for name in ("HeliController", "HeliLQRI", "HeliPlant")
+            if name in paths}
 
 
 def run_sweep(spec: SweepSpec, runs: List[Run], fmu_paths: Dict[str, Path], out_dir,
@@ -439,7 +485,7 @@ def run_sweep(spec: SweepSpec, runs: List[Run], fmu_paths: Dict[str, Path], out_
     the number of cores) is started and stopped.
     """
     import dask
-    from dask.distributed import Client, LocalCluster, as_completed
+    from dask.distributed import Client, as_completed
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -464,8 +510,7 @@ def run_sweep(spec: SweepSpec, runs: List[Run], fmu_paths: Dict[str, Path], out_
                 client = Client(scheduler)
             else:
                 n = workers or os.cpu_count() or 1
-                cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                       dashboard_address=None, silence_logs=logging.CRITICAL)
+                cluster = _local_cluster(n, logging.CRITICAL)
                 client = Client(cluster)
             try:
                 slots = max(1, sum(client.nthreads().values()))

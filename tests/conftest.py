@@ -10,6 +10,8 @@ ROOT = Path(__file__).resolve().parent.parent
 SCENARIOS = ROOT / "scenarios"
 # The law module is a plain module inside fmu_src/ (it ships inside the FMU).
 sys.path.insert(0, str(ROOT / "fmu_src" / "controller"))
+sys.path.insert(0, str(ROOT / "fmu_src" / "lqri"))
+sys.path.insert(0, str(ROOT / "fmu_src" / "common"))
 
 
 @pytest.fixture(scope="session")

@@ -220,6 +220,8 @@ def test_sigint_during_a_run_keeps_a_complete_partial_result(tmp_path, fmus):
                              "--no-plot", "--build-dir", str(next(iter(fmus.values())).parent)],
                             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     time.sleep(6.0)  # interpreter start, FMU loading, some simulated seconds
+    # Most of the loop's time is spent in the controller FMU's Python code (same
+    # interpreter): the interrupt must not become an FMI failure there.
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 130, stderr
@@ -243,10 +245,10 @@ def test_sigint_during_a_sweep_keeps_finished_runs_and_resumes(tmp_path, fmus):
     proc = subprocess.Popen([sys.executable, "-m", "heli_cosim.cli", "sweep", str(tmp_path / "s.toml"),
                              "--workers", "2", "--out", str(out), "--quiet", "--build-dir", str(build)],
                             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)  # SIGINT to the master process only
+                            start_new_session=True)  # its own process group, as on a terminal
     table = out / "runs.csv"
     assert wait_for(lambda: table.is_file() and table.read_text().count("\n") > 4, timeout=120)
-    proc.send_signal(signal.SIGINT)
+    os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C reaches the master and every worker
     _, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 130, stderr
     assert "run the same command again to resume" in stderr

@@ -7,43 +7,15 @@ name is unique on purpose: every pythonfmu FMU in a process shares one
 """
 
 import math
-from xml.etree.ElementTree import Element, SubElement
 
-from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Boolean, Integer, Real
-from pythonfmu.enums import Fmi2Initial, Fmi2Status
+from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Boolean, Integer
+from pythonfmu.enums import Fmi2Status
 
+from heli_fmu_common import (INPUTS, NOMINAL_NAMES, NOMINAL_PARAMETERS, add_units_and_bounds,
+                             fast_get_real, fast_set_real, register_interface)
 from heli_nn_law import AdaptiveNNLaw, LawParameters, NominalModel
 
-_NOMINAL_NAMES = ("Jp", "Jy", "Ma", "Dp", "Dy", "la", "Kpp", "Kpy", "Kyp", "Kyy", "g")
-
-INPUTS = (
-    ("theta", "rad", "Measured pitch angle"),
-    ("phi", "rad", "Measured yaw angle"),
-    ("theta_dot", "rad/s", "Measured pitch rate"),
-    ("phi_dot", "rad/s", "Measured yaw rate"),
-    ("theta_ref", "rad", "Pitch reference theta_d"),
-    ("phi_ref", "rad", "Yaw reference phi_d"),
-    ("theta_ref_dot", "rad/s", "First derivative of the pitch reference"),
-    ("phi_ref_dot", "rad/s", "First derivative of the yaw reference"),
-    ("theta_ref_ddot", "rad/s2", "Second derivative of the pitch reference"),
-    ("phi_ref_ddot", "rad/s2", "Second derivative of the yaw reference"),
-)
-
-OUTPUTS = (
-    ("Vp", "V", "Applied pitch motor voltage sat(u_pitch), eq. (8)"),
-    ("Vy", "V", "Applied yaw motor voltage sat(u_yaw), eq. (8)"),
-    ("u_pitch", "V", "Pitch control u before saturation, u = P^T v"),
-    ("u_yaw", "V", "Yaw control u before saturation, u = P^T v"),
-    ("e_pitch", "rad", "Pitch tracking error z1 = theta - theta_ref"),
-    ("e_yaw", "rad", "Yaw tracking error z1 = phi - phi_ref"),
-    ("xi_hat_pitch", "rad/s2", "Observer estimate of the lumped pitch disturbance Xi_hat"),
-    ("xi_hat_yaw", "rad/s2", "Observer estimate of the lumped yaw disturbance Xi_hat"),
-    ("nn_pitch", "rad/s2", "NN compensation term F^-1 W_hat^T H, pitch"),
-    ("nn_yaw", "rad/s2", "NN compensation term F^-1 W_hat^T H, yaw"),
-)
-
-# name, unit, description, min, max.  FMI min is inclusive: "must be > 0" is
-# declared as min = 1e-12 (the law itself rejects 0 exactly).
+# name, unit, description, min, max; then the nominal model.
 REAL_PARAMETERS = (
     ("k1_pitch", "1/s", "Virtual-control gain k1 (pitch), eq. (29)", 1e-12, None),
     ("k1_yaw", "1/s", "Virtual-control gain k1 (yaw), eq. (29)", 1e-12, None),
@@ -59,33 +31,7 @@ REAL_PARAMETERS = (
     ("nn_scale_angle", "rad", "NN input scaling of angles and references", 1e-12, None),
     ("nn_scale_rate", "rad/s", "NN input scaling of rates and reference rates", 1e-12, None),
     ("nn_scale_u", "V", "NN input scaling of the previous control u", 1e-12, None),
-    ("Jp_nom", "kg.m2", "Nominal pitch moment of inertia J_p", 1e-12, None),
-    ("Jy_nom", "kg.m2", "Nominal yaw moment of inertia J_y", 1e-12, None),
-    ("Ma_nom", "kg", "Nominal body mass M_a", 0.0, None),
-    ("Dp_nom", "N.m.s/rad", "Nominal pitch viscous friction D_p", 0.0, None),
-    ("Dy_nom", "N.m.s/rad", "Nominal yaw viscous friction D_y", 0.0, None),
-    ("la_nom", "m", "Nominal centre-of-mass distance l_a", 0.0, None),
-    ("Kpp_nom", "N.m/V", "Nominal thrust torque constant K_pp", None, None),
-    ("Kpy_nom", "N.m/V", "Nominal thrust torque constant K_py", None, None),
-    ("Kyp_nom", "N.m/V", "Nominal thrust torque constant K_yp", None, None),
-    ("Kyy_nom", "N.m/V", "Nominal thrust torque constant K_yy", None, None),
-    ("g_nom", "m/s2", "Nominal gravitational acceleration g", 1e-12, None),
-)
-
-UNITS = {
-    "rad": {"rad": "1"},
-    "rad/s": {"rad": "1", "s": "-1"},
-    "rad/s2": {"rad": "1", "s": "-2"},
-    "V": {"kg": "1", "m": "2", "s": "-3", "A": "-1"},
-    "1/s": {"s": "-1"},
-    "1": {},
-    "kg.m2": {"kg": "1", "m": "2"},
-    "kg": {"kg": "1"},
-    "m": {"m": "1"},
-    "m/s2": {"m": "1", "s": "-2"},
-    "N.m.s/rad": {"kg": "1", "m": "2", "s": "-1", "rad": "-1"},
-    "N.m/V": {"s": "1", "A": "1"},
-}
+) + NOMINAL_PARAMETERS
 
 
 class HeliController(Fmi2Slave):
@@ -98,8 +44,6 @@ class HeliController(Fmi2Slave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         defaults = LawParameters()
-        for name, _, _ in INPUTS + OUTPUTS:
-            setattr(self, name, 0.0)
         for name, _, _, _, _ in REAL_PARAMETERS:
             if name.endswith("_nom"):
                 setattr(self, name, float(getattr(defaults.nominal, name[:-4])))
@@ -113,17 +57,7 @@ class HeliController(Fmi2Slave):
         self._law = None
         self._init_error = None
 
-        for name, _, desc in INPUTS:
-            self.register_variable(Real(name, causality=Fmi2Causality.input,
-                                        variability=Fmi2Variability.continuous,
-                                        description=desc))
-        for name, _, desc in OUTPUTS:
-            self.register_variable(Real(name, causality=Fmi2Causality.output,
-                                        variability=Fmi2Variability.continuous,
-                                        initial=Fmi2Initial.exact, description=desc))
-        for name, _, desc, _, _ in REAL_PARAMETERS:
-            self.register_variable(Real(name, causality=Fmi2Causality.parameter,
-                                        variability=Fmi2Variability.fixed, description=desc))
+        register_interface(self, REAL_PARAMETERS)
         self.register_variable(Boolean("use_observer", causality=Fmi2Causality.parameter,
                                        variability=Fmi2Variability.fixed,
                                        description="Use the disturbance observer (18)-(19); off gives the paper's case 2"))
@@ -137,67 +71,21 @@ class HeliController(Fmi2Slave):
                                        variability=Fmi2Variability.fixed,
                                        description="Seed of the RBF centre draw (numpy PCG64)"))
 
-    # -- fast Real access ----------------------------------------------------
-    # pythonfmu's get_real/set_real dispatch every value through a lambda and an
-    # isinstance check; on a 1 kHz loop that costs more than the control law.
-    # These do the same lookups (same errors for unknown or non-Real references)
-    # straight on the instance dictionary.
-    def _real_names(self):
-        names = self.__dict__.get("_real_by_vr")
-        if names is None:
-            names = {vr: v.name for vr, v in self.vars.items() if isinstance(v, Real)}
-            self._real_by_vr = names
-        return names
-
+    # -- fast Real access (see heli_fmu_common) ---------------------------------
     def set_real(self, vrs, values):
-        names = self._real_names()
-        d = self.__dict__
-        for vr, value in zip(vrs, values):
-            name = names.get(vr)
-            if name is None:
-                raise TypeError(f"Variable with valueReference={vr} is not of type Real!")
-            d[name] = value
+        fast_set_real(self, vrs, values)
 
     def get_real(self, vrs):
-        names = self._real_names()
-        d = self.__dict__
-        try:
-            return [float(d[names[vr]]) for vr in vrs]
-        except KeyError:
-            bad = next(vr for vr in vrs if vr not in names)
-            raise TypeError(f"Variable with valueReference={bad} is not of type Real!") from None
+        return fast_get_real(self, vrs)
 
     # -- modelDescription: units, bounds ------------------------------------
-    def to_xml(self, model_options=dict()) -> Element:
-        root = super().to_xml(model_options)
-        units = {n: u for n, u, _ in INPUTS + OUTPUTS}
-        bounds = {}
-        for name, unit, _, lo, hi in REAL_PARAMETERS:
-            units[name] = unit
-            bounds[name] = (lo, hi)
-        bounds["nn_nodes"] = (1, 100000)
-        bounds["nn_seed"] = (0, None)
-        for sv in root.find("ModelVariables"):
-            name = sv.get("name")
-            typ = sv[0]
-            if name in units and units[name] != "1":
-                typ.set("unit", units[name])
-            lo, hi = bounds.get(name, (None, None))
-            if lo is not None:
-                typ.set("min", repr(lo) if typ.tag == "Real" else str(lo))
-            if hi is not None:
-                typ.set("max", repr(hi) if typ.tag == "Real" else str(hi))
-        defs = Element("UnitDefinitions")
-        for unit_name in sorted({u for u in units.values() if u != "1"}):
-            unit = SubElement(defs, "Unit", {"name": unit_name})
-            SubElement(unit, "BaseUnit", UNITS[unit_name])
-        # UnitDefinitions must follow the CoSimulation element (FMI 2.0 schema order).
-        root.insert(list(root).index(root.find("CoSimulation")) + 1, defs)
-        return root
+    def to_xml(self, model_options=dict()):
+        return add_units_and_bounds(super().to_xml(model_options), REAL_PARAMETERS,
+                                    {"nn_nodes": (1, 100000), "nn_seed": (0, None)})
 
     # -- life cycle ---------------------------------------------------------
     def _parameters(self) -> LawParameters:
-        nominal = NominalModel(**{n: getattr(self, n + "_nom") for n in _NOMINAL_NAMES})
+        nominal = NominalModel(**{n: getattr(self, n + "_nom") for n in NOMINAL_NAMES})
         kwargs = {name: getattr(self, name) for name, _, _, _, _ in REAL_PARAMETERS
                   if not name.endswith("_nom")}
         return LawParameters(use_observer=bool(self.use_observer), use_nn=bool(self.use_nn),

@@ -10,6 +10,8 @@ const char *VARIABLE_NAMES[N_VARIABLES] = {
     "Vp", "Vy", "d_pitch", "d_yaw", "theta", "phi", "theta_dot", "phi_dot",
     "Jp", "Jy", "Ma", "Dp", "Dy", "la", "Kpp", "Kpy", "Kyp", "Kyy", "g",
     "V_max", "theta_0", "phi_0", "theta_dot_0", "phi_dot_0", "max_internal_step",
+    "encoder_counts_pitch", "encoder_counts_yaw", "noise_std", "noise_seed", "rate_filter_cutoff",
+    "theta_true", "phi_true", "theta_dot_true", "phi_dot_true",
 };
 
 /* Table 1 of the paper, g = 9.81 m/s2, 24 V amplifier, 0.25 ms RK4 step. */
@@ -17,21 +19,27 @@ const double DEFAULT_VALUES[N_VARIABLES] = {
     0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
     0.0215, 0.0237, 1.0750, 0.0071, 0.0220, 0.002, 0.0011, 0.0021, -0.0027, 0.0022, 9.81,
     24.0, 0.0, 0.0, 0.0, 0.0, 0.25e-3,
+    0.0, 0.0, 0.0, 1.0, 0.0,  /* exact sensors by default */
+    0.0, 0.0, 0.0, 0.0,
 };
 
 #define I CAUSALITY_INPUT
 #define O CAUSALITY_OUTPUT
 #define P CAUSALITY_PARAMETER
-const int VARIABLE_CAUSALITY[N_VARIABLES] = {I, I, I, I, O, O, O, O, P, P, P, P, P, P, P, P, P, P, P, P, P, P, P, P, P};
+const int VARIABLE_CAUSALITY[N_VARIABLES] = {I, I, I, I, O, O, O, O, P, P, P, P, P, P, P, P, P, P, P, P, P, P, P, P, P,
+                                             P, P, P, P, P, O, O, O, O};
 #undef I
 #undef O
 #undef P
-const int VARIABLE_TYPE[N_VARIABLES] = {TYPE_REAL}; /* all Real (TYPE_REAL is 0) */
+/* All Real (TYPE_REAL is 0) but the encoder resolutions and the noise seed. */
+const int VARIABLE_TYPE[N_VARIABLES] = {[VR_encoder_counts_pitch] = TYPE_INTEGER,
+                                        [VR_encoder_counts_yaw] = TYPE_INTEGER,
+                                        [VR_noise_seed] = TYPE_INTEGER};
 
 int model_check_parameters(const ModelData *m, char *msg, size_t len) {
     int vr;
     const double *v = m->v;
-    for (vr = VR_Jp; vr < N_VARIABLES; vr++) {
+    for (vr = VR_Jp; vr <= VR_rate_filter_cutoff; vr++) {
         if (!isfinite(v[vr])) {
             snprintf(msg, len, "parameter %s = %g is not finite", VARIABLE_NAMES[vr], v[vr]);
             return 0;
@@ -49,7 +57,9 @@ int model_check_parameters(const ModelData *m, char *msg, size_t len) {
         }
     }
     {
-        static const int nonnegative[] = {VR_Ma, VR_Dp, VR_Dy, VR_la};
+        static const int nonnegative[] = {VR_Ma, VR_Dp, VR_Dy, VR_la, VR_encoder_counts_pitch,
+                                          VR_encoder_counts_yaw, VR_noise_std, VR_noise_seed,
+                                          VR_rate_filter_cutoff};
         size_t i;
         for (i = 0; i < sizeof(nonnegative) / sizeof(nonnegative[0]); i++) {
             if (!(v[nonnegative[i]] >= 0.0)) {
@@ -62,11 +72,70 @@ int model_check_parameters(const ModelData *m, char *msg, size_t len) {
     return 1;
 }
 
+/* ---- sensors --------------------------------------------------------------
+ * Measured angle = encoder quantisation (floor to a count, as a counter does)
+ * of the true angle plus Gaussian noise; measured rates = the true rates, or
+ * with rate_filter_cutoff > 0 the filtered derivative wc s / (s + wc) of the
+ * measured angles (backward Euler at the communication step), as a rig's
+ * software differentiates its encoders.  With the defaults the outputs are
+ * the true states. */
+
+static double next_uniform(ModelData *m) { /* xorshift64*, in (0, 1) */
+    unsigned long long x = m->rng;
+    x ^= x >> 12;
+    x ^= x << 25;
+    x ^= x >> 27;
+    m->rng = x;
+    return ((double)((x * 2685821657736338717ULL) >> 11) + 0.5) / 9007199254740992.0;
+}
+
+static double gaussian(ModelData *m) { /* Box-Muller, one value per call */
+    const double u1 = next_uniform(m), u2 = next_uniform(m);
+    return sqrt(-2.0 * log(u1)) * cos(6.283185307179586 * u2);
+}
+
+static double quantise(double angle, double counts) {
+    if (counts < 1.0) return angle;
+    {
+        const double q = 6.283185307179586 / counts;
+        return q * floor(angle / q);
+    }
+}
+
+static void measure(ModelData *m, const double *x, double h, int with_noise) {
+    double meas[2];
+    int j;
+    meas[0] = quantise(x[0], m->v[VR_encoder_counts_pitch]);
+    meas[1] = quantise(x[1], m->v[VR_encoder_counts_yaw]);
+    if (with_noise && m->v[VR_noise_std] > 0.0) {
+        meas[0] += m->v[VR_noise_std] * gaussian(m);
+        meas[1] += m->v[VR_noise_std] * gaussian(m);
+    }
+    for (j = 0; j < 2; j++) {
+        const double wc = m->v[VR_rate_filter_cutoff];
+        double rate = x[2 + j];
+        if (wc > 0.0) {
+            rate = h > 0.0 ? (m->v[VR_theta_dot + j] + wc * (meas[j] - m->prev_angles[j])) / (1.0 + wc * h)
+                           : x[2 + j];
+        }
+        m->v[VR_theta + j] = meas[j];
+        m->v[VR_theta_dot + j] = rate;
+        m->prev_angles[j] = meas[j];
+    }
+    for (j = 0; j < 4; j++) m->v[VR_theta_true + j] = x[j];
+}
+
 void model_apply_initial_state(ModelData *m) {
-    m->v[VR_theta] = m->v[VR_theta_0];
-    m->v[VR_phi] = m->v[VR_phi_0];
-    m->v[VR_theta_dot] = m->v[VR_theta_dot_0];
-    m->v[VR_phi_dot] = m->v[VR_phi_dot_0];
+    double x[4];
+    x[0] = m->v[VR_theta_0];
+    x[1] = m->v[VR_phi_0];
+    x[2] = m->v[VR_theta_dot_0];
+    x[3] = m->v[VR_phi_dot_0];
+    /* the seed is a parameter: the noise sequence restarts with every initialisation */
+    m->rng = 0x9E3779B97F4A7C15ULL ^ (unsigned long long)m->v[VR_noise_seed];
+    if (m->rng == 0) m->rng = 1;
+    /* the first measurement: quantised, no noise, rate filter started at the true rates */
+    measure(m, x, 0.0, 0);
 }
 
 static double clip(double u, double bound) {
@@ -105,7 +174,7 @@ int model_step(ModelData *m, double h) {
     if (n < 1) n = 1;
     dt = h / (double)n;
 
-    for (j = 0; j < 4; j++) x[j] = v[VR_theta + j];
+    for (j = 0; j < 4; j++) x[j] = v[VR_theta_true + j];
     for (i = 0; i < n; i++) {
         derivatives(v, Vp, Vy, x, k1);
         for (j = 0; j < 4; j++) tmp[j] = x[j] + 0.5 * dt * k1[j];
@@ -119,6 +188,6 @@ int model_step(ModelData *m, double h) {
     for (j = 0; j < 4; j++) {
         if (!isfinite(x[j])) return 0;
     }
-    for (j = 0; j < 4; j++) v[VR_theta + j] = x[j];
+    measure(m, x, h, 1);
     return 1;
 }

@@ -41,6 +41,16 @@ typedef enum {
     VR_theta_dot_0,       /* parameter [rad/s] */
     VR_phi_dot_0,         /* parameter [rad/s] */
     VR_max_internal_step, /* parameter [s] */
+    VR_encoder_counts_pitch, /* parameter (Integer): encoder counts per revolution, 0 = exact */
+    VR_encoder_counts_yaw,   /* parameter (Integer): encoder counts per revolution, 0 = exact */
+    VR_noise_std,         /* parameter [rad]: std of Gaussian noise on both measured angles */
+    VR_noise_seed,        /* parameter (Integer): seed of the measurement noise */
+    VR_rate_filter_cutoff, /* parameter [rad/s]: 0 = true rates, else filtered derivative of the
+                              measured angles */
+    VR_theta_true,        /* output: true pitch angle [rad] */
+    VR_phi_true,          /* output: true yaw angle [rad] */
+    VR_theta_dot_true,    /* output: true pitch rate [rad/s] */
+    VR_phi_dot_true,      /* output: true yaw rate [rad/s] */
     N_VARIABLES
 } ValueReference;
 
@@ -60,6 +70,9 @@ typedef struct {
     double stop_time;      /* [s], meaningful when stop_time_defined */
     int stop_time_defined;
     int mode;              /* ModelMode of fmi2_glue.c */
+    /* sensor model: */
+    unsigned long long rng;  /* xorshift64* state of the measurement noise */
+    double prev_angles[2];   /* measured angles at the previous communication point [rad] */
 } ModelData;
 
 /* Physics hooks (heli_plant.c). */

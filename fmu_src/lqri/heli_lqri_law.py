@@ -1,0 +1,169 @@
+"""LQR with integral action: the baseline a Quanser lab would run.
+
+Designed on the linearisation of eqs (1)-(2) at theta = 0 with zero rates,
+from the controller's own nominal parameters, when the law is created:
+
+* state  e = [theta - theta_d, phi - phi_d, theta_dot - theta_d_dot,
+  phi_dot - phi_d_dot, int(theta - theta_d), int(phi - phi_d)];
+* model  de/dt = A e + B du, with A = [[0, I, 0], [0, -diag(Dp/Jp', Dy/Jy'), 0],
+  [I, 0, 0]] and B = [0; P(0); 0] (Jp' = Jp + Ma la^2, Jy' = Jy + Ma la^2);
+  gravity (the only state-independent term) is cancelled by feed-forward;
+* weights Q = diag(q_angle, q_angle, q_rate, q_rate, q_int, q_int),
+  R = r I (defaults by Bryson's rule: 1 deg of angle error, 0.2 rad/s of rate
+  error, 0.01 rad s of integrated error and 24 V each cost as much as the
+  others); K = R^-1 B^T X with X the stabilising solution of the continuous
+  algebraic Riccati equation (Hamiltonian stable subspace, numpy only);
+* control  u = u_ff(theta) - K e, u_ff = P(theta)^-1 [Ma g la cos(theta)/Jp'', 0]
+  (Jp'' at the current theta), applied as sat(u) with S_max;
+* anti-windup: the integrators are frozen while either input saturates
+  (conditional integration); they integrate by explicit Euler otherwise.
+
+No FMI import here (the adapter is ``heli_lqri_fmu``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+from typing import List, NamedTuple
+
+import numpy as np
+
+__all__ = ["LQRIParameters", "LQRILaw", "care", "design"]
+
+
+@dataclass
+class Nominal:
+    Jp: float = 0.0215
+    Jy: float = 0.0237
+    Ma: float = 1.0750
+    Dp: float = 0.0071
+    Dy: float = 0.0220
+    la: float = 0.002
+    Kpp: float = 0.0011
+    Kpy: float = 0.0021
+    Kyp: float = -0.0027
+    Kyy: float = 0.0022
+    g: float = 9.81
+
+
+@dataclass
+class LQRIParameters:
+    """Weights (Bryson's rule defaults) and saturation; see the module docstring.
+
+    ``q_angle`` [1/rad^2], ``q_rate`` [s^2/rad^2], ``q_int`` [1/(rad^2 s^2)],
+    ``r`` [1/V^2], ``S_max`` [V].
+    """
+
+    q_angle: float = 1.0 / math.radians(1.0) ** 2
+    q_rate: float = 1.0 / 0.2 ** 2
+    q_int: float = 1.0 / 0.01 ** 2
+    r: float = 1.0 / 24.0 ** 2
+    S_max: float = 24.0
+    nominal: Nominal = field(default_factory=Nominal)
+
+    def problems(self) -> List[str]:
+        out = []
+        for name in ("q_angle", "q_rate", "q_int", "r", "S_max"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                out.append(f"{name} must be a finite number > 0, got {v!r}")
+        for f in fields(Nominal):
+            v = getattr(self.nominal, f.name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v)):
+                out.append(f"{f.name}_nom must be a finite number, got {v!r}")
+        if not out:
+            m = self.nominal
+            if not (m.Jp > 0 and m.Jy > 0 and m.g > 0):
+                out.append("Jp_nom, Jy_nom and g_nom must be > 0")
+            p0 = _p(m, 0.0)
+            if abs(np.linalg.det(p0)) < 1e-14:
+                out.append("the nominal input matrix P(0) is singular: the design needs both motors to act")
+        return out
+
+
+def _p(m: Nominal, theta: float) -> np.ndarray:
+    mal2 = m.Ma * m.la * m.la
+    jp, jy = m.Jp + mal2, m.Jy + mal2 * math.cos(theta) ** 2
+    return np.array([[m.Kpp / jp, m.Kpy / jp], [m.Kyp / jy, m.Kyy / jy]])
+
+
+def care(a: np.ndarray, b: np.ndarray, q: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """Stabilising solution X of A^T X + X A - X B R^-1 B^T X + Q = 0."""
+    n = a.shape[0]
+    g = b @ np.linalg.solve(r, b.T)
+    ham = np.block([[a, -g], [-q, -a.T]])
+    w, v = np.linalg.eig(ham)
+    stable = v[:, w.real < 0]
+    if stable.shape[1] != n:
+        raise ValueError("the Riccati equation has no stabilising solution (not stabilisable)")
+    x = np.real(stable[n:] @ np.linalg.inv(stable[:n]))
+    return 0.5 * (x + x.T)
+
+
+def design(params: LQRIParameters) -> np.ndarray:
+    """The gain K (2 x 6) for the linearisation at theta = 0."""
+    m = params.nominal
+    mal2 = m.Ma * m.la * m.la
+    a = np.zeros((6, 6))
+    a[0, 2] = a[1, 3] = 1.0
+    a[2, 2] = -m.Dp / (m.Jp + mal2)
+    a[3, 3] = -m.Dy / (m.Jy + mal2)
+    a[4, 0] = a[5, 1] = 1.0
+    b = np.zeros((6, 2))
+    b[2:4] = _p(m, 0.0)
+    q = np.diag([params.q_angle] * 2 + [params.q_rate] * 2 + [params.q_int] * 2)
+    r = params.r * np.eye(2)
+    x = care(a, b, q, r)
+    return np.linalg.solve(r, b.T @ x)
+
+
+class LQRIOutput(NamedTuple):
+    sat_u_pitch: float
+    sat_u_yaw: float
+    u_pitch: float
+    u_yaw: float
+    e_pitch: float
+    e_yaw: float
+
+
+class LQRILaw:
+    """Discrete-time LQR+I at the communication step (same call as the NN law)."""
+
+    def __init__(self, params: LQRIParameters):
+        problems = params.problems()
+        if problems:
+            raise ValueError("; ".join(problems))
+        self.params = params
+        self.gain = design(params)
+        self._k = self.gain.tolist()
+        self.reset()
+
+    def reset(self) -> None:
+        self.integral = [0.0, 0.0]  # [rad s]
+
+    def step(self, theta, phi, theta_dot, phi_dot, theta_ref, phi_ref, theta_ref_dot, phi_ref_dot,
+             theta_ref_ddot, phi_ref_ddot, h: float) -> LQRIOutput:
+        m = self.params.nominal
+        e = [theta - theta_ref, phi - phi_ref, theta_dot - theta_ref_dot, phi_dot - phi_ref_dot,
+             self.integral[0], self.integral[1]]
+        # gravity feed-forward: P(theta) u_ff = [Ma g la cos(theta) / Jp'', 0]
+        (p11, p12), (p21, p22) = _p(m, theta).tolist()
+        det = p11 * p22 - p12 * p21
+        grav = m.Ma * m.g * m.la * math.cos(theta) / (m.Jp + m.Ma * m.la * m.la)
+        uff1, uff2 = p22 * grav / det, -p21 * grav / det
+        k1, k2 = self._k
+        u1 = uff1 - sum(k * x for k, x in zip(k1, e))
+        u2 = uff2 - sum(k * x for k, x in zip(k2, e))
+        s = self.params.S_max
+        saturated = abs(u1) >= s or abs(u2) >= s
+        if not saturated:  # conditional integration (anti-windup)
+            self.integral[0] += h * e[0]
+            self.integral[1] += h * e[1]
+        return LQRIOutput(max(-s, min(s, u1)), max(-s, min(s, u2)), u1, u2, e[0], e[1])
+
+    def get_state(self) -> dict:
+        return {"integral": list(self.integral)}
+
+    def set_state(self, state: dict) -> None:
+        self.integral = [float(v) for v in state["integral"]]
