@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any, Dict, List, Optional
 
 from .errors import ScenarioError
-from .signals import Constant, Signal, Sine, SmoothStep, Table, Zero
+from .signals import Constant, FilteredStep, Signal, Sine, SmoothStep, Table, Zero
 
 __all__ = ["Scenario", "load_scenario", "parse_scenario", "check_overrides"]
 
@@ -34,6 +34,7 @@ _SIGNAL_KEYS = {
     "constant": ({"value"}, set()),
     "sine": (set(), {"amplitude", "omega", "phase", "offset", "terms"}),
     "step": ({"final", "time", "rise_time"}, {"initial"}),
+    "filtered_step": ({"final", "time", "omega_n"}, {"initial"}),
     "table": ({"file"}, set()),
     "none": (set(), set()),
 }
@@ -189,6 +190,12 @@ def _signal(p: _Problems, spec: Any, path: str, base_dir: Path, allow_none: bool
         time = _number(p, spec, "time", path, required=True, nonnegative=True)
         rise = _number(p, spec, "rise_time", path, required=True, positive=True)
         return None if len(p.items) > n_before else SmoothStep(initial, final, time, rise)
+    if kind == "filtered_step":
+        initial = _number(p, spec, "initial", path, default=0.0)
+        final = _number(p, spec, "final", path, required=True)
+        time = _number(p, spec, "time", path, required=True, nonnegative=True)
+        omega = _number(p, spec, "omega_n", path, required=True, positive=True)
+        return None if len(p.items) > n_before else FilteredStep(initial, final, time, omega)
     if kind == "table":
         file = spec.get("file")
         if not isinstance(file, str) or not file:

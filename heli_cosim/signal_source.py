@@ -14,7 +14,7 @@ from typing import Dict, List
 from xml.sax.saxutils import quoteattr
 
 from .scenario import Scenario
-from .signals import Constant, Signal, Sine, SmoothStep, Zero
+from .signals import Constant, Signal, Sine, SmoothStep, Table, Zero
 
 __all__ = ["CHANNELS", "OUTPUTS", "FIELDS", "GUID", "parameters_for", "model_description", "unsupported"]
 
@@ -54,8 +54,9 @@ def unsupported(scenario: Scenario) -> List[str]:
         if isinstance(sig, Sine) and len(sig.terms) > MAX_TERMS:
             out.append(f"{key}: {len(sig.terms)} sine terms; the signal source FMU takes at most {MAX_TERMS}")
         elif not isinstance(sig, (Zero, Constant, Sine, SmoothStep)):
-            out.append(f"{key}: kind 'table' cannot be exported (the signal source FMU has closed-form "
-                       "kinds only: constant, none, sine, step)")
+            kind = "table" if isinstance(sig, Table) else "filtered_step"
+            out.append(f"{key}: kind '{kind}' cannot be exported (the signal source FMU has the kinds "
+                       "constant, none, sine and step)")
     return out
 
 

@@ -11,6 +11,9 @@ No expression evaluation of any kind: a signal is one of the kinds below.
 * ``step``: a smoothed step from ``initial`` to ``final`` starting at
   ``time`` [s] and lasting ``rise_time`` [s], shaped by the quintic
   ``10 s^3 - 15 s^4 + 6 s^5`` (continuous value, rate and acceleration).
+* ``filtered_step``: a step from ``initial`` to ``final`` at ``time`` [s]
+  through the critically damped filter ``omega_n^2 / (s + omega_n)^2``
+  (``omega_n`` [rad/s]), with exact derivatives.
 * ``table``: linear interpolation of a CSV table (columns ``time, value`` and
   optionally ``value_dot, value_ddot``); missing derivative columns are
   central differences of the table (``numpy.gradient``), also interpolated.
@@ -25,7 +28,7 @@ from typing import List, Sequence, Tuple
 
 import numpy as np
 
-__all__ = ["Signal", "Constant", "Sine", "SmoothStep", "Table", "Zero"]
+__all__ = ["Signal", "Constant", "Sine", "SmoothStep", "FilteredStep", "Table", "Zero"]
 
 Triple = Tuple[np.ndarray, np.ndarray, np.ndarray]
 
@@ -91,6 +94,32 @@ class SmoothStep(Signal):
         ddshape = 60.0 * s * (1.0 - s) * (1.0 - 2.0 * s) / self.rise_time ** 2
         return (self.initial + span * shape, np.where(inside, span * dshape, 0.0),
                 np.where(inside, span * ddshape, 0.0))
+
+
+@dataclass(frozen=True)
+class FilteredStep(Signal):
+    """A step from ``initial`` to ``final`` at ``time`` [s] passed through the
+    critically damped second-order filter omega_n^2 / (s + omega_n)^2
+    (``omega_n`` [rad/s]): y = initial + span (1 - (1 + w tau) e^(-w tau)),
+    tau = t - time, with its exact first and second derivatives (continuous
+    value and rate; the acceleration jumps to span w^2 at the step)."""
+
+    initial: float
+    final: float
+    time: float
+    omega_n: float
+
+    def evaluate(self, t):
+        t = np.asarray(t, dtype=float)
+        tau = np.maximum(t - self.time, 0.0)
+        w = self.omega_n
+        span = self.final - self.initial
+        decay = np.exp(-w * tau)
+        after = t >= self.time
+        y = self.initial + span * (1.0 - (1.0 + w * tau) * decay)
+        dy = np.where(after, span * w * w * tau * decay, 0.0)
+        ddy = np.where(after, span * w * w * decay * (1.0 - w * tau), 0.0)
+        return np.where(after, y, self.initial), dy, ddy
 
 
 @dataclass(frozen=True)

@@ -197,3 +197,65 @@ def test_many_instances_in_one_process(plant_file):
         inst = start(plant_file, name=f"p{i}")
         inst.fmu.doStep(0.0, 1e-3)
         inst.free()
+
+
+def sensor_run(plant_file, params, steps=2000, inputs=(5.5, 6.0, 0.0, 0.0)):
+    inst = start(plant_file, params)
+    try:
+        fmu = inst.fmu
+        fmu.setReal(inst.file.vr(["Vp", "Vy", "d_pitch", "d_yaw"]), list(inputs))
+        names = ["theta", "phi", "theta_dot", "phi_dot", "theta_true", "phi_true", "theta_dot_true", "phi_dot_true"]
+        vr = inst.file.vr(names)
+        rows = []
+        for k in range(steps):
+            fmu.doStep(k * 1e-3, 1e-3)
+            rows.append(fmu.getReal(vr))
+    finally:
+        inst.free()
+    return np.array(rows)
+
+
+def test_exact_sensors_by_default(plant_file):
+    rows = sensor_run(plant_file, {})
+    assert np.array_equal(rows[:, :4], rows[:, 4:])
+
+
+def test_encoder_quantisation(plant_file):
+    rows = sensor_run(plant_file, {"encoder_counts_pitch": 4096, "encoder_counts_yaw": 8192})
+    for col, counts in ((0, 4096), (1, 8192)):
+        q = 2 * np.pi / counts
+        measured, true = rows[:, col], rows[:, col + 4]
+        np.testing.assert_allclose(measured / q, np.round(measured / q), atol=1e-6)  # whole counts
+        assert np.all(true - measured >= -1e-12) and np.all(true - measured < q)  # floored
+    np.testing.assert_array_equal(rows[:, 2:4], rows[:, 6:8])  # rates untouched
+
+
+def test_noise_is_gaussian_seeded_and_reproducible(plant_file):
+    params = {"noise_std": 1e-3, "noise_seed": 42}
+    a = sensor_run(plant_file, params, steps=5000)
+    b = sensor_run(plant_file, params, steps=5000)
+    c = sensor_run(plant_file, {**params, "noise_seed": 43}, steps=5000)
+    assert np.array_equal(a, b) and not np.array_equal(a[:, 0], c[:, 0])
+    noise = a[:, 0] - a[:, 4]
+    assert abs(np.std(noise) - 1e-3) < 0.05e-3 and abs(np.mean(noise)) < 0.1e-3
+    assert abs(np.corrcoef(noise[:-1], noise[1:])[0, 1]) < 0.05  # white
+    np.testing.assert_array_equal(a[:, 4:], sensor_run(plant_file, {}, steps=5000)[:, 4:])  # physics unchanged
+
+
+def test_rate_filter_differentiates_the_measured_angles(plant_file):
+    wc = 100.0
+    rows = sensor_run(plant_file, {"encoder_counts_pitch": 4096, "rate_filter_cutoff": wc}, steps=3000)
+    theta_m, rate = rows[:, 0], rows[:, 2]
+    # backward-Euler filtered derivative, recomputed from the outputs
+    expected = np.empty_like(rate)
+    prev_rate, prev_theta = 0.0, 0.0  # the plant starts at rest at theta = 0
+    for k in range(len(rate)):
+        prev_rate = (prev_rate + wc * (theta_m[k] - prev_theta)) / (1 + wc * 1e-3)
+        prev_theta = theta_m[k]
+        expected[k] = prev_rate
+    np.testing.assert_allclose(rate, expected, rtol=1e-9, atol=1e-12)
+    # After its transient the filter follows the true rate on average; each encoder
+    # count it crosses adds a spike of wc q / (1 + wc h), about 0.14 rad/s here.
+    late = slice(1000, None)
+    err = rate[late] - rows[late, 6]
+    assert abs(np.mean(err)) < 0.01 and np.max(np.abs(err)) < 0.2

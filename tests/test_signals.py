@@ -4,19 +4,21 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from heli_cosim.signals import Constant, Sine, SmoothStep, Table, Zero
+from heli_cosim.signals import Constant, FilteredStep, Sine, SmoothStep, Table, Zero
 
 
 @pytest.mark.parametrize("signal", [
     Sine(((0.5, 1.0, 0.0),)),
     Sine(((-0.1, 0.5, 0.3), (-0.1, 0.2, 0.0)), offset=0.2),
     SmoothStep(0.0, 0.5, 1.0, 2.0),
-], ids=["sine", "two sines", "smooth step"])
+    FilteredStep(0.1, 0.6, 1.0, 3.0),
+], ids=["sine", "two sines", "smooth step", "filtered step"])
 def test_derivatives_match_finite_differences(signal):
     t = np.linspace(0, 5, 50001)
     y, dy, ddy = signal.evaluate(t)
-    assert_allclose(np.gradient(y, t)[5:-5], dy[5:-5], atol=1e-6)
-    assert_allclose(np.gradient(dy, t)[5:-5], ddy[5:-5], atol=2e-4)  # FD error at the step's kinks
+    keep = (np.abs(t - 1.0) > 1e-3)[5:-5]  # the filtered step's acceleration jumps at t = 1 s
+    assert_allclose(np.gradient(y, t)[5:-5][keep], dy[5:-5][keep], atol=1e-6)
+    assert_allclose(np.gradient(dy, t)[5:-5][keep], ddy[5:-5][keep], atol=2e-4)  # FD error at kinks
 
 
 def test_paper_reference_values():
@@ -47,3 +49,10 @@ def test_constant_and_zero():
     t = np.arange(3.0)
     assert_allclose(Constant(0.3).evaluate(t)[0], 0.3)
     assert not any(a.any() for a in Zero().evaluate(t))
+
+
+def test_filtered_step_is_the_filter_response():
+    s = FilteredStep(0.0, 1.0, 2.0, 4.0)
+    y, dy, ddy = s.evaluate(np.array([0.0, 2.0, 2.25, 10.0]))
+    assert_allclose(y, [0.0, 0.0, 1 - 2 * np.exp(-1), 1.0], atol=1e-12)
+    assert dy[1] == 0.0 and ddy[1] == pytest.approx(16.0)  # the acceleration jumps to span w^2
