@@ -169,6 +169,16 @@ def cmd_sweep(args) -> int:
     return EXIT_OK
 
 
+def cmd_reproduce(args) -> int:
+    from .build import ensure_built
+    from .reproduce import reproduce
+    paths = ensure_built(Path(args.build_dir))
+    log = (lambda msg: None) if args.quiet else print
+    reproduce(paths, Path(args.out), Path(args.scenarios), log=log,
+              docs_dir=Path(args.docs) if args.docs else None)
+    return EXIT_OK
+
+
 def cmd_info(args) -> int:
     from .fmu import FmuFile
     with FmuFile(args.fmu) as f:
@@ -248,6 +258,18 @@ def create_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress bar, no summary print")
     p.add_argument("--build-dir", default=str(DEFAULT_BUILD_DIR), help="where the FMUs are (default: %(default)s)")
     p.set_defaults(func=cmd_sweep)
+
+    p = sub.add_parser("reproduce", help="measure the paper's claims: report with figures and tables",
+                       description="Run the paper's cases, a one-parameter scan, the ablation, the NN study and "
+                                   "the scenarios beyond the paper against the LQR+I baseline; write report.md, "
+                                   "metrics.csv, metrics.md and the figures.")
+    p.add_argument("--out", default="results/reproduction", help="report folder (default: %(default)s)")
+    p.add_argument("--docs", help="also write DOCS/reproduction.md and DOCS/reproduction/ (e.g. --docs docs)")
+    p.add_argument("--scenarios", default=str(Path(__file__).resolve().parent.parent / "scenarios"),
+                   help="folder of the scenario files (default: the repository's scenarios/)")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.add_argument("--build-dir", default=str(DEFAULT_BUILD_DIR), help="where the FMUs are (default: %(default)s)")
+    p.set_defaults(func=cmd_reproduce)
 
     p = sub.add_parser("info", help="print an FMU's interface with units",
                        description="Print the variables of an FMU: causality, type, start, unit, range.")

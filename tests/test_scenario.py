@@ -124,3 +124,27 @@ def test_overrides_checked_against_model_descriptions(controller_file, plant_fil
     text = "\n".join(problems)
     for key in ("plant.Jp", "plant.mass", "controller.nn_nodes", "controller.use_nn", "controller.gamma"):
         assert f"o.toml: {key}:" in text
+
+
+def test_controller_fmu_and_filtered_step_keys():
+    from heli_cosim.signals import FilteredStep
+    data = copy.deepcopy(BASE)
+    data["controller_fmu"] = "HeliLQRI"
+    data["reference"] = {"theta": {"kind": "filtered_step", "final": 0.2, "time": 1.0, "omega_n": 2.0}}
+    s = parse_scenario(data)
+    assert s.controller_fmu == "HeliLQRI" and isinstance(s.references["theta"], FilteredStep)
+    bad = copy.deepcopy(data)
+    bad["controller_fmu"] = "PID"
+    bad["reference"]["theta"]["omega_n"] = 0.0
+    with pytest.raises(ScenarioError) as info:
+        parse_scenario(bad, where="k.toml")
+    text = "\n".join(info.value.problems)
+    assert "k.toml: controller_fmu: must be one of HeliController, HeliLQRI" in text
+    assert "k.toml: reference.theta.omega_n: must be > 0" in text
+
+
+@pytest.mark.parametrize("name", ["paper_case1", "paper_case2", "step_setpoints", "plant_mismatch",
+                                  "sensor_realism", "gust"])
+def test_every_scenario_file_is_valid(name, controller_file, plant_file):
+    s = load_scenario(SCENARIOS / f"{name}.toml")
+    check_overrides(s, {"plant": plant_file, "controller": controller_file})
