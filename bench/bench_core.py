@@ -39,7 +39,8 @@ def build_floor(dest: Path) -> Path:
     subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", str(src), "-d", str(dest),
                     str(ROOT / "fmu_src" / "controller" / "heli_controller_fmu.py"),
                     str(ROOT / "fmu_src" / "controller" / "heli_nn_law.py"),
-                    str(ROOT / "fmu_src" / "common" / "heli_fmu_common.py")],
+                    str(ROOT / "fmu_src" / "common" / "heli_fmu_common.py"),
+                    str(ROOT / "fmu_src" / "common" / "heli_nominal.py")],
                    check=True, capture_output=True,
                    env=dict(os.environ, PYTHONPATH=os.pathsep.join(
                        [str(ROOT / "fmu_src" / "controller"), str(ROOT / "fmu_src" / "common")])))

@@ -75,7 +75,7 @@ def _build_c_fmu(name: str, source_dir: Path, model_description: str, build_dir:
         sources = unzip / "sources"
         sources.mkdir(parents=True)
         (unzip / "modelDescription.xml").write_text(model_description, encoding="utf-8")
-        for src in sorted(source_dir.iterdir()) + [_GLUE]:
+        for src in sorted(source_dir.iterdir()) + [_GLUE, _GLUE.with_name("fmi2_model.h")]:
             if src.suffix in (".c", ".h"):
                 shutil.copy2(src, sources / src.name)
         for header in _FMI2_HEADERS:
@@ -162,7 +162,8 @@ def build_controller(build_dir: Path = DEFAULT_BUILD_DIR, quiet: bool = True) ->
     """Build ``HeliController.fmu`` with pythonfmu into ``build_dir``; returns its path."""
     return _build_python_fmu("HeliController", _CONTROLLER_DIR / "heli_controller_fmu.py",
                              [_CONTROLLER_DIR / "heli_nn_law.py", _COMMON_DIR / "heli_fmu_common.py",
-                              _CONTROLLER_DIR / "requirements.txt"], build_dir, quiet)
+                              _COMMON_DIR / "heli_nominal.py", _CONTROLLER_DIR / "requirements.txt"],
+                             build_dir, quiet)
 
 
 def build_lqri(build_dir: Path = DEFAULT_BUILD_DIR, quiet: bool = True) -> Path:
@@ -170,7 +171,7 @@ def build_lqri(build_dir: Path = DEFAULT_BUILD_DIR, quiet: bool = True) -> Path:
     lqri = SOURCE_ROOT / "lqri"
     return _build_python_fmu("HeliLQRI", lqri / "heli_lqri_fmu.py",
                              [lqri / "heli_lqri_law.py", _COMMON_DIR / "heli_fmu_common.py",
-                              lqri / "requirements.txt"], build_dir, quiet)
+                              _COMMON_DIR / "heli_nominal.py", lqri / "requirements.txt"], build_dir, quiet)
 
 
 def build_all(build_dir: Path = DEFAULT_BUILD_DIR, quiet: bool = True) -> Dict[str, Path]:

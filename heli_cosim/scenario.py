@@ -184,18 +184,14 @@ def _signal(p: _Problems, spec: Any, path: str, base_dir: Path, allow_none: bool
     if kind == "constant":
         v = _number(p, spec, "value", path, required=True)
         return None if len(p.items) > n_before else Constant(v)
-    if kind == "step":
+    if kind in ("step", "filtered_step"):
+        # the two steps differ only in their shape parameter
+        shape_key, cls = ("rise_time", SmoothStep) if kind == "step" else ("omega_n", FilteredStep)
         initial = _number(p, spec, "initial", path, default=0.0)
         final = _number(p, spec, "final", path, required=True)
         time = _number(p, spec, "time", path, required=True, nonnegative=True)
-        rise = _number(p, spec, "rise_time", path, required=True, positive=True)
-        return None if len(p.items) > n_before else SmoothStep(initial, final, time, rise)
-    if kind == "filtered_step":
-        initial = _number(p, spec, "initial", path, default=0.0)
-        final = _number(p, spec, "final", path, required=True)
-        time = _number(p, spec, "time", path, required=True, nonnegative=True)
-        omega = _number(p, spec, "omega_n", path, required=True, positive=True)
-        return None if len(p.items) > n_before else FilteredStep(initial, final, time, omega)
+        shape = _number(p, spec, shape_key, path, required=True, positive=True)
+        return None if len(p.items) > n_before else cls(initial, final, time, shape)
     if kind == "table":
         file = spec.get("file")
         if not isinstance(file, str) or not file:

@@ -7,10 +7,12 @@ this one file, so FMUs sharing one interpreter (one ``sys.modules``) also
 share one identical module.  No FMI import beyond pythonfmu's variables.
 """
 
+import math
+from operator import attrgetter
 from xml.etree.ElementTree import Element, SubElement
 
 from pythonfmu import Fmi2Causality, Fmi2Variability, Real
-from pythonfmu.enums import Fmi2Initial
+from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
 INPUTS = (
     ("theta", "rad", "Measured pitch angle"),
@@ -151,3 +153,58 @@ def add_units_and_bounds(root: Element, real_parameters, integer_bounds) -> Elem
     # UnitDefinitions must follow the CoSimulation element (FMI 2.0 schema order).
     root.insert(list(root).index(root.find("CoSimulation")) + 1, defs)
     return root
+
+
+# -- the life cycle every controller adapter shares ------------------------------
+# Each adapter holds its law in ``_law`` (None until initialised, or when a
+# parameter was refused, with the reason in ``_init_error``).
+
+def create_law(slave, make_law) -> None:
+    """At exit_initialization_mode: build the law from the parameters.  A bad
+    parameter must not kill the host (an exception here is fmi2Fatal): it is
+    logged as an error and the first step is refused with fmi2Discard."""
+    try:
+        slave._law = make_law()
+        slave._init_error = None
+    except ValueError as exc:
+        slave._law = None
+        slave._init_error = f"invalid parameter: {exc}"
+        slave.log(slave._init_error, Fmi2Status.error)
+
+
+_INPUT_VALUES = attrgetter(*(name for name, _, _ in INPUTS))
+
+
+def step_inputs(slave, current_time):
+    """The ten input values for a step, or None (logged; do_step then returns
+    False = fmi2Discard) when the law is missing or an input is not finite."""
+    if slave._law is None:
+        slave.log(slave._init_error or "do_step called before initialization", Fmi2Status.error)
+        return None
+    values = _INPUT_VALUES(slave)
+    if math.isfinite(math.fsum(values)):
+        return values
+    bad = [name for (name, _, _), v in zip(INPUTS, values) if not math.isfinite(v)]
+    slave.log(f"non-finite input {', '.join(bad) or 'sum'} at t = {current_time:.6g} s; "
+              "step refused, state unchanged", Fmi2Status.error)
+    return None
+
+
+def get_fmu_state(slave) -> dict:
+    """Registered variables plus the law's internal state (JSON-serialisable)."""
+    state = {v.name: v.getter() for v in slave.vars.values()}
+    state["__law__"] = None if slave._law is None else slave._law.get_state()
+    state["__init_error__"] = slave._init_error
+    return state
+
+
+def set_fmu_state(slave, state: dict, make_law) -> None:
+    for v in slave.vars.values():
+        if v.name in state and v.setter is not None:
+            v.setter(state[v.name])
+    slave._init_error = state.get("__init_error__")
+    law_state = state.get("__law__")
+    slave._law = None
+    if law_state is not None:
+        slave._law = make_law()
+        slave._law.set_state(law_state)

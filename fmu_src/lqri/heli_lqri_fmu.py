@@ -5,13 +5,11 @@ controllers with one key; the outputs it does not have (the observer
 estimate and the NN term) read 0.
 """
 
-import math
-
 from pythonfmu import Fmi2Slave
-from pythonfmu.enums import Fmi2Status
 
-from heli_fmu_common import (INPUTS, NOMINAL_NAMES, NOMINAL_PARAMETERS, add_units_and_bounds,
-                             fast_get_real, fast_set_real, register_interface)
+from heli_fmu_common import (NOMINAL_NAMES, NOMINAL_PARAMETERS, add_units_and_bounds, create_law,
+                             fast_get_real, fast_set_real, get_fmu_state, register_interface,
+                             set_fmu_state, step_inputs)
 from heli_lqri_law import LQRILaw, LQRIParameters, Nominal
 
 REAL_PARAMETERS = (
@@ -55,42 +53,17 @@ class HeliLQRI(Fmi2Slave):
                               S_max=self.S_max, nominal=nominal)
 
     def exit_initialization_mode(self):
-        try:
-            self._law = LQRILaw(self._parameters())
-            self._init_error = None
-        except ValueError as exc:
-            self._law = None
-            self._init_error = f"invalid parameter: {exc}"
-            self.log(self._init_error, Fmi2Status.error)
+        create_law(self, lambda: LQRILaw(self._parameters()))
 
     def do_step(self, current_time, step_size):
-        law = self._law
-        if law is None:
-            self.log(self._init_error or "do_step called before initialization", Fmi2Status.error)
+        values = step_inputs(self, current_time)
+        if values is None:
             return False
-        values = (self.theta, self.phi, self.theta_dot, self.phi_dot, self.theta_ref,
-                  self.phi_ref, self.theta_ref_dot, self.phi_ref_dot, self.theta_ref_ddot,
-                  self.phi_ref_ddot)
-        if not math.isfinite(math.fsum(values)):
-            bad = [name for (name, _, _), v in zip(INPUTS, values) if not math.isfinite(v)]
-            self.log(f"non-finite input {', '.join(bad) or 'sum'} at t = {current_time:.6g} s; "
-                     "step refused, state unchanged", Fmi2Status.error)
-            return False
-        (self.Vp, self.Vy, self.u_pitch, self.u_yaw, self.e_pitch, self.e_yaw) = law.step(*values, step_size)
+        (self.Vp, self.Vy, self.u_pitch, self.u_yaw, self.e_pitch, self.e_yaw) = self._law.step(*values, step_size)
         return True
 
     def _get_fmu_state(self):
-        state = {v.name: v.getter() for v in self.vars.values()}
-        state["__law__"] = None if self._law is None else self._law.get_state()
-        state["__init_error__"] = self._init_error
-        return state
+        return get_fmu_state(self)
 
     def _set_fmu_state(self, state):
-        for v in self.vars.values():
-            if v.name in state and v.setter is not None:
-                v.setter(state[v.name])
-        self._init_error = state.get("__init_error__")
-        law_state = state.get("__law__")
-        self._law = None if law_state is None else LQRILaw(self._parameters())
-        if self._law is not None:
-            self._law.set_state(law_state)
+        set_fmu_state(self, state, lambda: LQRILaw(self._parameters()))

@@ -29,22 +29,9 @@ from typing import List, NamedTuple
 
 import numpy as np
 
-__all__ = ["LQRIParameters", "LQRILaw", "care", "design"]
+from heli_nominal import NominalModel as Nominal, nominal_p
 
-
-@dataclass
-class Nominal:
-    Jp: float = 0.0215
-    Jy: float = 0.0237
-    Ma: float = 1.0750
-    Dp: float = 0.0071
-    Dy: float = 0.0220
-    la: float = 0.002
-    Kpp: float = 0.0011
-    Kpy: float = 0.0021
-    Kyp: float = -0.0027
-    Kyy: float = 0.0022
-    g: float = 9.81
+__all__ = ["LQRIParameters", "LQRILaw", "care", "design", "Nominal"]
 
 
 @dataclass
@@ -83,9 +70,7 @@ class LQRIParameters:
 
 
 def _p(m: Nominal, theta: float) -> np.ndarray:
-    mal2 = m.Ma * m.la * m.la
-    jp, jy = m.Jp + mal2, m.Jy + mal2 * math.cos(theta) ** 2
-    return np.array([[m.Kpp / jp, m.Kpy / jp], [m.Kyp / jy, m.Kyy / jy]])
+    return np.array(nominal_p(m, theta))
 
 
 def care(a: np.ndarray, b: np.ndarray, q: np.ndarray, r: np.ndarray) -> np.ndarray:

@@ -54,14 +54,6 @@ typedef enum {
     N_VARIABLES
 } ValueReference;
 
-enum { CAUSALITY_INPUT, CAUSALITY_OUTPUT, CAUSALITY_PARAMETER };
-enum { TYPE_REAL, TYPE_INTEGER };
-
-extern const char *VARIABLE_NAMES[N_VARIABLES];
-extern const double DEFAULT_VALUES[N_VARIABLES];
-extern const int VARIABLE_CAUSALITY[N_VARIABLES];
-extern const int VARIABLE_TYPE[N_VARIABLES];
-
 /* Everything the future of an instance depends on; plain data, so that the
  * FMU state is a byte copy of it. */
 typedef struct {
@@ -75,17 +67,6 @@ typedef struct {
     double prev_angles[2];   /* measured angles at the previous communication point [rad] */
 } ModelData;
 
-/* Physics hooks (heli_plant.c). */
-
-/* Writes a message naming the first invalid parameter into msg and returns 0,
- * or returns 1 when all parameters are valid. */
-int model_check_parameters(const ModelData *m, char *msg, size_t len);
-
-/* Set the outputs (state) from the initial-value parameters. */
-void model_apply_initial_state(ModelData *m);
-
-/* Advance the state over h [s] with inputs held; returns 0 when the state
- * became non-finite. */
-int model_step(ModelData *m, double h);
+#include "fmi2_model.h"
 
 #endif

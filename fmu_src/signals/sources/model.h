@@ -41,14 +41,6 @@ enum {
 #define N_VARIABLES (N_OUTPUTS + N_CHANNELS * N_FIELDS)
 #define PARAM(c, f) (N_OUTPUTS + (c) * N_FIELDS + (f))
 
-enum { CAUSALITY_INPUT, CAUSALITY_OUTPUT, CAUSALITY_PARAMETER };
-enum { TYPE_REAL, TYPE_INTEGER };
-
-extern const char *VARIABLE_NAMES[N_VARIABLES];
-extern const double DEFAULT_VALUES[N_VARIABLES];
-extern const int VARIABLE_CAUSALITY[N_VARIABLES];
-extern const int VARIABLE_TYPE[N_VARIABLES];
-
 typedef struct {
     double v[N_VARIABLES];
     double time;
@@ -57,8 +49,6 @@ typedef struct {
     int mode;
 } ModelData;
 
-int model_check_parameters(const ModelData *m, char *msg, size_t len);
-void model_apply_initial_state(ModelData *m);
-int model_step(ModelData *m, double h);
+#include "fmi2_model.h"
 
 #endif
