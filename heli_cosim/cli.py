@@ -174,8 +174,8 @@ def cmd_reproduce(args) -> int:
     from .reproduce import reproduce
     paths = ensure_built(Path(args.build_dir))
     log = (lambda msg: None) if args.quiet else print
-    reproduce(paths, Path(args.out), Path(args.scenarios), log=log,
-              docs_dir=Path(args.docs) if args.docs else None)
+    docs = None if args.no_docs else Path(args.docs)
+    reproduce(paths, Path(args.out), Path(args.scenarios), log=log, docs_dir=docs)
     return EXIT_OK
 
 
@@ -264,7 +264,10 @@ def create_parser() -> argparse.ArgumentParser:
                                    "the scenarios beyond the paper against the LQR+I baseline; write report.md, "
                                    "metrics.csv, metrics.md and the figures.")
     p.add_argument("--out", default="results/reproduction", help="report folder (default: %(default)s)")
-    p.add_argument("--docs", help="also write DOCS/reproduction.md and DOCS/reproduction/ (e.g. --docs docs)")
+    p.add_argument("--docs", default=str(Path(__file__).resolve().parent.parent / "docs"),
+                   help="also write DOCS/reproduction.md and its figures in DOCS/reproduction/ "
+                        "(default: the repository's docs/)")
+    p.add_argument("--no-docs", action="store_true", help="write only the report folder")
     p.add_argument("--scenarios", default=str(Path(__file__).resolve().parent.parent / "scenarios"),
                    help="folder of the scenario files (default: the repository's scenarios/)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")

@@ -128,3 +128,14 @@ def test_bad_values_in_runs_are_reported_before_running(sweep_file, fmus):
             expand(spec, {"plant": p, "controller": c})
     text = "\n".join(info.value.problems)
     assert "controller.nn_nodes: must be >= 1" in text and "simulation.step_size: must be > 0" in text
+
+
+def test_sweep_on_an_existing_cluster_by_address(sweep_file, fmus, tmp_path):
+    """--scheduler ADDRESS: the same sweep on a cluster the sweep did not start."""
+    from dask.distributed import LocalCluster
+    spec, runs = expanded(sweep_file, fmus)
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        summary = run_sweep(spec, runs[:3], fmus, tmp_path / "remote", scheduler=cluster.scheduler_address,
+                            progress=False)
+        assert len(cluster.scheduler.workers) == 1  # the cluster outlives the sweep
+    assert summary["runs"] == 3 and summary["ok"] == 3
