@@ -12,7 +12,6 @@ import itertools
 import math
 import shutil
 import tempfile
-import zipfile
 from ctypes import byref
 from dataclasses import dataclass
 from pathlib import Path
@@ -65,7 +64,7 @@ class FmuFile:
             raise FmuLoadError(f"{self.path}: no such FMU file (run 'heli-cosim build')")
         try:
             self.model_description = read_model_description(str(self.path))
-        except (zipfile.BadZipFile, KeyError, OSError, ValueError, Exception) as exc:
+        except Exception as exc:  # a bad zip, a missing or invalid modelDescription, ...
             raise FmuLoadError(f"{self.path}: not a readable FMU ({exc})") from exc
         md = self.model_description
         if md.coSimulation is None:
