@@ -208,8 +208,9 @@ def create_parser() -> argparse.ArgumentParser:
         epilog="Exit codes: 0 ok, 1 simulation or build failed, 2 bad input, 130 interrupted.")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    p = sub.add_parser("build", help="build HeliPlant.fmu and HeliController.fmu",
-                       description="Build HeliPlant.fmu (C, compiled here) and HeliController.fmu (pythonfmu).")
+    p = sub.add_parser("build", help="build the FMUs (plant, controller, baseline, signal source)",
+                       description="Build HeliPlant.fmu and HeliSignals.fmu (C, compiled here) and "
+                                   "HeliController.fmu and HeliLQRI.fmu (pythonfmu).")
     p.add_argument("--build-dir", default=str(DEFAULT_BUILD_DIR), help="output folder (default: %(default)s)")
     p.add_argument("--verbose", action="store_true", help="show compiler and pythonfmu output")
     p.set_defaults(func=cmd_build)
