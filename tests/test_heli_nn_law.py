@@ -12,7 +12,7 @@ from heli_nn_law import AdaptiveNNLaw, LawParameters, NominalModel, nominal_p, n
 H = 1e-3
 
 
-def reference_law(params, steps_inputs):
+def reference_law(params, steps_inputs, h=None):
     """Eqs (13), (15), (18)-(19) [reading of (20)], (29), (34), (35) in matrix
     form with numpy linear algebra; explicit Euler over each sample."""
     m = params.nominal
@@ -27,6 +27,7 @@ def reference_law(params, steps_inputs):
     z3 = None
     u_prev = np.zeros(2)
     outputs = []
+    H = globals()["H"] if h is None else h
     for (x1, x2, xd, xd_dot, xd_ddot) in steps_inputs:
         th = x1[0]
         mal2 = m.Ma * m.la ** 2
@@ -173,3 +174,15 @@ def test_invalid_parameters_are_all_reported(changes, names):
         assert problem.startswith(name)
     with pytest.raises(ValueError):
         AdaptiveNNLaw(params)
+
+
+def test_weight_renormalisation_and_pending_folds_match_matrix_form():
+    """A step so long that the sigma-decay factor goes negative forces the
+    renormalisation path at every step; 40 steps also cross two folds."""
+    params = LawParameters(nn_nodes=6, use_observer=False, Gamma_w=15.0, sigma_1=0.1)
+    inputs = random_inputs(40, seed=4)
+    law = AdaptiveNNLaw(params)
+    got = np.array([law.step(*x1, *x2, *xd, *xdd, *xddd, 1.0) for x1, x2, xd, xdd, xddd in inputs])
+    expected, w = reference_law(params, inputs, h=1.0)
+    assert_allclose(got, expected, rtol=1e-9, atol=1e-12)
+    assert_allclose(law.weights, w, rtol=1e-9)

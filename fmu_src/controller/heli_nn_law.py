@@ -185,6 +185,7 @@ class LawOutput(NamedTuple):
 
 
 _new_output = tuple.__new__  # builds a LawOutput without NamedTuple's Python-level __new__
+_PENDING = 16  # rank-one weight updates held before they are folded into V
 
 
 class AdaptiveNNLaw:
@@ -216,11 +217,20 @@ class AdaptiveNNLaw:
             np.tile(-inv_b2 * scale * scale, (p.nn_nodes, 1)),
             -inv_b2 * np.einsum("ij,ij->i", self.centres, self.centres)[:, None],
         ])
-        # Work buffers of the hot path (numpy calls with out= allocate nothing).
-        self._hvec = np.empty(p.nn_nodes)
-        self._hcol = self._hvec[:, None]
-        self._coef = np.empty(2)
-        self._outer = np.empty((p.nn_nodes, 2))
+        # W_hat is held as scale * (V + sum of the pending rank-one updates H_k c_k^T):
+        # G = [V | H_1 ... H_K] (column-major) and J = [I; c_1 ... c_K], so that
+        # W^T H = (H^T G) J is two small products per step, and the updates are
+        # folded into V once every _PENDING steps (one product) instead of costing
+        # two array operations each step.  The sigma-modification decay is the
+        # scalar ``scale``.
+        q = p.nn_nodes
+        self._g = np.zeros((q, 2 + _PENDING), order="F")
+        self._j = np.zeros((2 + _PENDING, 2))
+        self._j[0, 0] = self._j[1, 1] = 1.0
+        self._v = self._g[:, :2]
+        self._gh, self._jc = self._g[:, 2:], self._j[2:]
+        self._hcols = [self._g[:, 2 + k] for k in range(_PENDING)]
+        self._jrows = [self._j[2 + k] for k in range(_PENDING)]
         m = p.nominal
         # The parameters are read once: the hot path unpacks this tuple instead of
         # ~40 attribute lookups.  Build a new law to change a parameter.
@@ -237,17 +247,26 @@ class AdaptiveNNLaw:
         self.u_prev = [0.0, 0.0]  # u of the previous sample [V]
         self.steps = 0  # samples taken
 
-    # W_hat (q x 2) is held as scale * _v: the sigma-modification's decay of
-    # every weight then costs one float multiplication per step, not an array op.
     @property
     def weights(self) -> np.ndarray:
         """The NN weight estimate W_hat, shape (nn_nodes, 2) (a copy)."""
-        return self._scale * self._v
+        return self._scale * (self._v + self._gh @ self._jc)
 
     @weights.setter
     def weights(self, value) -> None:
-        self._v = np.array(value, dtype=float)
+        value = np.array(value, dtype=float)
+        if value.shape != self._v.shape:
+            raise ValueError(f"{value.shape} weights given, the law has {self._v.shape}")
+        self._v[:] = value
+        self._jc[:] = 0.0
+        self._pending = 0
         self._scale = 1.0
+
+    def _fold(self) -> None:
+        """Add the pending rank-one updates into V."""
+        self._v += self._gh @ self._jc
+        self._jc[:] = 0.0
+        self._pending = 0
 
     def basis(self, x) -> np.ndarray:
         """Gaussian basis vector H(X) of (13) for the raw (unscaled) input X (10 values)."""
@@ -286,9 +305,10 @@ class AdaptiveNNLaw:
         if use_nn:
             u1p, u2p = self.u_prev
             x = [theta, phi, theta_dot, phi_dot, theta_ref, phi_ref, theta_ref_dot, phi_ref_dot, u1p, u2p]
+            pending = self._pending
             hvec = np.exp(np.dot(self._basis_matrix, np.array(x + [v * v for v in x] + [1.0])),
-                          out=self._hvec)
-            j1, j2 = np.dot(hvec, self._v).tolist()  # W^T H / scale
+                          out=self._hcols[pending])
+            j1, j2 = np.dot(np.dot(hvec, self._g), self._j).tolist()  # W^T H / scale
             w_scale = self._scale
             nn_p, nn_y = w_scale * j1 / f_p, w_scale * j2 / f_y
         else:
@@ -313,15 +333,20 @@ class AdaptiveNNLaw:
             # W <- (1 - h Gamma_w sigma_1) W + h Gamma_w H (F^-1 z2)^T
             w_scale *= 1.0 - h * decay_rate
             if not w_scale > 1e-150:  # renormalise (also for a step so long that decay <= 0)
+                h_now = hvec.copy()
+                self._fold()
                 self._v *= w_scale
                 w_scale = 1.0
+                pending = 0
+                self._hcols[0][:] = h_now
             g = h * gamma_w / w_scale
-            c = self._coef
-            c[0] = g * z2p / f_p
-            c[1] = g * z2y / f_y
-            np.multiply(self._hcol, c, out=self._outer)  # H (F^-1 z2)^T, no allocation
-            np.add(self._v, self._outer, out=self._v)
+            row = self._jrows[pending]  # the pending update H (F^-1 z2)^T / scale
+            row[0] = g * z2p / f_p
+            row[1] = g * z2y / f_y
             self._scale = w_scale
+            self._pending = pending + 1
+            if self._pending == _PENDING:
+                self._fold()
         if use_obs:
             # z3_dot = Q + M v + F^-1 W^T H + Xi   (19)
             z3[0] += h * (q1 + m11 * v1 + m12 * v2 + nn_p + xi_p)
@@ -338,15 +363,22 @@ class AdaptiveNNLaw:
         """Everything the law's future depends on, as plain Python values."""
         # The weights' scale factor is stored as is, so a restored law continues bit
         # for bit; W_hat = weight_scale * weights.
-        return {"weights": self._v.tolist(), "weight_scale": self._scale, "z3": list(self.z3),
-                "u_prev": list(self.u_prev), "steps": self.steps}
+        k = self._pending
+        return {"weights": self._v.tolist(), "weight_scale": self._scale,
+                "pending_h": self._gh[:, :k].T.tolist(), "pending_c": self._jc[:k].tolist(),
+                "z3": list(self.z3), "u_prev": list(self.u_prev), "steps": self.steps}
 
     def set_state(self, state: dict) -> None:
         """Restore a state produced by :meth:`get_state`."""
-        weights = np.array(state["weights"], dtype=float)
-        if weights.shape != self._v.shape:
-            raise ValueError(f"state has {weights.shape} weights, law has {self._v.shape}")
-        self._v = weights
+        self.weights = state["weights"]  # checks the shape, clears the pending updates
+        pending_h = np.array(state.get("pending_h", []), dtype=float).reshape(-1, self._v.shape[0])
+        pending_c = np.array(state.get("pending_c", []), dtype=float).reshape(-1, 2)
+        k = len(pending_h)
+        if k != len(pending_c) or k >= _PENDING:
+            raise ValueError("inconsistent pending weight updates in the state")
+        self._gh[:, :k] = pending_h.T
+        self._jc[:k] = pending_c
+        self._pending = k
         self._scale = float(state.get("weight_scale", 1.0))
         self.z3 = [float(v) for v in state["z3"]]
         self.u_prev = [float(v) for v in state["u_prev"]]
