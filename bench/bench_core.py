@@ -76,44 +76,50 @@ def fmt_us(x):
     return f"{x * 1e6:.1f} us"
 
 
+def bench_steps(paths, floor_path, steps):
+    """Per-step latencies [s]: controller and floor (interleaved in four blocks so
+    both see the same machine load), and the plant."""
+    rng = np.random.default_rng(0)
+    ctrl_inputs = rng.normal(0, 0.2, (1000, 10))
+    with FmuFile(paths["HeliController"]) as cf, FmuFile(floor_path) as ff, FmuFile(paths["HeliPlant"]) as pf:
+        ctrl, floor = [], []
+        block = max(1, steps // 4)
+        for _ in range(4):
+            floor.append(step_latencies(ff, block, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, ctrl_inputs))
+            ctrl.append(step_latencies(cf, block, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, ctrl_inputs))
+        plant = step_latencies(pf, steps, ["Vp", "Vy", "d_pitch", "d_yaw"], ["theta", "phi", "theta_dot", "phi_dot"],
+                               rng.normal(5, 1, (1000, 4)))
+    return np.concatenate(ctrl), np.concatenate(floor), plant
+
+
+def bench_run(paths, runs):
+    """Wall times [s] of paper case 2 (40 s at 1 kHz) end to end through the master."""
+    scenario = load_scenario(ROOT / "scenarios" / "paper_case2.toml")
+    walls = []
+    with FmuFile(paths["HeliController"]) as cf, FmuFile(paths["HeliPlant"]) as pf, Master(cf, pf) as master:
+        for _ in range(runs):
+            started = time.perf_counter()
+            r = master.run(scenario)
+            walls.append(time.perf_counter() - started)
+            assert r.complete, r.error
+    return walls
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--steps", type=int, default=20000)
     ap.add_argument("--runs", type=int, default=5)
     args = ap.parse_args(argv)
-    rows = []
     with tempfile.TemporaryDirectory() as tmp:
         paths = build_all(Path(tmp))
-        floor_path = build_floor(Path(tmp))
-        rng = np.random.default_rng(0)
-        ctrl_inputs = rng.normal(0, 0.2, (1000, 10))
-        with FmuFile(paths["HeliController"]) as cf, FmuFile(floor_path) as ff, FmuFile(paths["HeliPlant"]) as pf:
-            # Interleave controller and floor blocks so both see the same machine load.
-            ctrl, floor = [], []
-            block = max(1, args.steps // 4)
-            for _ in range(4):
-                floor.append(step_latencies(ff, block, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, ctrl_inputs))
-                ctrl.append(step_latencies(cf, block, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, ctrl_inputs))
-            ctrl, floor = np.concatenate(ctrl), np.concatenate(floor)
-            plant = step_latencies(pf, args.steps, ["Vp", "Vy", "d_pitch", "d_yaw"],
-                                   ["theta", "phi", "theta_dot", "phi_dot"], rng.normal(5, 1, (1000, 4)))
-            rows.append(("controller step (set 10, doStep, get 10)", fmt_us(np.median(ctrl)),
-                         fmt_us(np.percentile(ctrl, 99))))
-            rows.append(("do-nothing pythonfmu floor, same calls", fmt_us(np.median(floor)),
-                         fmt_us(np.percentile(floor, 99))))
-            rows.append(("ratio controller / floor (medians)", f"{np.median(ctrl) / np.median(floor):.2f}", ""))
-            rows.append(("plant step, 1 ms (set 4, doStep, get 4)", fmt_us(np.median(plant)),
-                         fmt_us(np.percentile(plant, 99))))
-            scenario = load_scenario(ROOT / "scenarios" / "paper_case2.toml")
-            walls = []
-            with Master(cf, pf) as master:
-                for _ in range(args.runs):
-                    r = master.run(scenario)
-                    assert r.complete, r.error
-                    walls.append(r.wall_time)
-            wall = statistics.median(walls)
-            rows.append((f"paper case 2, 40 s at 1 kHz, median of {args.runs} runs", f"{wall:.3f} s wall",
-                         f"x{40.0 / wall:.1f} real time"))
+        ctrl, floor, plant = bench_steps(paths, build_floor(Path(tmp)), args.steps)
+        wall = statistics.median(bench_run(paths, args.runs))
+    rows = [("controller step (set 10, doStep, get 10)", fmt_us(np.median(ctrl)), fmt_us(np.percentile(ctrl, 99))),
+            ("do-nothing pythonfmu floor, same calls", fmt_us(np.median(floor)), fmt_us(np.percentile(floor, 99))),
+            ("ratio controller / floor (medians)", f"{np.median(ctrl) / np.median(floor):.2f}", ""),
+            ("plant step, 1 ms (set 4, doStep, get 4)", fmt_us(np.median(plant)), fmt_us(np.percentile(plant, 99))),
+            (f"paper case 2, 40 s at 1 kHz, median of {args.runs} runs", f"{wall:.3f} s wall",
+             f"x{40.0 / wall:.1f} real time")]
     print(f"# heli-cosim core benchmark ({platform.processor() or platform.machine()}, "
           f"Python {platform.python_version()})\n")
     print("| figure | median | p99 / note |\n|---|---|---|")

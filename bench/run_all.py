@@ -40,10 +40,9 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))
 
-from bench_core import build_floor, step_latencies  # noqa: E402
+from bench_core import bench_run, bench_steps, build_floor  # noqa: E402
 from heli_cosim.build import build_all  # noqa: E402
 from heli_cosim.fmu import FmuFile  # noqa: E402
-from heli_cosim.master import CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, Master  # noqa: E402
 from heli_cosim.scenario import load_scenario  # noqa: E402
 
 
@@ -59,32 +58,6 @@ def cpu_name() -> str:
 
 def us(x: float) -> str:
     return f"{x * 1e6:.1f} µs"
-
-
-def bench_steps(paths, floor_path, steps):
-    rng = np.random.default_rng(0)
-    ctrl_inputs = rng.normal(0, 0.2, (1000, 10))
-    with FmuFile(paths["HeliController"]) as cf, FmuFile(floor_path) as ff, FmuFile(paths["HeliPlant"]) as pf:
-        ctrl, floor = [], []
-        block = max(1, steps // 4)
-        for _ in range(4):
-            floor.append(step_latencies(ff, block, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, ctrl_inputs))
-            ctrl.append(step_latencies(cf, block, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, ctrl_inputs))
-        plant = step_latencies(pf, steps, ["Vp", "Vy", "d_pitch", "d_yaw"], ["theta", "phi", "theta_dot", "phi_dot"],
-                               rng.normal(5, 1, (1000, 4)))
-    return np.concatenate(ctrl), np.concatenate(floor), plant
-
-
-def bench_run(paths, runs):
-    scenario = load_scenario(ROOT / "scenarios" / "paper_case2.toml")
-    walls = []
-    with FmuFile(paths["HeliController"]) as cf, FmuFile(paths["HeliPlant"]) as pf, Master(cf, pf) as master:
-        for _ in range(runs):
-            started = time.perf_counter()
-            r = master.run(scenario)
-            walls.append(time.perf_counter() - started)
-            assert r.complete, r.error
-    return walls
 
 
 def bench_libcosim(paths, tmp, runs):

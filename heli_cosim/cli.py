@@ -200,8 +200,12 @@ def cmd_info(args) -> int:
     return EXIT_OK
 
 
-def create_parser() -> argparse.ArgumentParser:
+def _add_build_dir(p: argparse.ArgumentParser, help: str = "where the FMUs are") -> None:
     from .build import DEFAULT_BUILD_DIR
+    p.add_argument("--build-dir", default=str(DEFAULT_BUILD_DIR), help=f"{help} (default: %(default)s)")
+
+
+def create_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="heli-cosim",
         description="Build and co-simulate the adaptive NN 2-DOF helicopter controller FMU with its plant FMU.",
@@ -211,7 +215,7 @@ def create_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("build", help="build the FMUs (plant, controller, baseline, signal source)",
                        description="Build HeliPlant.fmu and HeliSignals.fmu (C, compiled here) and "
                                    "HeliController.fmu and HeliLQRI.fmu (pythonfmu).")
-    p.add_argument("--build-dir", default=str(DEFAULT_BUILD_DIR), help="output folder (default: %(default)s)")
+    _add_build_dir(p, "output folder")
     p.add_argument("--verbose", action="store_true", help="show compiler and pythonfmu output")
     p.set_defaults(func=cmd_build)
 
@@ -222,7 +226,7 @@ def create_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="output folder (default: results/<scenario name>)")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors; no progress bar")
     p.add_argument("--no-plot", action="store_true", help="skip the PNG")
-    p.add_argument("--build-dir", default=str(DEFAULT_BUILD_DIR), help="where the FMUs are (default: %(default)s)")
+    _add_build_dir(p)
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("plot", help="redraw the figure of a run folder",
@@ -244,7 +248,7 @@ def create_parser() -> argparse.ArgumentParser:
                                    "parameter bindings, runnable by a third-party master such as libcosim.")
     p.add_argument("scenario", help="scenario TOML file (closed-form signals only)")
     p.add_argument("--out", help="output .ssp file (default: BUILD_DIR/<scenario name>.ssp)")
-    p.add_argument("--build-dir", default=str(DEFAULT_BUILD_DIR), help="where the FMUs are (default: %(default)s)")
+    _add_build_dir(p)
     p.set_defaults(func=cmd_export_ssp)
 
     p = sub.add_parser("sweep", help="run a grid / Monte Carlo sweep on dask",
@@ -257,7 +261,7 @@ def create_parser() -> argparse.ArgumentParser:
                                        "(the workers need heli-cosim installed)")
     p.add_argument("--out", help="output folder (default: results/sweeps/<sweep name>)")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no summary print")
-    p.add_argument("--build-dir", default=str(DEFAULT_BUILD_DIR), help="where the FMUs are (default: %(default)s)")
+    _add_build_dir(p)
     p.set_defaults(func=cmd_sweep)
 
     p = sub.add_parser("reproduce", help="measure the paper's claims: report with figures and tables",
@@ -272,7 +276,7 @@ def create_parser() -> argparse.ArgumentParser:
     p.add_argument("--scenarios", default=str(Path(__file__).resolve().parent.parent / "scenarios"),
                    help="folder of the scenario files (default: the repository's scenarios/)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
-    p.add_argument("--build-dir", default=str(DEFAULT_BUILD_DIR), help="where the FMUs are (default: %(default)s)")
+    _add_build_dir(p)
     p.set_defaults(func=cmd_reproduce)
 
     p = sub.add_parser("info", help="print an FMU's interface with units",

@@ -38,13 +38,20 @@ def _atomic_write(path: Path, write) -> None:
             tmp.unlink()
 
 
+def _csv_header(fh, names) -> None:
+    fh.write(",".join(f'"{n}"' for n in names) + "\n")
+
+
+def _csv_rows(fh, rows: np.ndarray) -> None:
+    if len(rows):
+        np.savetxt(fh, rows.view(np.float64).reshape(len(rows), -1), delimiter=",", fmt="%.17g")
+
+
 def write_csv(path: Path, data: np.ndarray) -> None:
     """The fmpy.util CSV format: quoted header, one row per sample, %.17g."""
     def write(fh):
-        fh.write(",".join(f'"{n}"' for n in data.dtype.names) + "\n")
-        if len(data):
-            plain = data.view(np.float64).reshape(len(data), -1)
-            np.savetxt(fh, plain, delimiter=",", fmt="%.17g")
+        _csv_header(fh, data.dtype.names)
+        _csv_rows(fh, data)
     _atomic_write(path, write)
 
 
@@ -69,8 +76,8 @@ class CsvSink:
         if self._fh is None:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             self._fh = open(self.tmp, "w", newline="")
-            self._fh.write(",".join(f'"{n}"' for n in rows.dtype.names) + "\n")
-        np.savetxt(self._fh, rows.view(np.float64).reshape(len(rows), -1), delimiter=",", fmt="%.17g")
+            _csv_header(self._fh, rows.dtype.names)
+        _csv_rows(self._fh, rows)
         self.metrics.update(rows)
         first = (-self.rows_written) % self.keep_every
         self._plot.append(rows[first::self.keep_every].copy())
