@@ -27,15 +27,32 @@ from pathlib import Path
 from typing import Dict
 
 from .errors import BuildError
+from .fileio import atomic_copy, atomic_write
+from .names import FMU_NAMES
 
-__all__ = ["SOURCE_ROOT", "DEFAULT_BUILD_DIR", "build_all", "build_plant", "build_controller", "build_signals",
-           "ensure_built", "FMU_NAMES", "CONTROLLER_FMUS", "build_lqri"]
+__all__ = ["SOURCE_ROOT", "SCENARIO_ROOT", "DEFAULT_BUILD_DIR", "CHECKOUT", "build_all", "build_plant",
+           "build_controller", "build_signals", "build_lqri", "ensure_built"]
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
-SOURCE_ROOT = REPO_ROOT / "fmu_src"
-DEFAULT_BUILD_DIR = REPO_ROOT / "build"
-FMU_NAMES = ("HeliPlant", "HeliController", "HeliSignals", "HeliLQRI")
-CONTROLLER_FMUS = ("HeliController", "HeliLQRI")
+_PACKAGE = Path(__file__).resolve().parent
+REPO_ROOT = _PACKAGE.parent
+# A checkout (editable install) has fmu_src/ and scenarios/ beside the package;
+# a wheel carries them inside it (pyproject.toml maps them there).
+CHECKOUT = (REPO_ROOT / "fmu_src").is_dir() and not (_PACKAGE / "fmu_src").is_dir()
+SOURCE_ROOT = REPO_ROOT / "fmu_src" if CHECKOUT else _PACKAGE / "fmu_src"
+SCENARIO_ROOT = REPO_ROOT / "scenarios" if CHECKOUT else _PACKAGE / "scenarios"
+
+
+def _default_build_dir() -> Path:
+    """A checkout builds into its build/ folder; an installed package into a
+    per-user cache folder, so that 'heli-cosim run' works from any folder."""
+    if CHECKOUT:
+        return REPO_ROOT / "build"
+    from . import __version__
+    cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    return cache / "heli-cosim" / __version__ / "build"
+
+
+DEFAULT_BUILD_DIR = _default_build_dir()
 
 _PLANT_DIR = SOURCE_ROOT / "plant"
 _CONTROLLER_DIR = SOURCE_ROOT / "controller"
@@ -46,18 +63,16 @@ _FMI2_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"
 
 def _require_sources() -> None:
     if not SOURCE_ROOT.is_dir():
-        raise BuildError(f"FMU sources not found at {SOURCE_ROOT}: install heli-cosim from a "
-                         "checkout with 'pip install -e .'")
+        raise BuildError(f"FMU sources not found at {SOURCE_ROOT}: the installation is incomplete "
+                         "(reinstall heli-cosim)")
 
 
 def _zip_dir(folder: Path, target: Path) -> None:
     """Zip ``folder``'s contents into ``target`` atomically."""
-    tmp = target.with_name(target.name + ".part")
-    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
+    with atomic_write(target, "wb") as fh, zipfile.ZipFile(fh, "w", zipfile.ZIP_DEFLATED) as zf:
         for path in sorted(folder.rglob("*")):
             if path.is_file():
                 zf.write(path, path.relative_to(folder).as_posix())
-    os.replace(tmp, target)
 
 
 def _build_c_fmu(name: str, source_dir: Path, model_description: str, build_dir: Path, quiet: bool) -> Path:
@@ -151,10 +166,7 @@ def _build_python_fmu(name: str, script: Path, project_files, build_dir: Path, q
             raise BuildError(f"pythonfmu failed to build {name}:\n" + (proc.stderr.strip() or proc.stdout.strip()))
         if not quiet and proc.stdout:
             print(proc.stdout, end="")
-        target = build_dir / f"{name}.fmu"
-        tmp_target = target.with_name(target.name + ".part")
-        shutil.copyfile(built, tmp_target)
-        os.replace(tmp_target, target)
+        target = atomic_copy(built, build_dir / f"{name}.fmu")
     return target
 
 
@@ -176,8 +188,9 @@ def build_lqri(build_dir: Path = DEFAULT_BUILD_DIR, quiet: bool = True) -> Path:
 
 def build_all(build_dir: Path = DEFAULT_BUILD_DIR, quiet: bool = True) -> Dict[str, Path]:
     """Build every FMU; returns ``{model name: path}``."""
-    return {"HeliPlant": build_plant(build_dir, quiet), "HeliController": build_controller(build_dir, quiet),
-            "HeliSignals": build_signals(build_dir, quiet), "HeliLQRI": build_lqri(build_dir, quiet)}
+    builders = {"HeliPlant": build_plant, "HeliController": build_controller, "HeliSignals": build_signals,
+                "HeliLQRI": build_lqri}
+    return {name: builders[name](build_dir, quiet) for name in FMU_NAMES}
 
 
 def _newest_source_mtime() -> float:

@@ -9,44 +9,14 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 from pathlib import Path
 from typing import List, Optional
 
-from .errors import HeliCosimError, ScenarioError
+from .errors import HeliCosimError, InputError
 
 __all__ = ["main", "create_parser"]
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
-
-
-class _Progress:
-    """A one-line progress bar on stderr, shown only on a terminal and only
-    once a run has taken more than about a second."""
-
-    def __init__(self, enabled: bool):
-        self.enabled = enabled and sys.stderr.isatty()
-        self.start = time.perf_counter()
-        self.shown = False
-
-    def __call__(self, done: int, total: int) -> None:
-        if not self.enabled:
-            return
-        elapsed = time.perf_counter() - self.start
-        if elapsed < 1.0 and done < total:
-            return
-        frac = done / total if total else 1.0
-        eta = elapsed * (1 - frac) / frac if frac > 0 else 0.0
-        bar = "#" * int(30 * frac)
-        sys.stderr.write(f"\r[{bar:<30}] {100 * frac:5.1f}%  ETA {eta:5.1f} s")
-        self.shown = True
-        if done >= total:
-            self.close()
-
-    def close(self) -> None:
-        if self.shown:
-            sys.stderr.write("\n")
-            self.shown = False
 
 
 def _fmu_info(file) -> dict:
@@ -65,18 +35,20 @@ def cmd_build(args) -> int:
 
 def cmd_run(args) -> int:
     from .build import ensure_built
-    from .fmu import FmuFile
-    from .master import Master
+    from .fmuset import FmuSet
     from .metrics import format_table
+    from .names import PLANT_FMU
+    from .progress import Progress
     from .results import CSV_NAME, CsvSink, write_run
     from .scenario import load_scenario
 
     scenario = load_scenario(args.scenario)  # bad input stops here, before any build or write
     paths = ensure_built(Path(args.build_dir))
     out = Path(args.out) if args.out else Path("results") / scenario.name
-    progress = _Progress(not args.quiet)
-    with FmuFile(paths[scenario.controller_fmu], scenario.controller_fmu) as cfile, \
-            FmuFile(paths["HeliPlant"], "HeliPlant") as pfile, Master(cfile, pfile) as master:
+    progress = Progress(not args.quiet)
+    with FmuSet(paths) as fmus:
+        master = fmus.master(scenario.controller_fmu)
+        cfile, pfile = master.controller_file, master.plant_file
         # Rows stream to disk as they are recorded: memory stays flat on long runs.
         sink = CsvSink(out / CSV_NAME, -(-scenario.n_steps // scenario.record_every),
                        scenario.settle_time, scenario.output_interval)
@@ -85,7 +57,7 @@ def cmd_run(args) -> int:
         s_max = scenario.controller.get("S_max", cfile.variables["S_max"].start)
         metrics = sink.metrics.result()
         written = write_run(result, out, metrics, {scenario.controller_fmu: _fmu_info(cfile),
-                                                   "HeliPlant": _fmu_info(pfile)},
+                                                   PLANT_FMU: _fmu_info(pfile)},
                             plot=not args.no_plot, s_max=float(s_max), sink=sink)
     if not args.quiet:
         sim = result.steps_done * scenario.step_size
@@ -121,10 +93,10 @@ def cmd_compare(args) -> int:
     for run in (args.run_a, args.run_b):
         try:
             runs.append((run, *load_run(run)))
-        except ScenarioError as exc:
+        except InputError as exc:
             problems += exc.problems
     if problems:
-        raise ScenarioError(problems)
+        raise InputError(problems)
     labels = [summary.get("scenario", Path(run).name) for run, _, summary in runs]
     if labels[0] == labels[1]:
         labels = [str(run) for run, _, _ in runs]
@@ -174,7 +146,7 @@ def cmd_reproduce(args) -> int:
     from .reproduce import reproduce
     paths = ensure_built(Path(args.build_dir))
     log = (lambda msg: None) if args.quiet else print
-    docs = None if args.no_docs else Path(args.docs)
+    docs = None if args.no_docs or not args.docs else Path(args.docs)
     reproduce(paths, Path(args.out), Path(args.scenarios), log=log, docs_dir=docs)
     return EXIT_OK
 
@@ -206,6 +178,7 @@ def _add_build_dir(p: argparse.ArgumentParser, help: str = "where the FMUs are")
 
 
 def create_parser() -> argparse.ArgumentParser:
+    from .build import CHECKOUT, REPO_ROOT, SCENARIO_ROOT
     parser = argparse.ArgumentParser(
         prog="heli-cosim",
         description="Build and co-simulate the adaptive NN 2-DOF helicopter controller FMU with its plant FMU.",
@@ -222,7 +195,8 @@ def create_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("run", help="run a scenario file",
                        description="Run a scenario (building the FMUs first if needed); writes results.csv, "
                                    "summary.json and tracking.png and prints the metrics.")
-    p.add_argument("scenario", help="scenario TOML file, e.g. scenarios/paper_case1.toml")
+    p.add_argument("scenario", help="scenario TOML file, e.g. scenarios/paper_case1.toml, or the name of a "
+                                    "shipped scenario, e.g. paper_case1")
     p.add_argument("--out", help="output folder (default: results/<scenario name>)")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors; no progress bar")
     p.add_argument("--no-plot", action="store_true", help="skip the PNG")
@@ -269,12 +243,12 @@ def create_parser() -> argparse.ArgumentParser:
                                    "the scenarios beyond the paper against the LQR+I baseline; write report.md, "
                                    "metrics.csv, metrics.md and the figures.")
     p.add_argument("--out", default="results/reproduction", help="report folder (default: %(default)s)")
-    p.add_argument("--docs", default=str(Path(__file__).resolve().parent.parent / "docs"),
+    p.add_argument("--docs", default=str(REPO_ROOT / "docs") if CHECKOUT else "",
                    help="also write DOCS/reproduction.md and its figures in DOCS/reproduction/ "
-                        "(default: the repository's docs/)")
+                        "(default: a checkout's docs/; none for an installed package)")
     p.add_argument("--no-docs", action="store_true", help="write only the report folder")
-    p.add_argument("--scenarios", default=str(Path(__file__).resolve().parent.parent / "scenarios"),
-                   help="folder of the scenario files (default: the repository's scenarios/)")
+    p.add_argument("--scenarios", default=str(SCENARIO_ROOT),
+                   help="folder of the scenario files (default: the shipped scenarios, %(default)s)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     _add_build_dir(p)
     p.set_defaults(func=cmd_reproduce)
@@ -291,7 +265,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     args = parser.parse_args(argv)
     try:
         return args.func(args)
-    except ScenarioError as exc:
+    except InputError as exc:
         for problem in exc.problems:
             print(f"error: {problem}", file=sys.stderr)
         return EXIT_BAD_INPUT

@@ -1,6 +1,7 @@
 """The package's exception hierarchy; the CLI maps it to exit codes.
 
-* :class:`ScenarioError` (a ``ValueError``): bad input -> exit code 2.
+* :class:`InputError` (a ``ValueError``; ``ScenarioError`` is the same class):
+  bad input of any kind (scenario, sweep or run folder, parameters) -> exit code 2.
 * :class:`BuildError`: the FMUs could not be built -> exit code 1.
 * :class:`CosimError` (a ``RuntimeError``): a simulation failed -> exit code 1.
 """
@@ -9,7 +10,7 @@ from __future__ import annotations
 
 from typing import Iterable, List
 
-__all__ = ["HeliCosimError", "ScenarioError", "BuildError", "CosimError", "FmuLoadError"]
+__all__ = ["HeliCosimError", "InputError", "ScenarioError", "BuildError", "CosimError", "FmuLoadError"]
 
 
 class HeliCosimError(Exception):
@@ -18,7 +19,7 @@ class HeliCosimError(Exception):
     exit_code = 1
 
 
-class ScenarioError(HeliCosimError, ValueError):
+class InputError(HeliCosimError, ValueError):
     """Invalid input.  ``problems`` holds one message per problem, each naming
     its location (``file: key.path: what is wrong``)."""
 
@@ -27,6 +28,9 @@ class ScenarioError(HeliCosimError, ValueError):
     def __init__(self, problems: Iterable[str]):
         self.problems: List[str] = list(problems)
         super().__init__("\n".join(self.problems))
+
+
+ScenarioError = InputError  # the name the first releases used
 
 
 class FmuLoadError(HeliCosimError, ValueError):

@@ -9,7 +9,6 @@ messages the FMU logged, raised in one place (:meth:`FmuInstance.call`).
 from __future__ import annotations
 
 import itertools
-import math
 import shutil
 import tempfile
 from ctypes import byref
@@ -225,25 +224,3 @@ def _callbacks(env: int) -> fmi2CallbackFunctions:
     except Exception:  # pragma: no cover - without the proxy messages stay unformatted
         pass
     return cb
-
-
-def check_value(var: Variable, value: Any) -> Optional[str]:
-    """A message when ``value`` is not acceptable for ``var`` (type, finiteness,
-    min/max), else ``None``."""
-    if var.type == "Boolean":
-        return None if isinstance(value, bool) else f"must be true or false, got {value!r}"
-    if var.type == "Integer":
-        if isinstance(value, bool) or not isinstance(value, int):
-            return f"must be an integer, got {value!r}"
-    elif var.type == "Real":
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            return f"must be a number, got {value!r}"
-        if not math.isfinite(value):
-            return f"must be finite, got {value!r}"
-    else:
-        return None if isinstance(value, str) else f"must be a string, got {value!r}"
-    if var.min is not None and value < var.min:
-        return f"must be >= {var.min:g}, got {value!r}"
-    if var.max is not None and value > var.max:
-        return f"must be <= {var.max:g}, got {value!r}"
-    return None

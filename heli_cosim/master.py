@@ -28,35 +28,38 @@ vice versa, so nothing is allocated per step.
 
 from __future__ import annotations
 
+import enum
 import signal
 import threading
 import time as _time
 from ctypes import c_double, c_uint
 from dataclasses import dataclass
-from typing import Callable, List, Optional
+from typing import Callable, List, Optional, Protocol
 
 import numpy as np
 from fmpy.fmi1 import FMICallException
 
-from .errors import CosimError
 from .fmu import FmuFile, FmuInstance
+from .names import CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, PLANT_INPUTS, PLANT_OUTPUTS
 from .scenario import Scenario, check_overrides
 from .signals import stack
 
-__all__ = ["RunResult", "Master", "MemorySink", "COLUMNS", "CONTROLLER_INPUTS", "CONTROLLER_OUTPUTS",
-           "PLANT_INPUTS", "PLANT_OUTPUTS", "simulate"]
+__all__ = ["RunResult", "RunStatus", "Master", "Sink", "MemorySink", "COLUMNS", "CONTROLLER_INPUTS",
+           "CONTROLLER_OUTPUTS", "PLANT_INPUTS", "PLANT_OUTPUTS"]
 
-PLANT_INPUTS = ("Vp", "Vy", "d_pitch", "d_yaw")
-PLANT_OUTPUTS = ("theta", "phi", "theta_dot", "phi_dot")
-REFERENCE_SIGNALS = ("theta_ref", "phi_ref", "theta_ref_dot", "phi_ref_dot",
-                     "theta_ref_ddot", "phi_ref_ddot")
-CONTROLLER_INPUTS = PLANT_OUTPUTS + REFERENCE_SIGNALS
-CONTROLLER_OUTPUTS = ("Vp", "Vy", "u_pitch", "u_yaw", "e_pitch", "e_yaw",
-                      "xi_hat_pitch", "xi_hat_yaw", "nn_pitch", "nn_yaw")
 COLUMNS = ("time",) + CONTROLLER_INPUTS + ("d_pitch", "d_yaw") + CONTROLLER_OUTPUTS
 
 _CHUNK = 8192  # steps of signals evaluated at once (bounded memory on long runs)
 _CHUNK_ROWS = 4096  # recorded rows handed to the sink at once
+
+
+class RunStatus(str, enum.Enum):
+    """How a run ended (the value is what ``summary.json`` and sweep tables hold)."""
+
+    OK = "ok"  # ran to the stop time
+    DIVERGED = "diverged"  # |theta| or |phi| passed simulation.angle_limit
+    FMI_ERROR = "fmi_error"  # an FMU returned an error status
+    INTERRUPTED = "interrupted"  # stopped by a signal (Ctrl-C) between two steps
 
 
 @dataclass
@@ -64,17 +67,36 @@ class RunResult:
     """What a run produced.
 
     ``data`` is a numpy structured array with the fields of :data:`COLUMNS`
-    (SI units); ``complete`` is False when the run stopped early, with the
-    reason in ``error`` and the rows up to the failure in ``data``.
+    (SI units); ``status`` says how the run ended.  When it stopped early
+    ``complete`` is False, ``error`` says why in words (naming the FMU, the
+    FMI function, the time and the FMU's log) and ``data`` holds the rows up
+    to that point.
     """
 
     scenario: Scenario
     data: np.ndarray
-    complete: bool
+    status: RunStatus
     error: Optional[str]
-    wall_time: float
+    wall_time: float  # [s]
     steps_done: int
-    interrupted: bool = False  # stopped by Ctrl-C (SIGINT)
+
+    @property
+    def complete(self) -> bool:
+        return self.status is RunStatus.OK
+
+    @property
+    def interrupted(self) -> bool:
+        return self.status is RunStatus.INTERRUPTED
+
+
+class Sink(Protocol):
+    """Where :meth:`Master.run` sends recorded rows, in chunks of structured
+    arrays with the fields of :data:`COLUMNS`; ``data()`` returns what the
+    sink keeps for :attr:`RunResult.data` (an empty array when it streams)."""
+
+    def write(self, rows: np.ndarray) -> None: ...
+
+    def data(self) -> np.ndarray: ...
 
 
 ProgressCallback = Callable[[int, int], None]
@@ -129,16 +151,15 @@ class Master:
 
     # -- run -------------------------------------------------------------------
     def run(self, scenario: Scenario, progress: Optional[ProgressCallback] = None,
-            sink=None) -> RunResult:
+            sink: Optional[Sink] = None) -> RunResult:
         """Run ``scenario``; see the module docstring for the coupling.
 
         Recorded rows go, in chunks of structured arrays, to ``sink.write``;
         the default :class:`MemorySink` keeps them all and ``RunResult.data``
         holds them.  A streaming sink (``heli_cosim.results.CsvSink``) keeps a
-        long run's memory flat; ``RunResult.data`` is then ``sink.data()`` if
-        the sink has one, else empty.
+        long run's memory flat; ``RunResult.data`` is ``sink.data()``.
 
-        Bad parameter overrides raise :class:`~heli_cosim.errors.ScenarioError`
+        Bad parameter overrides raise :class:`~heli_cosim.errors.InputError`
         before any FMU call; a failure during initialisation raises
         :class:`CosimError`; a failure during stepping returns an incomplete
         :class:`RunResult`.
@@ -182,7 +203,7 @@ class Master:
         signals = [scenario.references["theta"], scenario.references["phi"]]
         dist_signals = [scenario.disturbances["pitch"], scenario.disturbances["yaw"]]
         ref_order = [0, 3, 1, 4, 2, 5]  # [th, th', th'', ph, ph', ph''] -> FMU input order
-        interrupted = False
+        status = RunStatus.OK
         jacobi = scenario.coupling == "jacobi"
         u_next = (c_double * 2)()
         u_dest = u_next if jacobi else u_view
@@ -240,22 +261,21 @@ class Master:
             for inst in (ctrl, plant):
                 inst.call("terminate")
         except FMICallException as exc:
-            error = str(who.error(exc, t0 + n * h))
+            status, error = RunStatus.FMI_ERROR, str(who.error(exc, t0 + n * h))
         except _Diverged as exc:
+            status = RunStatus.DIVERGED
             error = (f"diverged: |theta| or |phi| exceeded angle_limit = {limit:g} rad at "
                      f"t = {exc.time:.6g} s")
         except KeyboardInterrupt:
             # Ctrl-C: stop between steps, keep what was simulated; the caller
-            # decides what to write (see RunResult.interrupted).
-            error = f"interrupted at t = {t0 + n * h:.6g} s"
-            interrupted = True
+            # decides what to write.
+            status, error = RunStatus.INTERRUPTED, f"interrupted at t = {t0 + n * h:.6g} s"
         finally:
             _restore_sigint(previous_handler)
         if row:
             sink.write(_structured(buf[:row]))
         wall = _time.perf_counter() - started
-        data = sink.data() if hasattr(sink, "data") else _structured(buf[:0])
-        return RunResult(scenario, data, error is None, error, wall, n, interrupted)
+        return RunResult(scenario, sink.data(), status, error, wall, n)
 
 
 def _catch_sigint(flag: list):
@@ -296,11 +316,3 @@ class _Diverged(Exception):
 def _structured(buf: np.ndarray) -> np.ndarray:
     dtype = np.dtype([(name, np.float64) for name in COLUMNS])
     return np.ascontiguousarray(buf).view(dtype).reshape(-1)
-
-
-def simulate(scenario: Scenario, controller_fmu, plant_fmu,
-             progress: Optional[ProgressCallback] = None) -> RunResult:
-    """Run one scenario on the FMU files at the given paths (convenience)."""
-    with FmuFile(controller_fmu, scenario.controller_fmu) as cfile, FmuFile(plant_fmu, "HeliPlant") as pfile:
-        with Master(cfile, pfile) as master:
-            return master.run(scenario, progress)

@@ -17,7 +17,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-__all__ = ["plot_run", "plot_compare"]
+from .fileio import atomic_write  # noqa: E402
+
+__all__ = ["plot_run", "plot_compare", "save_figure", "plot_sweep_distribution", "plot_sweep_influence",
+           "plot_signals"]
 
 _PITCH, _YAW = "tab:blue", "tab:red"
 
@@ -60,12 +63,18 @@ def _draw(axs, data: np.ndarray, label: str, style: str, s_max: Optional[float],
 def _finish(fig, axs, title: str, path: Path) -> Path:
     for ax in axs.flat:
         ax.legend(loc="best", fontsize=8, ncol=2, framealpha=0.85)
-    fig.suptitle(title, fontsize=12)
+    fig.suptitle(title.replace("$", r"\$"), fontsize=12)  # a name is text, not mathtext
+    return save_figure(fig, path, dpi=110)
+
+
+def save_figure(fig, path, dpi: int = 100) -> Path:
+    """Write ``fig`` as a PNG to ``path`` atomically and close it."""
     path = Path(path)
-    tmp = path.with_name(path.name + ".part")
-    fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)
-    tmp.replace(path)
+    try:
+        with atomic_write(path, "wb") as fh:
+            fig.savefig(fh, dpi=dpi, format="png")
+    finally:
+        plt.close(fig)
     return path
 
 
@@ -83,3 +92,63 @@ def plot_compare(runs: Sequence[Tuple[str, np.ndarray]], path, title: str,
     for i, (label, data) in enumerate(runs):
         _draw(axs, data, label, "-" if i == 0 else "--", s_max, alpha=1.0 if i == 0 else 0.85)
     return _finish(fig, axs, title, path)
+
+
+def plot_sweep_distribution(errors, path) -> Path:
+    """Histograms of the steady RMS error [deg] per axis and grid group:
+    ``errors = {"pitch": {group: values}, "yaw": {...}}``."""
+    fig, axs = plt.subplots(1, 2, figsize=(11, 4), constrained_layout=True)
+    for ax, axis in zip(axs, ("pitch", "yaw")):
+        groups = errors[axis]
+        all_vals = np.concatenate([np.asarray(v, float) for v in groups.values()])
+        bins = np.logspace(np.log10(max(all_vals.min(), 1e-6)), np.log10(max(all_vals.max(), 1e-5)), 30)
+        for label, vals in groups.items():
+            if len(vals):
+                ax.hist(vals, bins=bins, alpha=0.6, label=label)
+        ax.set_xscale("log")
+        ax.set_xlabel(f"{axis} steady RMS error [deg]")
+        ax.set_ylabel("runs")
+        ax.set_title(f"{axis}: distribution of the RMS error", loc="left")
+        ax.legend(fontsize=8)
+    return save_figure(fig, path)
+
+
+def plot_sweep_influence(points, parameter: str, r: float, path) -> Path:
+    """Pitch steady RMS error [deg] against one sampled parameter, per grid
+    group: ``points = {group: (x values, errors)}``; ``r`` is the correlation shown."""
+    fig, ax = plt.subplots(figsize=(6.5, 4.5), constrained_layout=True)
+    for label, (x, y) in points.items():
+        ax.scatter(x, y, s=12, alpha=0.7, label=label)
+    ax.set_yscale("log")
+    ax.set_xlabel(parameter)
+    ax.set_ylabel("pitch steady RMS error [deg]")
+    ax.set_title(f"pitch error against {parameter} (r = {r:.2f})", loc="left")
+    ax.legend(fontsize=8)
+    return save_figure(fig, path)
+
+
+def plot_signals(data: np.ndarray, path, title: str, s_max: Optional[float] = None) -> Path:
+    """The controller's internal signals of one run, on three panels: |u| before
+    saturation (log scale) [V], the observer estimate Ξ̂ [rad/s²] and the NN term [rad/s²]."""
+    t = data["time"]
+    fig, axs = plt.subplots(3, 1, figsize=(11, 8), sharex=True, constrained_layout=True)
+    axs[0].semilogy(t, np.abs(data["u_pitch"]) + 1e-12, label="|u| pitch")
+    axs[0].semilogy(t, np.abs(data["u_yaw"]) + 1e-12, label="|u| yaw")
+    if s_max is not None:
+        axs[0].axhline(s_max, color="k", ls="--", lw=0.8, label=f"S_max = {s_max:g} V")
+    axs[0].set_ylabel("|u| [V]")
+    axs[0].set_title("(a) control before saturation", loc="left")
+    axs[1].plot(t, data["xi_hat_pitch"], label=r"$\hat\Xi$ pitch")
+    axs[1].plot(t, data["xi_hat_yaw"], label=r"$\hat\Xi$ yaw")
+    axs[1].set_ylabel(r"$\hat\Xi$ [rad/s$^2$]")
+    axs[1].set_title("(b) observer estimate of the lumped disturbance", loc="left")
+    axs[2].plot(t, data["nn_pitch"], label="NN pitch")
+    axs[2].plot(t, data["nn_yaw"], label="NN yaw")
+    axs[2].set_ylabel(r"$F^{-1}\hat W^T H$ [rad/s$^2$]")
+    axs[2].set_xlabel("time [s]")
+    axs[2].set_title("(c) NN compensation term", loc="left")
+    for ax in axs:
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="best", fontsize=8)
+    fig.suptitle(title.replace("$", r"\$"), fontsize=12)
+    return save_figure(fig, path)

@@ -8,12 +8,14 @@ from __future__ import annotations
 import json
 import os
 import platform
+import tempfile
 from pathlib import Path
 from typing import Any, Dict, Optional, Tuple
 
 import numpy as np
 
-from .errors import ScenarioError
+from .errors import InputError
+from .fileio import TEMP_SUFFIX, atomic_write
 from .master import COLUMNS, RunResult
 
 __all__ = ["write_run", "load_run", "CsvSink", "UNITS", "CSV_NAME", "SUMMARY_NAME", "PLOT_NAME"]
@@ -27,15 +29,12 @@ UNITS = {"time": "s", "theta": "rad", "phi": "rad", "theta_dot": "rad/s", "phi_d
          "xi_hat_pitch": "rad/s2", "xi_hat_yaw": "rad/s2", "nn_pitch": "rad/s2", "nn_yaw": "rad/s2"}
 
 
-def _atomic_write(path: Path, write) -> None:
-    tmp = path.with_name(path.name + ".part")
-    try:
-        with open(tmp, "w", newline="") as fh:
-            write(fh)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+COUPLING_TEXT = {"gauss-seidel": "Gauss-Seidel, controller first, zero-order hold over each communication step",
+                 "jacobi": "Jacobi (both FMUs fed the previous communication point's outputs), zero-order hold"}
+
+
+def empty_rows() -> np.ndarray:
+    return np.zeros(0, dtype=[(c, float) for c in COLUMNS])
 
 
 def _csv_header(fh, names) -> None:
@@ -49,10 +48,9 @@ def _csv_rows(fh, rows: np.ndarray) -> None:
 
 def write_csv(path: Path, data: np.ndarray) -> None:
     """The fmpy.util CSV format: quoted header, one row per sample, %.17g."""
-    def write(fh):
+    with atomic_write(path) as fh:
         _csv_header(fh, data.dtype.names)
         _csv_rows(fh, data)
-    _atomic_write(path, write)
 
 
 class CsvSink:
@@ -65,7 +63,7 @@ class CsvSink:
     def __init__(self, path, expected_rows: int, settle_time: float, dt: float, plot_rows: int = 20000):
         from .metrics import MetricsAccumulator
         self.path = Path(path)
-        self.tmp = self.path.with_name(self.path.name + ".part")
+        self.tmp: Optional[Path] = None
         self.metrics = MetricsAccumulator(settle_time, dt)
         self.keep_every = max(1, -(-expected_rows // plot_rows))
         self.rows_written = 0
@@ -75,7 +73,9 @@ class CsvSink:
     def write(self, rows: np.ndarray) -> None:
         if self._fh is None:
             self.path.parent.mkdir(parents=True, exist_ok=True)
-            self._fh = open(self.tmp, "w", newline="")
+            fd, tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=TEMP_SUFFIX, dir=self.path.parent)
+            self.tmp = Path(tmp)
+            self._fh = os.fdopen(fd, "w", newline="")
             _csv_header(self._fh, rows.dtype.names)
         _csv_rows(self._fh, rows)
         self.metrics.update(rows)
@@ -83,17 +83,31 @@ class CsvSink:
         self._plot.append(rows[first::self.keep_every].copy())
         self.rows_written += len(rows)
 
+    def data(self) -> np.ndarray:
+        """Nothing is kept for :attr:`RunResult.data`: the rows are on disk."""
+        return empty_rows()
+
     def plot_data(self) -> np.ndarray:
-        return np.concatenate(self._plot) if self._plot else np.zeros(0, dtype=[(c, float) for c in COLUMNS])
+        return np.concatenate(self._plot) if self._plot else empty_rows()
 
     def close(self) -> Path:
         """Put the complete file in place (a header-only file when no row came)."""
         if self._fh is None:
-            write_csv(self.path, np.zeros(0, dtype=[(c, float) for c in COLUMNS]))
+            write_csv(self.path, empty_rows())
             return self.path
         self._fh.close()
+        self._fh = None
+        os.chmod(self.tmp, 0o644)
         os.replace(self.tmp, self.path)
         return self.path
+
+    def discard(self) -> None:
+        """Remove the temporary file of a run whose results are not kept."""
+        if self._fh is not None:
+            self._fh.close()
+            self._fh = None
+        if self.tmp is not None and self.tmp.exists():
+            self.tmp.unlink()
 
 
 def _versions() -> Dict[str, str]:
@@ -117,6 +131,7 @@ def summary_dict(result: RunResult, metrics: Dict[str, Any], fmus: Dict[str, Any
         "description": sc.description,
         "source": str(sc.source) if sc.source else None,
         "complete": result.complete,
+        "status": result.status.value,
         "error": result.error,
         "simulation": {"start_time": sc.start_time, "stop_time": sc.stop_time,
                        "step_size": sc.step_size, "output_interval": sc.output_interval,
@@ -124,7 +139,7 @@ def summary_dict(result: RunResult, metrics: Dict[str, Any], fmus: Dict[str, Any
                        "simulated_time": simulated},
         "wall_time_s": result.wall_time,
         "real_time_factor": simulated / result.wall_time if result.wall_time > 0 else None,
-        "coupling": "Gauss-Seidel, controller first, zero-order hold over each communication step",
+        "coupling": COUPLING_TEXT[sc.coupling],
         "metrics": metrics,
         "plant_overrides": sc.plant,
         "controller_overrides": sc.controller,
@@ -154,7 +169,8 @@ def write_run(result: RunResult, out_dir, metrics: Dict[str, Any], fmus: Dict[st
         paths["plot"] = out / PLOT_NAME
         status = "" if result.complete else " (incomplete)"
         plot_run(plot_data, paths["plot"], f"{result.scenario.name}{status}", s_max=s_max)
-    _atomic_write(paths["summary"], lambda fh: json.dump(_json_safe(summary), fh, indent=2))
+    with atomic_write(paths["summary"]) as fh:
+        json.dump(_json_safe(summary), fh, indent=2)
     return paths
 
 
@@ -175,17 +191,17 @@ def load_run(run_dir) -> Tuple[np.ndarray, Dict[str, Any]]:
     problems = [f"{run / n}: missing (not a heli-cosim run folder?)"
                 for n in (CSV_NAME, SUMMARY_NAME) if not (run / n).is_file()]
     if problems:
-        raise ScenarioError(problems)
+        raise InputError(problems)
     try:
         summary = json.loads((run / SUMMARY_NAME).read_text())
         with open(run / CSV_NAME) as fh:
             names = [n.strip().strip('"') for n in fh.readline().strip().split(",")]
             plain = np.loadtxt(fh, delimiter=",", ndmin=2)
     except (ValueError, OSError) as exc:
-        raise ScenarioError([f"{run}: unreadable run folder ({exc})"]) from None
+        raise InputError([f"{run}: unreadable run folder ({exc})"]) from None
     missing = [n for n in COLUMNS if n not in names]
     if missing:
-        raise ScenarioError([f"{run / CSV_NAME}: missing columns {', '.join(missing)}"])
+        raise InputError([f"{run / CSV_NAME}: missing columns {', '.join(missing)}"])
     dtype = np.dtype([(n, np.float64) for n in names])
     data = np.ascontiguousarray(plain).view(dtype).reshape(-1) if plain.size else np.zeros(0, dtype)
     return data, summary

@@ -2,7 +2,7 @@
 
 The format is documented key by key in ``scenarios/README.md``.  Validation
 collects every problem, each as ``FILE: key.path: message``, and raises one
-:class:`ScenarioError` holding them all; nothing is evaluated as code.
+:class:`~heli_cosim.errors.InputError` holding them all; nothing is evaluated as code.
 Parameter overrides are checked against the FMUs' model descriptions by
 :func:`check_overrides` (names, types, min/max), before any FMU is
 instantiated.
@@ -12,21 +12,22 @@ from __future__ import annotations
 
 import csv
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Dict, List, Optional
 
-from .errors import ScenarioError
+from .errors import InputError
+from .names import CONTROLLER_FMUS, DEFAULT_CONTROLLER
 from .signals import Constant, FilteredStep, Signal, Sine, SmoothStep, Table, Zero
+from .validation import Problems, check_parameters, read_toml
 
-__all__ = ["Scenario", "load_scenario", "parse_scenario", "check_overrides"]
+__all__ = ["Scenario", "load_scenario", "parse_scenario", "check_overrides", "resolve_scenario_path",
+           "COUPLINGS"]
 
 REFERENCE_AXES = ("theta", "phi")
 DISTURBANCE_AXES = ("pitch", "yaw")
 _TOP_KEYS = {"name", "description", "controller_fmu", "simulation", "reference", "disturbance", "plant",
              "controller"}
-CONTROLLER_FMUS = ("HeliController", "HeliLQRI")
 _SIM_KEYS = {"start_time", "stop_time", "step_size", "output_interval", "settle_time", "angle_limit",
              "coupling"}
 COUPLINGS = ("gauss-seidel", "jacobi")
@@ -59,7 +60,7 @@ class Scenario:
     controller: Dict[str, Any] = field(default_factory=dict)
     description: str = ""
     angle_limit: Optional[float] = DEFAULT_ANGLE_LIMIT  # [rad]; |theta| or |phi| beyond it stops the run
-    controller_fmu: str = "HeliController"  # which controller FMU: HeliController or HeliLQRI
+    controller_fmu: str = DEFAULT_CONTROLLER  # which controller FMU: HeliController or HeliLQRI
     coupling: str = "gauss-seidel"  # or "jacobi" (see heli_cosim.master)
     data: Dict[str, Any] = field(default_factory=dict)  # the file's content, for the summary
 
@@ -74,54 +75,7 @@ class Scenario:
         return int(round(self.output_interval / self.step_size))
 
 
-class _Problems:
-    def __init__(self, where: str):
-        self.where = where
-        self.items: List[str] = []
-
-    def add(self, path: str, message: str) -> None:
-        self.items.append(f"{self.where}: {path}: {message}")
-
-
-def _is_number(v) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool)
-
-
-def _number(p: _Problems, table: dict, key: str, path: str, *, required: bool = False,
-            default: Optional[float] = None, positive: bool = False,
-            nonnegative: bool = False) -> Optional[float]:
-    if key not in table:
-        if required:
-            p.add(f"{path}.{key}", "missing (required)")
-        return default
-    v = table[key]
-    if not _is_number(v):
-        p.add(f"{path}.{key}", f"must be a number, got {v!r}")
-        return None
-    v = float(v)
-    if not math.isfinite(v):
-        p.add(f"{path}.{key}", f"must be finite, got {v!r}")
-        return None
-    if abs(v) > 1e12:
-        p.add(f"{path}.{key}", f"magnitude {v!r} is absurd (> 1e12)")
-        return None
-    if positive and not v > 0:
-        p.add(f"{path}.{key}", f"must be > 0, got {v!r}")
-        return None
-    if nonnegative and v < 0:
-        p.add(f"{path}.{key}", f"must be >= 0, got {v!r}")
-        return None
-    return v
-
-
-def _unknown_keys(p: _Problems, table: dict, allowed: set, path: str) -> None:
-    for key in table:
-        if key not in allowed:
-            shown = f"{path}.{key}" if path else key
-            p.add(shown, f"unknown key (allowed: {', '.join(sorted(allowed))})")
-
-
-def _read_table(p: _Problems, path: str, file: Path) -> Optional[Table]:
+def _read_table(p: Problems, path: str, file: Path) -> Optional[Table]:
     if not file.is_file():
         p.add(path, f"table file {str(file)!r} not found")
         return None
@@ -166,7 +120,7 @@ def _read_table(p: _Problems, path: str, file: Path) -> Optional[Table]:
                               columns.get("value_ddot"))
 
 
-def _signal(p: _Problems, spec: Any, path: str, base_dir: Path, allow_none: bool) -> Optional[Signal]:
+def _signal(p: Problems, spec: Any, path: str, base_dir: Path, allow_none: bool) -> Optional[Signal]:
     if not isinstance(spec, dict):
         p.add(path, f"must be a table with a 'kind' key, got {spec!r}")
         return None
@@ -177,20 +131,20 @@ def _signal(p: _Problems, spec: Any, path: str, base_dir: Path, allow_none: bool
               if "kind" in spec else f"missing (required; one of {', '.join(kinds)})")
         return None
     required, optional = _SIGNAL_KEYS[kind]
-    _unknown_keys(p, spec, required | optional | {"kind"}, path)
+    p.unknown_keys(spec, required | optional | {"kind"}, path)
     n_before = len(p.items)
     if kind == "none":
         return Zero()
     if kind == "constant":
-        v = _number(p, spec, "value", path, required=True)
+        v = p.number(spec, "value", path, required=True)
         return None if len(p.items) > n_before else Constant(v)
     if kind in ("step", "filtered_step"):
         # the two steps differ only in their shape parameter
         shape_key, cls = ("rise_time", SmoothStep) if kind == "step" else ("omega_n", FilteredStep)
-        initial = _number(p, spec, "initial", path, default=0.0)
-        final = _number(p, spec, "final", path, required=True)
-        time = _number(p, spec, "time", path, required=True, nonnegative=True)
-        shape = _number(p, spec, shape_key, path, required=True, positive=True)
+        initial = p.number(spec, "initial", path, default=0.0)
+        final = p.number(spec, "final", path, required=True)
+        time = p.number(spec, "time", path, required=True, nonnegative=True)
+        shape = p.number(spec, shape_key, path, required=True, positive=True)
         return None if len(p.items) > n_before else cls(initial, final, time, shape)
     if kind == "table":
         file = spec.get("file")
@@ -199,7 +153,7 @@ def _signal(p: _Problems, spec: Any, path: str, base_dir: Path, allow_none: bool
             return None
         return _read_table(p, f"{path}.file", (base_dir / file))
     # sine
-    offset = _number(p, spec, "offset", path, default=0.0)
+    offset = p.number(spec, "offset", path, default=0.0)
     single = {"amplitude", "omega", "phase"} & spec.keys()
     terms = []
     if "terms" in spec:
@@ -215,133 +169,136 @@ def _signal(p: _Problems, spec: Any, path: str, base_dir: Path, allow_none: bool
             if not isinstance(term, dict):
                 p.add(tpath, f"must be a table, got {term!r}")
                 continue
-            _unknown_keys(p, term, {"amplitude", "omega", "phase"}, tpath)
-            terms.append((_number(p, term, "amplitude", tpath, required=True),
-                          _number(p, term, "omega", tpath, required=True, nonnegative=True),
-                          _number(p, term, "phase", tpath, default=0.0)))
+            p.unknown_keys(term, {"amplitude", "omega", "phase"}, tpath)
+            terms.append((p.number(term, "amplitude", tpath, required=True),
+                          p.number(term, "omega", tpath, required=True, nonnegative=True),
+                          p.number(term, "phase", tpath, default=0.0)))
     else:
-        terms.append((_number(p, spec, "amplitude", path, required=True),
-                      _number(p, spec, "omega", path, required=True, nonnegative=True),
-                      _number(p, spec, "phase", path, default=0.0)))
+        terms.append((p.number(spec, "amplitude", path, required=True),
+                      p.number(spec, "omega", path, required=True, nonnegative=True),
+                      p.number(spec, "phase", path, default=0.0)))
     return None if len(p.items) > n_before else Sine(tuple(terms), offset)
+
+
+def _simulation(p: Problems, data: Dict[str, Any]) -> Dict[str, Any]:
+    """The [simulation] table: times [s], the divergence guard [rad], the coupling."""
+    out: Dict[str, Any] = {"start_time": None, "stop_time": None, "step_size": None, "output_interval": None,
+                           "settle_time": None, "angle_limit": None, "coupling": "gauss-seidel"}
+    sim = data.get("simulation")
+    if not isinstance(sim, dict):
+        p.add("simulation", "missing (required table with stop_time and step_size)"
+              if sim is None else f"must be a table, got {sim!r}")
+        return out
+    p.unknown_keys(sim, _SIM_KEYS, "simulation")
+    start = p.number(sim, "start_time", "simulation", default=0.0)
+    stop = p.number(sim, "stop_time", "simulation", required=True)
+    step = p.number(sim, "step_size", "simulation", required=True, positive=True)
+    interval = p.number(sim, "output_interval", "simulation", positive=True, default=None)
+    settle = p.number(sim, "settle_time", "simulation", nonnegative=True, default=None)
+    out["angle_limit"] = p.number(sim, "angle_limit", "simulation", positive=True, default=DEFAULT_ANGLE_LIMIT)
+    out["coupling"] = p.choice(sim, "coupling", "simulation", COUPLINGS, default="gauss-seidel")
+    if start is not None and stop is not None and not stop > start:
+        p.add("simulation.stop_time", f"must be greater than start_time ({start!r}), got {stop!r}")
+    elif start is not None and stop is not None and step is not None:
+        n = (stop - start) / step
+        if n > _MAX_STEPS:
+            p.add("simulation.step_size", f"gives {n:.3g} steps (more than {_MAX_STEPS:.0e})")
+        elif abs(n - round(n)) > 1e-6 * max(1.0, n):
+            p.add("simulation.step_size", f"{step!r} does not divide stop_time - start_time "
+                                          f"({stop - start!r}) into whole steps")
+        if settle is None and "settle_time" not in sim:
+            settle = start + min(10.0, 0.5 * (stop - start))  # 10 s into the run, or half of a shorter run
+        if settle is not None and settle >= stop:
+            p.add("simulation.settle_time", f"must be shorter than the run (it ends at stop_time = {stop!r} s), "
+                                            f"got {settle!r}")
+    if step is not None and "output_interval" not in sim:
+        # 10 ms when that is a whole number of steps, else every step.
+        k = 0.01 / step
+        interval = 0.01 if k >= 1 and abs(k - round(k)) < 1e-9 * k else step
+    if step is not None and interval is not None:
+        k = interval / step
+        if k < 1 - 1e-9 or abs(k - round(k)) > 1e-6 * max(1.0, k):
+            p.add("simulation.output_interval", f"must be a whole multiple of step_size "
+                                                f"({step!r}), got {interval!r}")
+    out.update(start_time=start, stop_time=stop, step_size=step, output_interval=interval, settle_time=settle)
+    return out
+
+
+def _signals(p: Problems, data: Dict[str, Any], section: str, axes, default: Dict[str, Any],
+             base_dir: Path, allow_none: bool) -> Dict[str, Signal]:
+    """The signals of [reference] or [disturbance], one per axis."""
+    table = data.get(section, {})
+    if not isinstance(table, dict):
+        p.add(section, f"must be a table, got {table!r}")
+        table = {}
+    p.unknown_keys(table, set(axes), section)
+    out: Dict[str, Signal] = {}
+    for axis in axes:
+        sig = _signal(p, table.get(axis, default), f"{section}.{axis}", base_dir, allow_none=allow_none)
+        if sig is not None:
+            out[axis] = sig
+    return out
+
+
+def _overrides(p: Problems, data: Dict[str, Any], section: str) -> Dict[str, Any]:
+    """[plant] or [controller]: parameter name = single value (checked against the FMU later)."""
+    table = data.get(section, {})
+    if not isinstance(table, dict):
+        p.add(section, f"must be a table of parameter = value, got {table!r}")
+        return {}
+    for key, value in table.items():
+        if isinstance(value, (dict, list)):
+            p.add(f"{section}.{key}", f"must be a single value, got {value!r}")
+    return dict(table)
 
 
 def parse_scenario(data: Dict[str, Any], where: str = "<scenario>", base_dir: Path = Path("."),
                    default_name: str = "scenario") -> Scenario:
-    """Validate a scenario given as a dict (the parsed TOML)."""
-    p = _Problems(where)
+    """Validate a scenario given as a dict (the parsed TOML); one
+    :class:`~heli_cosim.errors.InputError` lists every problem."""
+    p = Problems(where)
     if not isinstance(data, dict):
-        raise ScenarioError([f"{where}: must be a TOML table"])
-    _unknown_keys(p, data, _TOP_KEYS, "")
-    name = data.get("name", default_name)
-    if not isinstance(name, str) or not name or any(c in name for c in "/\\\0") or name in (".", ".."):
-        p.add("name", f"must be a non-empty string usable as a folder name, got {name!r}")
-    controller_fmu = data.get("controller_fmu", "HeliController")
-    if controller_fmu not in CONTROLLER_FMUS:
-        p.add("controller_fmu", f"must be one of {', '.join(CONTROLLER_FMUS)}, got {controller_fmu!r}")
+        raise InputError([f"{where}: must be a TOML table"])
+    p.unknown_keys(data, _TOP_KEYS, "")
+    name = p.name(data.get("name", default_name))
+    controller_fmu = p.choice(data, "controller_fmu", "", CONTROLLER_FMUS, default=DEFAULT_CONTROLLER)
     description = data.get("description", "")
     if not isinstance(description, str):
         p.add("description", f"must be a string, got {description!r}")
+    sim = _simulation(p, data)
+    references = _signals(p, data, "reference", REFERENCE_AXES, {"kind": "constant", "value": 0.0}, base_dir,
+                          allow_none=False)
+    disturbances = _signals(p, data, "disturbance", DISTURBANCE_AXES, {"kind": "none"}, base_dir,
+                            allow_none=True)
+    plant, controller = _overrides(p, data, "plant"), _overrides(p, data, "controller")
+    p.raise_if_any()
+    return Scenario(name=name, source=None, references=references, disturbances=disturbances, plant=plant,
+                    controller=controller, description=description, controller_fmu=controller_fmu, data=data,
+                    **sim)
 
-    sim = data.get("simulation")
-    start = stop = step = interval = settle = angle_limit = None
-    coupling = "gauss-seidel"
-    if not isinstance(sim, dict):
-        p.add("simulation", "missing (required table with stop_time and step_size)"
-              if sim is None else f"must be a table, got {sim!r}")
-    else:
-        _unknown_keys(p, sim, _SIM_KEYS, "simulation")
-        start = _number(p, sim, "start_time", "simulation", default=0.0)
-        stop = _number(p, sim, "stop_time", "simulation", required=True)
-        step = _number(p, sim, "step_size", "simulation", required=True, positive=True)
-        interval = _number(p, sim, "output_interval", "simulation", positive=True,
-                           default=None)
-        settle = _number(p, sim, "settle_time", "simulation", nonnegative=True, default=None)
-        angle_limit = _number(p, sim, "angle_limit", "simulation", positive=True, default=DEFAULT_ANGLE_LIMIT)
-        coupling = sim.get("coupling", "gauss-seidel")
-        if coupling not in COUPLINGS:
-            p.add("simulation.coupling", f"must be one of {', '.join(COUPLINGS)}, got {coupling!r}")
-        if start is not None and stop is not None and not stop > start:
-            p.add("simulation.stop_time", f"must be greater than start_time ({start!r}), got {stop!r}")
-        elif start is not None and stop is not None and step is not None:
-            n = (stop - start) / step
-            if n > _MAX_STEPS:
-                p.add("simulation.step_size", f"gives {n:.3g} steps (more than {_MAX_STEPS:.0e})")
-            elif abs(n - round(n)) > 1e-6 * max(1.0, n):
-                p.add("simulation.step_size", f"{step!r} does not divide stop_time - start_time "
-                                              f"({stop - start!r}) into whole steps")
-            if settle is None and "settle_time" not in sim:
-                settle = min(10.0, 0.5 * (stop - start))  # 10 s, or half of a shorter run
-            if settle is not None and settle >= stop - start:
-                p.add("simulation.settle_time", f"must be shorter than the run ({stop - start!r} s), "
-                                                f"got {settle!r}")
-        if step is not None and "output_interval" not in sim:
-            # 10 ms when that is a whole number of steps, else every step.
-            k = 0.01 / step
-            interval = 0.01 if k >= 1 and abs(k - round(k)) < 1e-9 * k else step
-        if step is not None and interval is not None:
-            k = interval / step
-            if k < 1 - 1e-9 or abs(k - round(k)) > 1e-6 * max(1.0, k):
-                p.add("simulation.output_interval", f"must be a whole multiple of step_size "
-                                                    f"({step!r}), got {interval!r}")
 
-    references: Dict[str, Signal] = {}
-    ref = data.get("reference", {})
-    if not isinstance(ref, dict):
-        p.add("reference", f"must be a table, got {ref!r}")
-        ref = {}
-    _unknown_keys(p, ref, set(REFERENCE_AXES), "reference")
-    for axis in REFERENCE_AXES:
-        spec = ref.get(axis, {"kind": "constant", "value": 0.0})
-        sig = _signal(p, spec, f"reference.{axis}", base_dir, allow_none=False)
-        if sig is not None:
-            references[axis] = sig
+def shipped_scenarios_dir() -> Path:
+    """The folder of the scenario files that come with heli-cosim (a checkout's
+    ``scenarios/``, or the installed package's copy)."""
+    from .build import SCENARIO_ROOT
+    return SCENARIO_ROOT
 
-    disturbances: Dict[str, Signal] = {}
-    dist = data.get("disturbance", {})
-    if not isinstance(dist, dict):
-        p.add("disturbance", f"must be a table, got {dist!r}")
-        dist = {}
-    _unknown_keys(p, dist, set(DISTURBANCE_AXES), "disturbance")
-    for axis in DISTURBANCE_AXES:
-        spec = dist.get(axis, {"kind": "none"})
-        sig = _signal(p, spec, f"disturbance.{axis}", base_dir, allow_none=True)
-        if sig is not None:
-            disturbances[axis] = sig
 
-    overrides = {}
-    for section in ("plant", "controller"):
-        table = data.get(section, {})
-        if not isinstance(table, dict):
-            p.add(section, f"must be a table of parameter = value, got {table!r}")
-            table = {}
-        for key, value in table.items():
-            if isinstance(value, (dict, list)):
-                p.add(f"{section}.{key}", f"must be a single value, got {value!r}")
-        overrides[section] = dict(table)
-
-    if p.items:
-        raise ScenarioError(p.items)
-    return Scenario(name=name, source=None, start_time=start, stop_time=stop, step_size=step,
-                    output_interval=interval, settle_time=settle, references=references,
-                    disturbances=disturbances, plant=overrides["plant"],
-                    controller=overrides["controller"], description=description,
-                    angle_limit=angle_limit, coupling=coupling, controller_fmu=controller_fmu, data=data)
+def resolve_scenario_path(name_or_path) -> Path:
+    """A scenario file: the path itself when it exists or names a folder or
+    file explicitly, else a shipped scenario of that name (``paper_case1``)."""
+    path = Path(name_or_path)
+    if path.exists() or path.suffix or len(path.parts) > 1:
+        return path
+    shipped = shipped_scenarios_dir() / f"{path.name}.toml"
+    return shipped if shipped.is_file() else path
 
 
 def load_scenario(path) -> Scenario:
-    """Read and validate a scenario file; :class:`ScenarioError` on any problem."""
-    path = Path(path)
-    try:
-        text = path.read_bytes().decode("utf-8")
-    except FileNotFoundError:
-        raise ScenarioError([f"{path}: no such scenario file"]) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ScenarioError([f"{path}: cannot read ({exc})"]) from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError([f"{path}: invalid TOML: {exc}"]) from None
+    """Read and validate a scenario file (or a shipped scenario by name);
+    :class:`~heli_cosim.errors.InputError` on any problem."""
+    path = resolve_scenario_path(path)
+    data = read_toml(path, "scenario")
     scenario = parse_scenario(data, str(path), path.parent, default_name=path.stem)
     scenario.source = path
     return scenario
@@ -351,21 +308,10 @@ def check_overrides(scenario: Scenario, files: Dict[str, Any]) -> None:
     """Check ``[plant]`` and ``[controller]`` against the FMUs' parameters.
 
     ``files`` maps ``"plant"`` and ``"controller"`` to :class:`~heli_cosim.fmu.FmuFile`.
-    Raises one :class:`ScenarioError` listing every unknown name, wrong type
-    and out-of-range value.
+    Raises one :class:`~heli_cosim.errors.InputError` listing every unknown
+    name, wrong type and out-of-range value.
     """
-    from .fmu import check_value
-
-    p = _Problems(str(scenario.source) if scenario.source else "<scenario>")
+    p = Problems(str(scenario.source) if scenario.source else "<scenario>")
     for section in ("plant", "controller"):
-        fmu = files[section]
-        params = {n: fmu.variables[n] for n in fmu.names("parameter")}
-        for key, value in getattr(scenario, section).items():
-            if key not in params:
-                p.add(f"{section}.{key}", f"{fmu.model_identifier} has no parameter {key!r}")
-                continue
-            message = check_value(params[key], value)
-            if message:
-                p.add(f"{section}.{key}", message)
-    if p.items:
-        raise ScenarioError(p.items)
+        check_parameters(p, section, getattr(scenario, section), files[section])
+    p.raise_if_any()

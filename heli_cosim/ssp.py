@@ -16,20 +16,22 @@ runs them Jacobi-style, one communication step of delay on every link.
 
 from __future__ import annotations
 
-import os
 import zipfile
 from pathlib import Path
-from typing import Dict, List, Tuple
+from typing import Dict, List, Mapping, Tuple
 from xml.sax.saxutils import quoteattr
 
-from .errors import ScenarioError
+from .errors import InputError
+from .fileio import atomic_write
 from .fmu import FmuFile
+from .fmuset import FmuSet
+from .names import PLANT_FMU, SIGNALS_FMU
 from .scenario import Scenario, check_overrides
 from .signal_source import parameters_for, unsupported
 
 __all__ = ["export_ssp", "CONNECTIONS", "COMPONENTS"]
 
-COMPONENTS = {"controller": "HeliController", "plant": "HeliPlant", "signals": "HeliSignals"}
+COMPONENTS = {"controller": "HeliController", "plant": PLANT_FMU, "signals": SIGNALS_FMU}
 
 
 def _components(scenario: Scenario) -> Dict[str, str]:
@@ -119,34 +121,25 @@ def system_structure(scenario: Scenario, files: Dict[str, FmuFile]) -> str:
 '''
 
 
-def export_ssp(scenario: Scenario, fmu_paths: Dict[str, Path], out_path: Path) -> Path:
-    """Write ``out_path`` (an .ssp zip); :class:`ScenarioError` listing every
-    problem (unsupported signals, bad parameters) before anything is written."""
+def export_ssp(scenario: Scenario, fmu_paths: Mapping[str, Path], out_path: Path) -> Path:
+    """Write ``out_path`` (an .ssp zip); :class:`~heli_cosim.errors.InputError`
+    listing every problem (unsupported signals, bad parameters) before
+    anything is written."""
     problems: List[str] = [f"{scenario.source or '<scenario>'}: {p}" for p in unsupported(scenario)]
-    files: Dict[str, FmuFile] = {}
-    try:
-        for comp, model in _components(scenario).items():
-            files[comp] = FmuFile(fmu_paths[model], model)
+    components = _components(scenario)
+    with FmuSet(fmu_paths) as fmus:
+        files = {comp: fmus.file(model) for comp, model in components.items()}
         try:
             check_overrides(scenario, {"plant": files["plant"], "controller": files["controller"]})
-        except ScenarioError as exc:
+        except InputError as exc:
             problems += exc.problems
         if problems:
-            raise ScenarioError(problems)
+            raise InputError(problems)
         ssd = system_structure(scenario, files)
-    finally:
-        for f in files.values():
-            f.close()
     out_path = Path(out_path)
     out_path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out_path.with_name(out_path.name + ".part")
-    try:
-        with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
-            zf.writestr("SystemStructure.ssd", ssd)
-            for model in _components(scenario).values():
-                zf.write(fmu_paths[model], f"resources/{model}.fmu")
-        os.replace(tmp, out_path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+    with atomic_write(out_path, "wb") as fh, zipfile.ZipFile(fh, "w", zipfile.ZIP_DEFLATED) as zf:
+        zf.writestr("SystemStructure.ssd", ssd)
+        for model in components.values():
+            zf.write(fmu_paths[model], f"resources/{model}.fmu")
     return out_path

@@ -1,0 +1,92 @@
+"""One object that opens the FMUs of a build and hands out masters.
+
+:class:`FmuSet` maps model names to ``.fmu`` paths, extracts each FMU the
+first time it is needed (and only then), checks that the file holds the
+model it is named for, and keeps one :class:`~heli_cosim.master.Master` per
+controller, whose instances are reused across runs.  Closing the set frees
+every instance and removes every extracted folder.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import tempfile
+from pathlib import Path
+from typing import Dict, Mapping, Optional
+
+from .fmu import FmuFile
+from .master import Master, ProgressCallback, RunResult
+from .names import DEFAULT_CONTROLLER, PLANT_FMU
+from .scenario import Scenario
+
+__all__ = ["FmuSet", "simulate"]
+
+
+class FmuSet:
+    """The FMU files at ``paths`` (``{model name: path}``)."""
+
+    def __init__(self, paths: Mapping[str, Path]):
+        self.paths: Dict[str, Path] = {name: Path(p) for name, p in paths.items()}
+        self._files: Dict[str, FmuFile] = {}
+        self._masters: Dict[str, Master] = {}
+
+    @classmethod
+    def from_blobs(cls, blobs: Mapping[str, bytes], folder: Optional[Path] = None) -> "FmuSet":
+        """A set from FMU file contents (what a sweep worker receives), written
+        once into ``folder`` (default: a new temporary folder)."""
+        folder = Path(folder or tempfile.mkdtemp(prefix="heli_fmus_"))
+        paths = {}
+        for name, blob in blobs.items():
+            paths[name] = folder / f"{name}.fmu"
+            paths[name].write_bytes(blob)
+        return cls(paths)
+
+    def digest(self, *names: str) -> str:
+        """A hash of the named FMU files' content (a cache key)."""
+        h = hashlib.sha256()
+        for name in names:
+            h.update(self.paths[name].read_bytes())
+        return h.hexdigest()
+
+    def file(self, name: str) -> FmuFile:
+        """The opened FMU of model ``name`` (:class:`~heli_cosim.errors.FmuLoadError`
+        when it is missing, unreadable or of another model)."""
+        if name not in self._files:
+            if name not in self.paths:
+                from .errors import FmuLoadError
+                raise FmuLoadError(f"no {name}.fmu in this build (run 'heli-cosim build')")
+            self._files[name] = FmuFile(self.paths[name], name)
+        return self._files[name]
+
+    def sections(self, controller: str = DEFAULT_CONTROLLER) -> Dict[str, FmuFile]:
+        """``{"plant": ..., "controller": ...}``: the files behind a scenario's sections."""
+        return {"plant": self.file(PLANT_FMU), "controller": self.file(controller)}
+
+    def master(self, controller: str = DEFAULT_CONTROLLER) -> Master:
+        """The master of ``controller`` with the plant, created once."""
+        if controller not in self._masters:
+            self._masters[controller] = Master(self.file(controller), self.file(PLANT_FMU))
+        return self._masters[controller]
+
+    def close(self) -> None:
+        for master in self._masters.values():
+            master.close()
+        for f in self._files.values():
+            f.close()
+        self._masters.clear()
+        self._files.clear()
+
+    def __enter__(self) -> "FmuSet":
+        return self
+
+    def __exit__(self, *exc) -> bool:
+        self.close()
+        return False
+
+
+def simulate(scenario: Scenario, fmu_paths: Mapping[str, Path],
+             progress: Optional[ProgressCallback] = None) -> RunResult:
+    """Run one scenario on the FMUs of a build (``{model name: path}``, as
+    :func:`heli_cosim.build.ensure_built` returns); a convenience for scripts."""
+    with FmuSet(fmu_paths) as fmus:
+        return fmus.master(scenario.controller_fmu).run(scenario, progress)

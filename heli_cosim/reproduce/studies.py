@@ -1,0 +1,177 @@
+"""The studies of the reproduction report.  Each function runs closed loops
+through :class:`Runner` and returns a typed record (:mod:`.records`); none
+writes a file or formats text."""
+
+from __future__ import annotations
+
+import copy
+import math
+import time
+from pathlib import Path
+from typing import Any, Callable, Dict, List, Mapping, Optional
+
+import numpy as np
+
+from ..fmuset import FmuSet
+from ..metrics import compute_metrics
+from ..names import DEFAULT_CONTROLLER
+from ..scenario import load_scenario, parse_scenario
+from .records import (AXES, CLAIM_RATIO, CLAIM_RMS_DEG, AblationEntry, BeyondEntry, Claims, GainShares, NnEntry,
+                      NnEvidence, PaperCases, Row, Scan, ScanEntry)
+
+__all__ = ["Runner", "claims", "paper_cases", "parameter_scan", "ablation", "nn_study", "beyond",
+           "gain_shares", "nn_evidence", "nominal_model", "mismatch_plant", "SCAN", "PRINTED", "NN_STUDY",
+           "BEYOND"]
+
+# One parameter at a time: (label, controller keys it sets, candidate values).
+SCAN = (
+    ("gamma", ("gamma",), (0.05, 0.02, 0.01, 0.005)),
+    ("F", ("F_pitch", "F_yaw"), (5.0, 2.0, 1.0, 30.0, 60.0)),
+    ("k1", ("k1_pitch", "k1_yaw"), (5.0, 30.0)),
+    ("k2", ("k2_pitch", "k2_yaw"), (10.0, 40.0)),
+    ("Gamma_w", ("Gamma_w",), (1.5, 150.0)),
+    ("sigma_1", ("sigma_1",), (0.01, 1.0)),
+)
+PRINTED = {"gamma": 0.1, "F": 15.0, "k1": 15.0, "k2": 20.0, "Gamma_w": 15.0, "sigma_1": 0.1}
+NN_STUDY = (("Gamma_w", (150.0, 1500.0)), ("nn_nodes", (8, 128)), ("nn_width", (1.0, 4.0)),
+            ("nn_scale_angle", (0.1,)), ("sigma_1", (0.01,)))
+BEYOND = ("paper_case1", "plant_mismatch", "step_setpoints", "sensor_realism", "gust")
+_NOMINAL_NAMES = ("Jp", "Jy", "Ma", "Dp", "Dy", "la", "Kpp", "Kpy", "Kyp", "Kyy", "g")
+
+
+class Runner:
+    """Runs named scenario files with controller / plant changes on one set of FMUs."""
+
+    def __init__(self, fmus: FmuSet, scenario_dir: Path, log: Callable[[str], None]):
+        self.fmus = fmus
+        self.dir = Path(scenario_dir)
+        self.log = log
+        self.rows: List[Row] = []
+        self.s_max = float(fmus.file(DEFAULT_CONTROLLER).variables["S_max"].start)
+
+    def run(self, label: str, scenario: str, controller: Optional[Mapping[str, Any]] = None,
+            plant: Optional[Mapping[str, Any]] = None, lqri: bool = False) -> Row:
+        path = self.dir / f"{scenario}.toml"
+        data = copy.deepcopy(load_scenario(path).data)
+        changes = []
+        if lqri:
+            data["controller_fmu"] = "HeliLQRI"
+            data["controller"] = {"S_max": data.get("controller", {}).get("S_max", self.s_max)}
+        for k, v in (controller or {}).items():
+            data.setdefault("controller", {})[k] = v
+            changes.append(f"{k} = {v:g}" if isinstance(v, float) else f"{k} = {v}")
+        for k, v in (plant or {}).items():
+            data.setdefault("plant", {})[k] = v
+            changes.append(f"plant {k} = {v:g}")
+        sc = parse_scenario(data, str(path), path.parent, scenario)
+        started = time.perf_counter()
+        result = self.fmus.master(sc.controller_fmu).run(sc)
+        row = Row(label, scenario, sc.controller_fmu, ", ".join(changes) or "printed",
+                  result, compute_metrics(result.data, sc.settle_time))
+        self.rows.append(row)
+        status = "" if result.complete else f" ({result.error})"
+        self.log(f"  {label}: pitch {_fmt(row.rms_deg('pitch'))} deg, yaw {_fmt(row.rms_deg('yaw'))} deg RMS"
+                 f"{status}  [{time.perf_counter() - started:.1f} s]")
+        return row
+
+
+def _fmt(v) -> str:
+    return "-" if v is None else f"{v:.3g}"
+
+
+def claims(case1: Row, case2: Row, s_max: float) -> Claims:
+    """The paper's qualitative claims on a (case 1, case 2) pair."""
+    return Claims(steady=all(case1.steady(a) <= CLAIM_RMS_DEG for a in AXES),
+                  bounded=case1.max_sat <= s_max + 1e-12 and case2.max_sat <= s_max + 1e-12,
+                  better=all(case1.steady(a) * CLAIM_RATIO <= case2.steady(a) for a in AXES),
+                  complete=case1.result.complete)
+
+
+def nominal_model(fmus: FmuSet) -> Dict[str, float]:
+    """Table 1 as the built controller FMU declares it (its ``*_nom`` start values)."""
+    variables = fmus.file(DEFAULT_CONTROLLER).variables
+    return {n: float(variables[f"{n}_nom"].start) for n in _NOMINAL_NAMES}
+
+
+def mismatch_plant(scenario_dir: Path) -> Dict[str, float]:
+    """The mismatched plant of ``plant_mismatch.toml``: its [plant] values that
+    change a physical parameter (initial states left out)."""
+    plant = load_scenario(Path(scenario_dir) / "plant_mismatch.toml").plant
+    return {k: v for k, v in plant.items() if k in _NOMINAL_NAMES}
+
+
+def gain_shares(nominal: Mapping[str, float], gamma: float) -> GainShares:
+    """Eigenvalues of P Pᵀ at θ = 0 and the share λ / (λ + γ) along each."""
+    mal2 = nominal["Ma"] * nominal["la"] ** 2
+    jp, jy = nominal["Jp"] + mal2, nominal["Jy"] + mal2
+    p = np.array([[nominal["Kpp"] / jp, nominal["Kpy"] / jp], [nominal["Kyp"] / jy, nominal["Kyy"] / jy]])
+    lam = np.sort(np.linalg.eigvalsh(p @ p.T))
+    share = lam / (lam + gamma)
+    return GainShares(gamma, (float(lam[0]), float(lam[1])), (float(share[0]), float(share[1])))
+
+
+def paper_cases(runner: Runner) -> PaperCases:
+    c1 = runner.run("case 1 (printed)", "paper_case1")
+    c2 = runner.run("case 2 (printed)", "paper_case2")
+    return PaperCases(c1, c2, claims(c1, c2, runner.s_max))
+
+
+def parameter_scan(runner: Runner) -> Scan:
+    """Each design parameter changed alone, on both cases; the smallest change passing every claim."""
+    entries = []
+    for label, keys, values in SCAN:
+        for value in values:
+            changes = {k: value for k in keys}
+            a = runner.run(f"case 1, {label} = {value:g}", "paper_case1", changes)
+            b = runner.run(f"case 2, {label} = {value:g}", "paper_case2", changes)
+            entries.append(ScanEntry(label, value, PRINTED[label], a, b, claims(a, b, runner.s_max)))
+    passing = [e for e in entries if e.claims.all]
+    best = min(passing, key=lambda e: abs(math.log10(e.value / e.printed))) if passing else None
+    keys = {label: ks for label, ks, _ in SCAN}
+    changed = {k: best.value for k in keys[best.label]} if best else {}
+    return Scan(entries, best, changed)
+
+
+def ablation(runner: Runner, changed: Mapping[str, float], mismatch: Mapping[str, float]) -> List[AblationEntry]:
+    """Observer and NN on / off, nominal and mismatched plant, printed and changed parameters."""
+    out = []
+    for params_label, params in (("printed", {}), ("changed", dict(changed))):
+        if params_label == "changed" and not changed:
+            continue
+        for plant_label, plant in (("nominal", {}), ("mismatch", dict(mismatch))):
+            for obs in (True, False):
+                for nn in (True, False):
+                    ctrl = {**params, "use_observer": obs, "use_nn": nn}
+                    r = runner.run(f"{params_label}, {plant_label}, observer {'on' if obs else 'off'}, "
+                                   f"NN {'on' if nn else 'off'}", "paper_case1", ctrl, plant)
+                    out.append(AblationEntry(params_label, plant_label, obs, nn, r))
+    return out
+
+
+def nn_study(runner: Runner, changed: Mapping[str, float], mismatch: Mapping[str, float]) -> List[NnEntry]:
+    """One NN design parameter at a time, NN on against NN off (no observer, mismatched plant)."""
+    out = []
+    base = {**changed, "use_observer": False}
+    for key, values in (("default", (None,)),) + NN_STUDY:
+        for value in values:
+            extra = {} if value is None else {key: value}
+            name = f"NN study {key}{'' if value is None else f' = {value:g}'}"
+            on = runner.run(f"{name} NN on", "paper_case1", {**base, **extra, "use_nn": True}, mismatch)
+            off = runner.run(f"{name} NN off", "paper_case1", {**base, **extra, "use_nn": False}, mismatch)
+            out.append(NnEntry(key, value, on, off))
+    return out
+
+
+def nn_evidence(row: Row, settle_time: float = 10.0) -> NnEvidence:
+    """What the NN term amounts to in a run, against the external disturbance."""
+    d = row.result.data
+    steady = d["time"] >= settle_time
+    rms = lambda x: float(np.sqrt(np.mean(x[steady] ** 2)))  # noqa: E731
+    return NnEvidence((rms(d["nn_pitch"]), rms(d["nn_yaw"])), (rms(d["d_pitch"]), rms(d["d_yaw"])))
+
+
+def beyond(runner: Runner, changed: Mapping[str, float]) -> List[BeyondEntry]:
+    """The scenarios beyond the paper: NN printed, NN changed, LQR+I."""
+    return [BeyondEntry(sc, runner.run(f"{sc}: NN printed", sc),
+                        runner.run(f"{sc}: NN changed", sc, dict(changed)) if changed else None,
+                        runner.run(f"{sc}: LQR+I", sc, lqri=True)) for sc in BEYOND]

@@ -1,0 +1,292 @@
+"""Sweep files: parsing, validation and expansion into runs.
+
+A sweep file (TOML, documented in ``scenarios/sweeps/README.md``) names a
+base scenario, a grid over scenario keys and/or Monte Carlo sampling of
+scenario values.  :func:`load_sweep` validates the file (every problem at
+once, each with its key path); :func:`expand` turns it into runs, each a
+fully resolved scenario keyed by a hash of its content, and validates every
+run (against the FMUs when given) before anything runs.  No FMU is stepped
+here.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import itertools
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Dict, List, Mapping, Optional
+
+import numpy as np
+
+from ..errors import InputError
+from ..names import CONTROLLER_FMUS, DEFAULT_CONTROLLER, PLANT_FMU
+from ..scenario import check_overrides, parse_scenario
+from ..validation import Problems, is_number, read_toml
+from . import keypaths
+
+__all__ = ["SweepSpec", "Distribution", "Run", "load_sweep", "expand", "expand_with_fmus",
+           "DEFAULT_DIVERGENCE_BOUND", "MAX_RUNS"]
+
+_TOP_KEYS = {"name", "description", "base", "divergence_bound", "grid", "monte_carlo"}
+_DISTRIBUTIONS = {"uniform": ({"low", "high"}, set()), "normal": ({"std"}, {"mean"})}
+DEFAULT_DIVERGENCE_BOUND = 2 * math.pi  # [rad]: a full turn of pitch is not a flight any more
+MAX_RUNS = 100_000  # grid combinations x samples: beyond this a sweep is a typo
+
+
+@dataclass
+class Distribution:
+    """How one key path is sampled: ``uniform(a, b)`` or ``normal(mean a, std b)``,
+    added to the nominal value, or multiplying it by (1 + x) when ``relative``."""
+
+    path: str
+    kind: str  # "uniform" or "normal"
+    relative: bool
+    a: float  # low (uniform) or mean (normal)
+    b: float  # high (uniform) or std (normal)
+
+
+@dataclass
+class SweepSpec:
+    """A validated sweep file."""
+
+    name: str
+    source: Path
+    base: Dict[str, Any]  # the base scenario's parsed TOML
+    base_dir: Path
+    divergence_bound: float  # [rad]
+    grid: Dict[str, List[Any]]
+    samples: int
+    seed: int
+    distributions: List[Distribution]
+    description: str = ""
+
+    @property
+    def value_columns(self) -> List[str]:
+        """The key paths a run table has a column for: grid keys, then sampled keys."""
+        return list(self.grid) + [d.path for d in self.distributions]
+
+
+@dataclass
+class Run:
+    """One run of a sweep: its resolved scenario and the values that made it."""
+
+    index: int
+    key: str  # hash of the resolved scenario
+    values: Dict[str, Any]  # the grid and sampled values of this run, by key path
+    scenario: Dict[str, Any]  # resolved scenario data (TOML structure)
+    base_dir: str
+
+
+# -- loading ----------------------------------------------------------------
+def _base(p: Problems, data: Dict[str, Any], folder: Path):
+    base = data.get("base")
+    if not isinstance(base, str) or not base:
+        p.add("base", "missing (required: the base scenario file, relative to the sweep file)"
+              if base is None else f"must be a file name, got {base!r}")
+        return {}, folder
+    base_path = folder / base
+    try:
+        return read_toml(base_path, "scenario"), base_path.parent
+    except InputError as exc:
+        text = exc.problems[0].split(": ", 1)[-1]
+        p.add("base", f"scenario file {str(base_path)!r} not found" if text.startswith("no such")
+              else f"cannot read {str(base_path)!r}: {text}")
+        return {}, folder
+
+
+def _grid(p: Problems, data: Dict[str, Any]) -> Dict[str, List[Any]]:
+    grid: Dict[str, List[Any]] = {}
+    raw = p.table(data, "grid", "", default={}, what='a table of "key.path" = [values]') or {}
+    for key, values in raw.items():
+        problem = keypaths.path_problem(key)
+        if problem:
+            p.add(f'grid."{key}"', problem)
+        elif not isinstance(values, list) or not values:
+            p.add(f'grid."{key}"', f"must be a non-empty array of values, got {values!r}")
+        else:
+            grid[key] = values
+    return grid
+
+
+def _distribution(p: Problems, key: str, spec: Any) -> Optional[Distribution]:
+    loc = f'monte_carlo.parameters."{key}"'
+    if not isinstance(spec, dict):
+        p.add(loc, f"must be a table with a 'distribution' key, got {spec!r}")
+        return None
+    kind = spec.get("distribution")
+    if kind not in _DISTRIBUTIONS:
+        p.add(f"{loc}.distribution", f"must be uniform or normal, got {kind!r}")
+        return None
+    required, optional = _DISTRIBUTIONS[kind]
+    p.unknown_keys(spec, required | optional | {"distribution", "relative"}, loc)
+    n_before = len(p)
+    numbers = {k: p.number(spec, k, loc, required=True) for k in required}
+    numbers.update({k: p.number(spec, k, loc, default=0.0) for k in optional})
+    relative = p.boolean(spec, "relative", loc, default=False)
+    if len(p) > n_before:
+        return None
+    if kind == "uniform":
+        if not numbers["low"] < numbers["high"]:
+            p.add(loc, f"low ({numbers['low']!r}) must be below high ({numbers['high']!r})")
+            return None
+        return Distribution(key, kind, relative, numbers["low"], numbers["high"])
+    if not numbers["std"] > 0:
+        p.add(f"{loc}.std", f"must be > 0, got {numbers['std']!r}")
+        return None
+    return Distribution(key, kind, relative, numbers["mean"], numbers["std"])
+
+
+def _monte_carlo(p: Problems, data: Dict[str, Any], grid: Dict[str, List[Any]]):
+    mc = p.table(data, "monte_carlo", "")
+    if mc is None:
+        return 1, 0, []
+    p.unknown_keys(mc, ("samples", "seed", "parameters"), "monte_carlo")
+    samples = p.integer(mc, "samples", "monte_carlo", default=1, minimum=1, maximum=MAX_RUNS) or 1
+    seed = p.integer(mc, "seed", "monte_carlo", default=0, minimum=0, maximum=2 ** 63 - 1) or 0
+    params = mc.get("parameters", {})
+    if not isinstance(params, dict) or not params:
+        p.add("monte_carlo.parameters", "must be a table of \"key.path\" = {distribution, ...} tables")
+        params = {}
+    dists = []
+    for key, spec in params.items():
+        problem = keypaths.path_problem(key) or ("is also a grid key" if key in grid else None)
+        if problem:
+            p.add(f'monte_carlo.parameters."{key}"', problem)
+            continue
+        d = _distribution(p, key, spec)
+        if d is not None:
+            dists.append(d)
+    return samples, seed, dists
+
+
+def load_sweep(path) -> SweepSpec:
+    """Read and validate a sweep file; :class:`~heli_cosim.errors.InputError`
+    listing every problem."""
+    path = Path(path)
+    data = read_toml(path, "sweep")
+    p = Problems(str(path))
+    p.unknown_keys(data, _TOP_KEYS, "")
+    name = p.name(data.get("name", path.stem))
+    base, base_dir = _base(p, data, path.parent)
+    bound = data.get("divergence_bound", DEFAULT_DIVERGENCE_BOUND)
+    if not is_number(bound) or not math.isfinite(bound) or not 0 < bound <= 1e6:
+        p.add("divergence_bound", f"must be a number > 0 and <= 1e6 [rad], got {bound!r}")
+    grid = _grid(p, data)
+    samples, seed, dists = _monte_carlo(p, data, grid)
+    combos = math.prod(len(v) for v in grid.values()) * samples
+    if combos > MAX_RUNS:
+        p.add("grid" if grid else "monte_carlo.samples",
+              f"gives {combos} runs (grid combinations x samples); at most {MAX_RUNS} per sweep")
+    p.raise_if_any()
+    return SweepSpec(name=name, source=path, base=base, base_dir=base_dir, divergence_bound=float(bound),
+                     grid=grid, samples=samples, seed=seed, distributions=dists,
+                     description=str(data.get("description", "")))
+
+
+# -- expansion --------------------------------------------------------------
+def _key(scenario: Dict[str, Any]) -> str:
+    text = json.dumps(scenario, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def _section_file(files: Optional[Mapping[str, Any]], section: str, controller_fmu: str):
+    """The FmuFile behind a scenario section: ``files`` maps model names (or,
+    for callers with one controller, "plant" / "controller") to FmuFiles."""
+    if not files:
+        return None
+    if section in files:
+        return files[section]
+    return files.get({"plant": PLANT_FMU, "controller": controller_fmu}.get(section, ""))
+
+
+def expand_with_fmus(spec: SweepSpec, fmu_paths: Mapping[str, Path]) -> List[Run]:
+    """:func:`expand`, checking every run against the FMUs in ``fmu_paths``."""
+    from ..fmuset import FmuSet
+    with FmuSet(fmu_paths) as fmus:
+        files = {name: fmus.file(name) for name in (PLANT_FMU, *CONTROLLER_FMUS) if name in fmu_paths}
+        return expand(spec, files)
+
+
+def _nominal_values(spec: SweepSpec, files) -> Dict[str, float]:
+    """The value each sampled key has without sampling: the base scenario's,
+    else the FMU's declared start value."""
+    p = Problems(str(spec.source))
+    nominal: Dict[str, float] = {}
+    for d in spec.distributions:
+        try:
+            value = keypaths.get(spec.base, d.path)
+        except (KeyError, IndexError, TypeError):
+            value = None
+            section, _, name = d.path.partition(".")
+            f = _section_file(files, section, spec.base.get("controller_fmu", DEFAULT_CONTROLLER))
+            if f is not None and name in f.variables:
+                value = f.variables[name].start
+        if d.relative and (value is None or isinstance(value, bool)):
+            p.add(f'monte_carlo.parameters."{d.path}"', "relative sampling needs a nominal value, and "
+                                                         "neither the base scenario nor the FMU has one")
+            continue
+        nominal[d.path] = float(value) if value is not None else 0.0
+    p.raise_if_any()
+    return nominal
+
+
+def expand(spec: SweepSpec, files: Optional[Mapping[str, Any]] = None) -> List[Run]:
+    """All runs of a sweep, validated (every problem of every run at once).
+
+    ``files`` (FmuFiles by model name, or ``{"plant": ..., "controller": ...}``)
+    gives the nominal values of parameters the base scenario does not set,
+    for relative sampling, and checks the overrides against the FMUs.
+    """
+    nominal = _nominal_values(spec, files)
+    rng = np.random.default_rng(spec.seed)
+    draws = np.empty((spec.samples, len(spec.distributions)))
+    for j, d in enumerate(spec.distributions):
+        draws[:, j] = (rng.uniform(d.a, d.b, spec.samples) if d.kind == "uniform"
+                       else rng.normal(d.a, d.b, spec.samples))
+    p = Problems(str(spec.source))
+    runs: List[Run] = []
+    seen: Dict[str, int] = {}
+    for combo in itertools.product(*spec.grid.values()):
+        for s in range(spec.samples):
+            values = dict(zip(spec.grid, combo))
+            for j, d in enumerate(spec.distributions):
+                x = float(draws[s, j])
+                values[d.path] = nominal[d.path] * (1.0 + x) if d.relative else nominal[d.path] + x
+            run = _resolve(spec, files, len(runs), values, p)
+            if run is None:
+                continue
+            if run.key in seen:
+                p.add(f"run {run.index}", f"repeats run {seen[run.key]} exactly")
+                continue
+            seen[run.key] = run.index
+            runs.append(run)
+    p.raise_if_any()
+    return runs
+
+
+def _resolve(spec: SweepSpec, files, index: int, values: Dict[str, Any], p: Problems) -> Optional[Run]:
+    """The run with ``values`` set in the base scenario, validated; None (and
+    the problems recorded) when it is not a valid scenario."""
+    data = copy.deepcopy(spec.base)
+    data.setdefault("simulation", {})
+    data["simulation"].setdefault("angle_limit", spec.divergence_bound)
+    for key, value in values.items():
+        try:
+            keypaths.assign(data, key, value)
+        except (KeyError, IndexError, TypeError) as exc:
+            p.add(f"run {index}", f"cannot set {key!r} in the base scenario ({exc})")
+            return None
+    where = f"{spec.source} (run {index})"
+    try:
+        scenario = parse_scenario(data, where, spec.base_dir, spec.name)
+        if files is not None:
+            check_overrides(scenario, {s: _section_file(files, s, scenario.controller_fmu)
+                                       for s in ("plant", "controller")})
+    except InputError as exc:
+        p.extend(exc.problems)
+        return None
+    return Run(index, _key(data), values, data, str(spec.base_dir))
