@@ -75,26 +75,56 @@ def _zip_dir(folder: Path, target: Path) -> None:
                 zf.write(path, path.relative_to(folder).as_posix())
 
 
-def _build_c_fmu(name: str, source_dir: Path, model_description: str, build_dir: Path, quiet: bool) -> Path:
-    """Assemble a C source FMU (sources, shared glue, FMI headers, modelDescription),
-    compile it for this platform with fmpy.build and zip it into build_dir."""
+def nominal_table1() -> Dict[str, float]:
+    """Paper Table 1 as the controllers' nominal model declares it
+    (``fmu_src/common/heli_nominal.py``, the one place it is written) [SI]."""
+    import dataclasses
+    import importlib.util
+    name = "_heli_cosim_build_nominal"  # private: never the name an FMU imports
+    spec = importlib.util.spec_from_file_location(name, _COMMON_DIR / "heli_nominal.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    try:
+        spec.loader.exec_module(module)
+        return dataclasses.asdict(module.NominalModel())
+    finally:
+        sys.modules.pop(name, None)
+
+
+def _assemble_c_sources(source_dir: Path, unzip: Path) -> Path:
+    """Copy a C model's sources, the shared glue, table1.h and the FMI headers
+    into ``unzip/sources``; returns that folder."""
     import fmpy
+    from .c_model import table1_header
+    sources = unzip / "sources"
+    sources.mkdir(parents=True)
+    for src in sorted(source_dir.iterdir()) + [_GLUE, _GLUE.with_name("fmi2_model.h")]:
+        if src.suffix in (".c", ".h"):
+            shutil.copy2(src, sources / src.name)
+    (sources / "table1.h").write_text(table1_header(nominal_table1()), encoding="utf-8")
+    header_dir = Path(fmpy.__file__).parent / "c-code"
+    for header in _FMI2_HEADERS:
+        shutil.copy2(header_dir / header, sources / header)
+    return sources
+
+
+def _build_c_fmu(name: str, source_dir: Path, build_dir: Path, quiet: bool) -> Path:
+    """Assemble a C source FMU (sources, shared glue, FMI headers, and the
+    modelDescription generated from the model's variable table), compile it
+    for this platform with fmpy.build and zip it into build_dir."""
     from fmpy.build import build_platform_binary
+    from .c_model import model_description, read_model
 
     _require_sources()
     build_dir = Path(build_dir).resolve()
     build_dir.mkdir(parents=True, exist_ok=True)
-    header_dir = Path(fmpy.__file__).parent / "c-code"
     with tempfile.TemporaryDirectory(prefix=f"{name.lower()}_") as tmp:
         unzip = Path(tmp) / "fmu"
-        sources = unzip / "sources"
-        sources.mkdir(parents=True)
-        (unzip / "modelDescription.xml").write_text(model_description, encoding="utf-8")
-        for src in sorted(source_dir.iterdir()) + [_GLUE, _GLUE.with_name("fmi2_model.h")]:
-            if src.suffix in (".c", ".h"):
-                shutil.copy2(src, sources / src.name)
-        for header in _FMI2_HEADERS:
-            shutil.copy2(header_dir / header, sources / header)
+        sources = _assemble_c_sources(source_dir, unzip)
+        model = read_model([sources])
+        if model.name != name:
+            raise BuildError(f"{source_dir}/model.h declares MODEL_NAME {model.name!r}, expected {name!r}")
+        (unzip / "modelDescription.xml").write_text(model_description(model), encoding="utf-8")
         cmake_build = Path(tmp) / "cmake"
         cmake_build.mkdir()
         out = subprocess.DEVNULL if quiet else None
@@ -115,15 +145,12 @@ def _build_c_fmu(name: str, source_dir: Path, model_description: str, build_dir:
 
 def build_plant(build_dir: Path = DEFAULT_BUILD_DIR, quiet: bool = True) -> Path:
     """Build ``HeliPlant.fmu`` into ``build_dir``; returns its path."""
-    md = (_PLANT_DIR / "modelDescription.xml").read_text(encoding="utf-8")
-    return _build_c_fmu("HeliPlant", _PLANT_DIR / "sources", md, build_dir, quiet)
+    return _build_c_fmu("HeliPlant", _PLANT_DIR / "sources", build_dir, quiet)
 
 
 def build_signals(build_dir: Path = DEFAULT_BUILD_DIR, quiet: bool = True) -> Path:
     """Build ``HeliSignals.fmu`` (reference / disturbance sources) into ``build_dir``."""
-    from .signal_source import model_description
-    return _build_c_fmu("HeliSignals", SOURCE_ROOT / "signals" / "sources", model_description(),
-                        build_dir, quiet)
+    return _build_c_fmu("HeliSignals", SOURCE_ROOT / "signals" / "sources", build_dir, quiet)
 
 
 class _redirect_fd:

@@ -62,7 +62,7 @@ def write_config(path, files, scenario):
     lines.append("ctrl_out " + " ".join(map(str, ctrl.vr(["Vp", "Vy"]))))
     lines.append("plant_in " + " ".join(map(str, plant.vr(["Vp", "Vy", "d_pitch", "d_yaw"]))))
     lines.append("plant_out " + " ".join(map(str, plant.vr(["theta", "phi", "theta_dot", "phi_dot"]))))
-    lines.append("sig_out " + " ".join(map(str, sig.vr([n for n, _ in OUTPUTS]))))
+    lines.append("sig_out " + " ".join(map(str, sig.vr(list(OUTPUTS)))))
     for comp, values in (("signals", parameters_for(scenario)), ("controller", scenario.controller),
                          ("plant", scenario.plant)):
         f = files[comp]

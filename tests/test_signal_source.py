@@ -35,7 +35,7 @@ def test_matches_python_signals(signals_file):
         inst.set(parameters_for(scenario))
         inst.call("enterInitializationMode")
         inst.call("exitInitializationMode")
-        names = [n for n, _ in OUTPUTS]
+        names = list(OUTPUTS)
         rows = [inst.get_real(names)]
         for n in range(scenario.n_steps):
             inst.fmu.doStep(0.5 + n * 0.01, 0.01)

@@ -15,22 +15,50 @@
 #include "fmi2Functions.h"
 #include "model.h"
 
+/* The variable arrays, from the model's table (fmi2_model.h). */
+#define NAME_OF(name, causality, type, start, unit, min, max, deps, description) #name,
+#define START_OF(name, causality, type, start, unit, min, max, deps, description) (double)(start),
+#define CAUSALITY_OF(name, causality, type, start, unit, min, max, deps, description) CAUSALITY_##causality,
+#define TYPE_OF(name, causality, type, start, unit, min, max, deps, description) TYPE_##type,
+const char *const VARIABLE_NAMES[N_VARIABLES] = {MODEL_VARIABLES(NAME_OF)};
+const double DEFAULT_VALUES[N_VARIABLES] = {MODEL_VARIABLES(START_OF)};
+const int VARIABLE_CAUSALITY[N_VARIABLES] = {MODEL_VARIABLES(CAUSALITY_OF)};
+const int VARIABLE_TYPE[N_VARIABLES] = {MODEL_VARIABLES(TYPE_OF)};
+
+/* The FMI 2.0 Co-Simulation states (section 4.2.4).  A refused call leaves
+ * the state as it was; a step whose state became non-finite ends in
+ * MODE_STEP_FAILED, from which only terminate, reset, free and the getters
+ * lead on. */
 typedef enum {
     MODE_INSTANTIATED = 1 << 0,
     MODE_INITIALIZATION = 1 << 1,
     MODE_STEP_COMPLETE = 1 << 2,
     MODE_STEP_FAILED = 1 << 3,
     MODE_TERMINATED = 1 << 4,
-    MODE_ERROR = 1 << 5,
 } ModelMode;
 
 #define ANY_MODE (MODE_INSTANTIATED | MODE_INITIALIZATION | MODE_STEP_COMPLETE | MODE_STEP_FAILED \
-                  | MODE_TERMINATED | MODE_ERROR)
+                  | MODE_TERMINATED)
 #define STATE_MAGIC MODEL_STATE_MAGIC
-#define STATE_VERSION 1u
+#define STATE_VERSION 2u
+
+/* What the glue itself keeps of an instance: time and the state machine. */
+typedef struct {
+    double time;           /* current communication point [s] */
+    double stop_time;      /* [s], meaningful when stop_time_defined */
+    int stop_time_defined;
+    int mode;              /* ModelMode */
+} GlueState;
+
+/* An FMU state (fmi2GetFMUstate): the model's data and the glue's, by value. */
+typedef struct {
+    ModelData data;
+    GlueState glue;
+} FullState;
 
 typedef struct {
     ModelData data;
+    GlueState glue;
     char *instance_name;
     fmi2CallbackLogger logger;
     fmi2ComponentEnvironment env;
@@ -42,7 +70,7 @@ typedef struct {
     unsigned int version;
     unsigned int size;
     unsigned int n_variables;
-    ModelData data;
+    FullState state;
 } SerializedState;
 
 static const char *status_category(fmi2Status status) {
@@ -71,7 +99,7 @@ static void log_message(Instance *inst, fmi2Status status, const char *fmt, ...)
 static int allowed(fmi2Component c, const char *fn, int modes) {
     Instance *inst = (Instance *)c;
     if (!inst) return 0;
-    if (!(inst->data.mode & modes)) {
+    if (!(inst->glue.mode & modes)) {
         log_message(inst, fmi2Error, "%s: illegal call sequence (not allowed in the current state)", fn);
         return 0;
     }
@@ -87,12 +115,13 @@ static int null_arg(Instance *inst, const char *fn, const void *p, const char *n
 }
 
 static void set_defaults(Instance *inst) {
+    memset(&inst->data, 0, sizeof(inst->data));
     memcpy(inst->data.v, DEFAULT_VALUES, sizeof(DEFAULT_VALUES));
-    inst->data.time = 0.0;
-    inst->data.stop_time = 0.0;
-    inst->data.stop_time_defined = 0;
-    inst->data.mode = MODE_INSTANTIATED;
-    model_apply_initial_state(&inst->data);
+    inst->glue.time = 0.0;
+    inst->glue.stop_time = 0.0;
+    inst->glue.stop_time_defined = 0;
+    inst->glue.mode = MODE_INSTANTIATED;
+    model_apply_initial_state(&inst->data, inst->glue.time);
 }
 
 /* ---- Inquire version numbers, logging --------------------------------- */
@@ -171,16 +200,16 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fm
                     stopTime);
         return fmi2Error;
     }
-    inst->data.time = startTime;
-    inst->data.stop_time = stopTime;
-    inst->data.stop_time_defined = stopTimeDefined ? 1 : 0;
+    inst->glue.time = startTime;
+    inst->glue.stop_time = stopTime;
+    inst->glue.stop_time_defined = stopTimeDefined ? 1 : 0;
     return fmi2OK;
 }
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
     Instance *inst = (Instance *)c;
     if (!allowed(c, "fmi2EnterInitializationMode", MODE_INSTANTIATED)) return fmi2Error;
-    inst->data.mode = MODE_INITIALIZATION;
+    inst->glue.mode = MODE_INITIALIZATION;
     return fmi2OK;
 }
 
@@ -192,15 +221,15 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
         log_message(inst, fmi2Error, "fmi2ExitInitializationMode: %s", msg);
         return fmi2Error; /* stays in initialization mode: the parameter can be corrected */
     }
-    model_apply_initial_state(&inst->data);
-    inst->data.mode = MODE_STEP_COMPLETE;
+    model_apply_initial_state(&inst->data, inst->glue.time);
+    inst->glue.mode = MODE_STEP_COMPLETE;
     return fmi2OK;
 }
 
 fmi2Status fmi2Terminate(fmi2Component c) {
     Instance *inst = (Instance *)c;
     if (!allowed(c, "fmi2Terminate", MODE_STEP_COMPLETE | MODE_STEP_FAILED)) return fmi2Error;
-    inst->data.mode = MODE_TERMINATED;
+    inst->glue.mode = MODE_TERMINATED;
     return fmi2OK;
 }
 
@@ -219,7 +248,7 @@ static fmi2Status get_values(fmi2Component c, const char *fn, const fmi2ValueRef
                              int type, const void *out) {
     Instance *inst = (Instance *)c;
     size_t i;
-    if (!allowed(c, fn, ANY_MODE & ~MODE_ERROR)) return fmi2Error;
+    if (!allowed(c, fn, ANY_MODE)) return fmi2Error;
     if (nvr == 0) return fmi2OK;
     if (null_arg(inst, fn, vr, "vr") || null_arg(inst, fn, out, "value")) return fmi2Error;
     for (i = 0; i < nvr; i++) {
@@ -229,7 +258,7 @@ static fmi2Status get_values(fmi2Component c, const char *fn, const fmi2ValueRef
         }
     }
     /* Before the first step the outputs are calculated from the parameters. */
-    if (inst->data.mode & (MODE_INSTANTIATED | MODE_INITIALIZATION)) model_apply_initial_state(&inst->data);
+    if (inst->glue.mode & (MODE_INSTANTIATED | MODE_INITIALIZATION)) model_apply_initial_state(&inst->data, inst->glue.time);
     for (i = 0; i < nvr; i++) {
         if (type == TYPE_REAL) ((fmi2Real *)out)[i] = inst->data.v[vr[i]];
         else ((fmi2Integer *)out)[i] = (fmi2Integer)inst->data.v[vr[i]];
@@ -256,7 +285,7 @@ static fmi2Status set_values(fmi2Component c, const char *fn, const fmi2ValueRef
             return fmi2Error;
         }
         if (VARIABLE_CAUSALITY[vr[i]] == CAUSALITY_PARAMETER
-            && !(inst->data.mode & (MODE_INSTANTIATED | MODE_INITIALIZATION))) {
+            && !(inst->glue.mode & (MODE_INSTANTIATED | MODE_INITIALIZATION))) {
             log_message(inst, fmi2Error, "%s: parameter %s is fixed after initialization", fn,
                         VARIABLE_NAMES[vr[i]]);
             return fmi2Error;
@@ -296,7 +325,7 @@ fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
 }
 
 static fmi2Status no_variables(fmi2Component c, const char *fn, size_t nvr) {
-    if (!allowed(c, fn, ANY_MODE & ~MODE_ERROR)) return fmi2Error;
+    if (!allowed(c, fn, ANY_MODE)) return fmi2Error;
     if (nvr > 0) {
         log_message((Instance *)c, fmi2Error, "%s: this FMU has no variables of this type", fn);
         return fmi2Error;
@@ -325,24 +354,26 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
     Instance *inst = (Instance *)c;
-    ModelData *copy;
-    if (!allowed(c, "fmi2GetFMUstate", ANY_MODE & ~MODE_ERROR)) return fmi2Error;
+    FullState *copy;
+    if (!allowed(c, "fmi2GetFMUstate", ANY_MODE)) return fmi2Error;
     if (null_arg(inst, "fmi2GetFMUstate", FMUstate, "FMUstate")) return fmi2Error;
-    copy = (ModelData *)(*FMUstate ? *FMUstate : malloc(sizeof(ModelData)));
+    copy = (FullState *)(*FMUstate ? *FMUstate : malloc(sizeof(FullState)));
     if (!copy) {
         log_message(inst, fmi2Error, "fmi2GetFMUstate: out of memory");
         return fmi2Error;
     }
-    *copy = inst->data;
+    copy->data = inst->data;
+    copy->glue = inst->glue;
     *FMUstate = copy;
     return fmi2OK;
 }
 
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
     Instance *inst = (Instance *)c;
-    if (!allowed(c, "fmi2SetFMUstate", ANY_MODE & ~MODE_ERROR)) return fmi2Error;
+    if (!allowed(c, "fmi2SetFMUstate", ANY_MODE)) return fmi2Error;
     if (null_arg(inst, "fmi2SetFMUstate", FMUstate, "FMUstate")) return fmi2Error;
-    inst->data = *(ModelData *)FMUstate;
+    inst->data = ((FullState *)FMUstate)->data;
+    inst->glue = ((FullState *)FMUstate)->glue;
     return fmi2OK;
 }
 
@@ -357,7 +388,7 @@ fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
 
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size) {
     Instance *inst = (Instance *)c;
-    if (!allowed(c, "fmi2SerializedFMUstateSize", ANY_MODE & ~MODE_ERROR)) return fmi2Error;
+    if (!allowed(c, "fmi2SerializedFMUstateSize", ANY_MODE)) return fmi2Error;
     if (null_arg(inst, "fmi2SerializedFMUstateSize", FMUstate, "FMUstate")
         || null_arg(inst, "fmi2SerializedFMUstateSize", size, "size"))
         return fmi2Error;
@@ -369,7 +400,7 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byt
                                  size_t size) {
     Instance *inst = (Instance *)c;
     SerializedState s;
-    if (!allowed(c, "fmi2SerializeFMUstate", ANY_MODE & ~MODE_ERROR)) return fmi2Error;
+    if (!allowed(c, "fmi2SerializeFMUstate", ANY_MODE)) return fmi2Error;
     if (null_arg(inst, "fmi2SerializeFMUstate", FMUstate, "FMUstate")
         || null_arg(inst, "fmi2SerializeFMUstate", serializedState, "serializedState"))
         return fmi2Error;
@@ -383,7 +414,7 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byt
     s.version = STATE_VERSION;
     s.size = (unsigned int)sizeof(SerializedState);
     s.n_variables = N_VARIABLES;
-    s.data = *(ModelData *)FMUstate;
+    s.state = *(FullState *)FMUstate;
     memcpy(serializedState, &s, sizeof(s));
     return fmi2OK;
 }
@@ -392,8 +423,8 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
                                    fmi2FMUstate *FMUstate) {
     Instance *inst = (Instance *)c;
     SerializedState s;
-    ModelData *copy;
-    if (!allowed(c, "fmi2DeSerializeFMUstate", ANY_MODE & ~MODE_ERROR)) return fmi2Error;
+    FullState *copy;
+    if (!allowed(c, "fmi2DeSerializeFMUstate", ANY_MODE)) return fmi2Error;
     if (null_arg(inst, "fmi2DeSerializeFMUstate", serializedState, "serializedState")
         || null_arg(inst, "fmi2DeSerializeFMUstate", FMUstate, "FMUstate"))
         return fmi2Error;
@@ -407,12 +438,12 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
         log_message(inst, fmi2Error, "fmi2DeSerializeFMUstate: not a " MODEL_NAME " state of this version");
         return fmi2Error;
     }
-    copy = (ModelData *)(*FMUstate ? *FMUstate : malloc(sizeof(ModelData)));
+    copy = (FullState *)(*FMUstate ? *FMUstate : malloc(sizeof(FullState)));
     if (!copy) {
         log_message(inst, fmi2Error, "fmi2DeSerializeFMUstate: out of memory");
         return fmi2Error;
     }
-    *copy = s.data;
+    *copy = s.state;
     *FMUstate = copy;
     return fmi2OK;
 }
@@ -450,11 +481,11 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize,
                       fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
     Instance *inst = (Instance *)c;
-    ModelData *m;
-    double end, tol;
+    GlueState *m;
+    double end, tol, substeps;
     (void)noSetFMUStatePriorToCurrentPoint;
     if (!allowed(c, "fmi2DoStep", MODE_STEP_COMPLETE)) return fmi2Error;
-    m = &inst->data;
+    m = &inst->glue;
     if (!(communicationStepSize > 0.0) || !isfinite(communicationStepSize)) {
         log_message(inst, fmi2Error, "fmi2DoStep: communication step size %g must be > 0",
                     communicationStepSize);
@@ -472,7 +503,14 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
                     end, m->stop_time);
         return fmi2Error;
     }
-    if (!model_step(m, communicationStepSize)) {
+    substeps = model_substeps(&inst->data, communicationStepSize);
+    if (!(substeps <= MODEL_MAX_SUBSTEPS)) {
+        log_message(inst, fmi2Error, "fmi2DoStep: a step of %g s needs %.3g internal substeps, more than the "
+                    "%.0e one call may take; use shorter communication steps", communicationStepSize, substeps,
+                    MODEL_MAX_SUBSTEPS);
+        return fmi2Error;
+    }
+    if (!model_step(&inst->data, m->time, communicationStepSize)) {
         log_message(inst, fmi2Error, "fmi2DoStep: state became non-finite in [%.17g, %.17g] s",
                     currentCommunicationPoint, end);
         m->mode = MODE_STEP_FAILED;
@@ -501,7 +539,7 @@ fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *
     if (!allowed(c, "fmi2GetRealStatus", ANY_MODE)) return fmi2Error;
     if (null_arg(inst, "fmi2GetRealStatus", value, "value")) return fmi2Error;
     if (s == fmi2LastSuccessfulTime) {
-        *value = inst->data.time;
+        *value = inst->glue.time;
         return fmi2OK;
     }
     return fmi2Discard;

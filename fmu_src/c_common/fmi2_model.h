@@ -1,6 +1,22 @@
-/* Declarations every C model of heli-cosim provides to the shared FMI glue
- * (fmi2_glue.c).  Included at the end of each model.h, after N_VARIABLES and
- * ModelData are defined. */
+/* What every C model of heli-cosim provides to the shared FMI glue
+ * (fmi2_glue.c), and what the glue derives from it.
+ *
+ * A model's model.h defines MODEL_NAME, MODEL_GUID, MODEL_DESCRIPTION,
+ * MODEL_STATE_MAGIC and its variable table MODEL_VARIABLES(X), one row per
+ * variable in value-reference order:
+ *
+ *     X(name, causality, type, start, unit, min, max, initial_dependencies, description)
+ *
+ * causality: INPUT, OUTPUT or PARAMETER; type: REAL or INTEGER; start: a C
+ * constant expression; unit, min, max: string literals ("" for none);
+ * initial_dependencies: the names of the parameters an output's initial
+ * value depends on, space-separated.  From this one table come the
+ * value-reference enum (VR_<name>), the glue's name / default / causality /
+ * type arrays, and the modelDescription.xml (heli_cosim.c_model generates it
+ * through the C preprocessor), so the three cannot disagree.
+ *
+ * Then the model defines struct ModelData (its physics state; the glue keeps
+ * time and the FMI state machine itself) and includes this header last. */
 #ifndef FMI2_MODEL_H
 #define FMI2_MODEL_H
 
@@ -9,20 +25,37 @@
 enum { CAUSALITY_INPUT, CAUSALITY_OUTPUT, CAUSALITY_PARAMETER };
 enum { TYPE_REAL, TYPE_INTEGER }; /* every value is stored as a double; Integers exactly */
 
-extern const char *VARIABLE_NAMES[N_VARIABLES];
+#define FMI2_MODEL_VR(name, causality, type, start, unit, min, max, deps, description) VR_##name,
+typedef enum { MODEL_VARIABLES(FMI2_MODEL_VR) N_VARIABLES } ValueReference;
+#undef FMI2_MODEL_VR
+
+typedef struct ModelData ModelData;
+
+/* Defined by the glue from MODEL_VARIABLES, indexed by value reference. */
+extern const char *const VARIABLE_NAMES[N_VARIABLES];
 extern const double DEFAULT_VALUES[N_VARIABLES];
 extern const int VARIABLE_CAUSALITY[N_VARIABLES];
 extern const int VARIABLE_TYPE[N_VARIABLES];
+
+/* The most internal substeps one fmi2DoStep may take (see model_substeps). */
+#define MODEL_MAX_SUBSTEPS 1e6
 
 /* Writes a message naming the first invalid parameter into msg and returns 0,
  * or returns 1 when all parameters are valid. */
 int model_check_parameters(const ModelData *m, char *msg, size_t len);
 
-/* Set the outputs from the parameters (and the start time) before the first step. */
-void model_apply_initial_state(ModelData *m);
+/* Set the outputs from the parameters before the first step; ``time`` is the
+ * start time [s]. */
+void model_apply_initial_state(ModelData *m, double time);
 
-/* Advance over h [s] from m->time with the inputs held; returns 0 when the
+/* Advance over [time, time + h] [s] with the inputs held; returns 0 when the
  * state became non-finite. */
-int model_step(ModelData *m, double h);
+int model_step(ModelData *m, double time, double h);
+
+/* The largest number of internal substeps one call of model_step may take
+ * for a step of h [s] with the current parameters, or 0 when the model has
+ * no substeps.  The glue refuses a step that would need more than
+ * MODEL_MAX_SUBSTEPS, so that one call's work stays bounded. */
+double model_substeps(const ModelData *m, double h);
 
 #endif

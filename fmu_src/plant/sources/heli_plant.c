@@ -6,36 +6,6 @@
 
 #include "model.h"
 
-const char *VARIABLE_NAMES[N_VARIABLES] = {
-    "Vp", "Vy", "d_pitch", "d_yaw", "theta", "phi", "theta_dot", "phi_dot",
-    "Jp", "Jy", "Ma", "Dp", "Dy", "la", "Kpp", "Kpy", "Kyp", "Kyy", "g",
-    "V_max", "theta_0", "phi_0", "theta_dot_0", "phi_dot_0", "max_internal_step",
-    "encoder_counts_pitch", "encoder_counts_yaw", "noise_std", "noise_seed", "rate_filter_cutoff",
-    "theta_true", "phi_true", "theta_dot_true", "phi_dot_true",
-};
-
-/* Table 1 of the paper, g = 9.81 m/s2, 24 V amplifier, 0.25 ms RK4 step. */
-const double DEFAULT_VALUES[N_VARIABLES] = {
-    0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
-    0.0215, 0.0237, 1.0750, 0.0071, 0.0220, 0.002, 0.0011, 0.0021, -0.0027, 0.0022, 9.81,
-    24.0, 0.0, 0.0, 0.0, 0.0, 0.25e-3,
-    0.0, 0.0, 0.0, 1.0, 0.0,  /* exact sensors by default */
-    0.0, 0.0, 0.0, 0.0,
-};
-
-#define I CAUSALITY_INPUT
-#define O CAUSALITY_OUTPUT
-#define P CAUSALITY_PARAMETER
-const int VARIABLE_CAUSALITY[N_VARIABLES] = {I, I, I, I, O, O, O, O, P, P, P, P, P, P, P, P, P, P, P, P, P, P, P, P, P,
-                                             P, P, P, P, P, O, O, O, O};
-#undef I
-#undef O
-#undef P
-/* All Real (TYPE_REAL is 0) but the encoder resolutions and the noise seed. */
-const int VARIABLE_TYPE[N_VARIABLES] = {[VR_encoder_counts_pitch] = TYPE_INTEGER,
-                                        [VR_encoder_counts_yaw] = TYPE_INTEGER,
-                                        [VR_noise_seed] = TYPE_INTEGER};
-
 int model_check_parameters(const ModelData *m, char *msg, size_t len) {
     int vr;
     const double *v = m->v;
@@ -125,8 +95,9 @@ static void measure(ModelData *m, const double *x, double h, int with_noise) {
     for (j = 0; j < 4; j++) m->v[VR_theta_true + j] = x[j];
 }
 
-void model_apply_initial_state(ModelData *m) {
+void model_apply_initial_state(ModelData *m, double time) {
     double x[4];
+    (void)time; /* autonomous apart from its inputs */
     x[0] = m->v[VR_theta_0];
     x[1] = m->v[VR_phi_0];
     x[2] = m->v[VR_theta_dot_0];
@@ -159,7 +130,11 @@ static void derivatives(const double *v, double Vp, double Vy, const double *x, 
             / (v[VR_Jy] + mal2 * c * c) + v[VR_d_yaw];
 }
 
-int model_step(ModelData *m, double h) {
+double model_substeps(const ModelData *m, double h) {
+    return ceil(h / m->v[VR_max_internal_step] * (1.0 - 1e-12));
+}
+
+int model_step(ModelData *m, double time, double h) {
     double *v = m->v;
     const double Vp = clip(v[VR_Vp], v[VR_V_max]);
     const double Vy = clip(v[VR_Vy], v[VR_V_max]);
@@ -168,9 +143,11 @@ int model_step(ModelData *m, double h) {
     int j;
     double dt;
 
+    (void)time;
     /* Smallest number of equal substeps no larger than max_internal_step; the
-     * relative slack keeps h = N * max_internal_step from rounding up to N + 1. */
-    n = (long)ceil(h / v[VR_max_internal_step] * (1.0 - 1e-12));
+     * relative slack keeps h = N * max_internal_step from rounding up to N + 1.
+     * The glue has bounded it by MODEL_MAX_SUBSTEPS. */
+    n = (long)model_substeps(m, h);
     if (n < 1) n = 1;
     dt = h / (double)n;
 

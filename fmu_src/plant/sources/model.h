@@ -1,72 +1,104 @@
 /* HeliPlant: the contract of the 2-DOF helicopter plant FMU.
  *
- * Value references, the model data and the physics hooks.  The FMI glue
+ * The variable table (value references in order, types, defaults, units,
+ * ranges, descriptions), the model data and the physics hooks.  The FMI glue
  * (fmu_src/c_common/fmi2_glue.c, copied next to this file by the build) is
  * generic over this header; heli_plant.c holds only the equations of motion
- * (1)-(2) and their integration.
+ * (1)-(2), the sensors and their integration.  The Table 1 defaults TABLE1_*
+ * come from table1.h, which the build writes from the controllers' nominal
+ * model (fmu_src/common/heli_nominal.py), the one place Table 1 is kept.
  */
 #ifndef MODEL_H
 #define MODEL_H
 
-#include <stddef.h>
+#include "table1.h"
 
 #define MODEL_NAME "HeliPlant"
 #define MODEL_GUID "{6b2f3c1e-7d4a-4f0e-9a51-2d8c5e0b7a13}"
+#define MODEL_DESCRIPTION "2-DOF helicopter (pitch, yaw) of eqs (1)-(2) with acceleration-level disturbance, " \
+    "24 V amplifier clipping, sensor models and fixed-step RK4"
+#define MODEL_SOURCE_FILES "heli_plant.c fmi2_glue.c"
 #define MODEL_STATE_MAGIC 0x48504c54u /* "HPLT" */
 
-/* Value references: keep in the order of modelDescription.xml. */
-typedef enum {
-    VR_Vp = 0,            /* input: pitch motor voltage [V] */
-    VR_Vy,                /* input: yaw motor voltage [V] */
-    VR_d_pitch,           /* input: pitch disturbance [rad/s2] */
-    VR_d_yaw,             /* input: yaw disturbance [rad/s2] */
-    VR_theta,             /* output: pitch angle [rad] */
-    VR_phi,               /* output: yaw angle [rad] */
-    VR_theta_dot,         /* output: pitch rate [rad/s] */
-    VR_phi_dot,           /* output: yaw rate [rad/s] */
-    VR_Jp,                /* parameter [kg.m2] */
-    VR_Jy,                /* parameter [kg.m2] */
-    VR_Ma,                /* parameter [kg] */
-    VR_Dp,                /* parameter [N.m.s/rad] */
-    VR_Dy,                /* parameter [N.m.s/rad] */
-    VR_la,                /* parameter [m] */
-    VR_Kpp,               /* parameter [N.m/V] */
-    VR_Kpy,               /* parameter [N.m/V] */
-    VR_Kyp,               /* parameter [N.m/V] */
-    VR_Kyy,               /* parameter [N.m/V] */
-    VR_g,                 /* parameter [m/s2] */
-    VR_V_max,             /* parameter [V] */
-    VR_theta_0,           /* parameter [rad] */
-    VR_phi_0,             /* parameter [rad] */
-    VR_theta_dot_0,       /* parameter [rad/s] */
-    VR_phi_dot_0,         /* parameter [rad/s] */
-    VR_max_internal_step, /* parameter [s] */
-    VR_encoder_counts_pitch, /* parameter (Integer): encoder counts per revolution, 0 = exact */
-    VR_encoder_counts_yaw,   /* parameter (Integer): encoder counts per revolution, 0 = exact */
-    VR_noise_std,         /* parameter [rad]: std of Gaussian noise on both measured angles */
-    VR_noise_seed,        /* parameter (Integer): seed of the measurement noise */
-    VR_rate_filter_cutoff, /* parameter [rad/s]: 0 = true rates, else filtered derivative of the
-                              measured angles */
-    VR_theta_true,        /* output: true pitch angle [rad] */
-    VR_phi_true,          /* output: true yaw angle [rad] */
-    VR_theta_dot_true,    /* output: true pitch rate [rad/s] */
-    VR_phi_dot_true,      /* output: true yaw rate [rad/s] */
-    N_VARIABLES
-} ValueReference;
-
-/* Everything the future of an instance depends on; plain data, so that the
- * FMU state is a byte copy of it. */
-typedef struct {
-    double v[N_VARIABLES]; /* every variable, indexed by value reference */
-    double time;           /* current communication point [s] */
-    double stop_time;      /* [s], meaningful when stop_time_defined */
-    int stop_time_defined;
-    int mode;              /* ModelMode of fmi2_glue.c */
-    /* sensor model: */
-    unsigned long long rng;  /* xorshift64* state of the measurement noise */
-    double prev_angles[2];   /* measured angles at the previous communication point [rad] */
-} ModelData;
+/* X(name, causality, type, start, unit, min, max, initial_dependencies, description) */
+#define MODEL_VARIABLES(X) \
+    X(Vp, INPUT, REAL, 0, "V", "", "", "", \
+      "Pitch motor voltage command (clipped to +-V_max by the amplifier)") \
+    X(Vy, INPUT, REAL, 0, "V", "", "", "", \
+      "Yaw motor voltage command (clipped to +-V_max by the amplifier)") \
+    X(d_pitch, INPUT, REAL, 0, "rad/s2", "", "", "", \
+      "External disturbance on the pitch acceleration, d_1(t) of (4)") \
+    X(d_yaw, INPUT, REAL, 0, "rad/s2", "", "", "", \
+      "External disturbance on the yaw acceleration, d_2(t) of (4)") \
+    X(theta, OUTPUT, REAL, 0, "rad", "", "", "theta_0 encoder_counts_pitch", \
+      "Measured pitch angle (the true angle with the default exact sensors)") \
+    X(phi, OUTPUT, REAL, 0, "rad", "", "", "phi_0 encoder_counts_yaw", \
+      "Measured yaw angle (the true angle with the default exact sensors)") \
+    X(theta_dot, OUTPUT, REAL, 0, "rad/s", "", "", "theta_dot_0", \
+      "Measured pitch rate (see rate_filter_cutoff)") \
+    X(phi_dot, OUTPUT, REAL, 0, "rad/s", "", "", "phi_dot_0", \
+      "Measured yaw rate (see rate_filter_cutoff)") \
+    X(Jp, PARAMETER, REAL, TABLE1_Jp, "kg.m2", "1e-12", "", "", \
+      "Moment of inertia about the pitch axis") \
+    X(Jy, PARAMETER, REAL, TABLE1_Jy, "kg.m2", "1e-12", "", "", \
+      "Moment of inertia about the yaw axis") \
+    X(Ma, PARAMETER, REAL, TABLE1_Ma, "kg", "0", "", "", \
+      "Total moving mass of the body") \
+    X(Dp, PARAMETER, REAL, TABLE1_Dp, "N.m.s/rad", "0", "", "", \
+      "Viscous friction about the pitch axis (Table 1 prints N/V)") \
+    X(Dy, PARAMETER, REAL, TABLE1_Dy, "N.m.s/rad", "0", "", "", \
+      "Viscous friction about the yaw axis (Table 1 prints N/V)") \
+    X(la, PARAMETER, REAL, TABLE1_la, "m", "0", "", "", \
+      "Distance from the pivot to the centre of mass") \
+    X(Kpp, PARAMETER, REAL, TABLE1_Kpp, "N.m/V", "", "", "", \
+      "Thrust torque constant, pitch torque per pitch voltage") \
+    X(Kpy, PARAMETER, REAL, TABLE1_Kpy, "N.m/V", "", "", "", \
+      "Thrust torque constant, pitch torque per yaw voltage") \
+    X(Kyp, PARAMETER, REAL, TABLE1_Kyp, "N.m/V", "", "", "", \
+      "Thrust torque constant, yaw torque per pitch voltage") \
+    X(Kyy, PARAMETER, REAL, TABLE1_Kyy, "N.m/V", "", "", "", \
+      "Thrust torque constant, yaw torque per yaw voltage") \
+    X(g, PARAMETER, REAL, TABLE1_g, "m/s2", "1e-12", "", "", \
+      "Gravitational acceleration") \
+    X(V_max, PARAMETER, REAL, 24, "V", "1e-12", "", "", \
+      "Amplifier voltage limit: inputs are clipped to +-V_max") \
+    X(theta_0, PARAMETER, REAL, 0, "rad", "", "", "", \
+      "Initial pitch angle") \
+    X(phi_0, PARAMETER, REAL, 0, "rad", "", "", "", \
+      "Initial yaw angle") \
+    X(theta_dot_0, PARAMETER, REAL, 0, "rad/s", "", "", "", \
+      "Initial pitch rate") \
+    X(phi_dot_0, PARAMETER, REAL, 0, "rad/s", "", "", "", \
+      "Initial yaw rate") \
+    X(max_internal_step, PARAMETER, REAL, 0.00025, "s", "1e-12", "", "", \
+      "Largest internal RK4 step; each communication step is split into equal substeps no larger than this") \
+    X(encoder_counts_pitch, PARAMETER, INTEGER, 0, "", "0", "", "", \
+      "Pitch encoder counts per revolution; the measured theta is floored to a count (0: exact)") \
+    X(encoder_counts_yaw, PARAMETER, INTEGER, 0, "", "0", "", "", \
+      "Yaw encoder counts per revolution; the measured phi is floored to a count (0: exact)") \
+    X(noise_std, PARAMETER, REAL, 0, "rad", "0", "", "", \
+      "Standard deviation of the Gaussian noise added to both measured angles at every communication point") \
+    X(noise_seed, PARAMETER, INTEGER, 1, "", "0", "", "", \
+      "Seed of the measurement noise (xorshift64*, Box-Muller); the sequence restarts at each initialisation") \
+    X(rate_filter_cutoff, PARAMETER, REAL, 0, "rad/s", "0", "", "", \
+      "0: the rate outputs are the true rates; else the filtered derivative wc s/(s + wc) of the measured angles (backward Euler at the communication step)") \
+    X(theta_true, OUTPUT, REAL, 0, "rad", "", "", "theta_0", \
+      "True pitch angle (theta is the measured one)") \
+    X(phi_true, OUTPUT, REAL, 0, "rad", "", "", "phi_0", \
+      "True yaw angle (phi is the measured one)") \
+    X(theta_dot_true, OUTPUT, REAL, 0, "rad/s", "", "", "theta_dot_0", \
+      "True pitch rate") \
+    X(phi_dot_true, OUTPUT, REAL, 0, "rad/s", "", "", "phi_dot_0", \
+      "True yaw rate")
 
 #include "fmi2_model.h"
+
+/* Everything the future of an instance depends on besides time; plain data,
+ * so that the FMU state is a byte copy of it. */
+struct ModelData {
+    double v[N_VARIABLES];   /* every variable, indexed by value reference */
+    unsigned long long rng;  /* xorshift64* state of the measurement noise */
+    double prev_angles[2];   /* measured angles at the previous communication point [rad] */
+};
 
 #endif

@@ -4,40 +4,9 @@
 
 #include "model.h"
 
-#define CHANNEL_NAMES(p) \
-    p "_kind", p "_offset", p "_amplitude_1", p "_amplitude_2", p "_amplitude_3", p "_omega_1", \
-    p "_omega_2", p "_omega_3", p "_phase_1", p "_phase_2", p "_phase_3", p "_final", p "_time", \
-    p "_rise_time"
-
-const char *VARIABLE_NAMES[N_VARIABLES] = {
-    "theta_ref", "phi_ref", "theta_ref_dot", "phi_ref_dot", "theta_ref_ddot", "phi_ref_ddot",
-    "d_pitch", "d_yaw",
-    CHANNEL_NAMES("theta_ref"), CHANNEL_NAMES("phi_ref"), CHANNEL_NAMES("d_pitch"), CHANNEL_NAMES("d_yaw"),
-};
-
-/* Every channel defaults to constant 0; a step defaults to a 1 s rise. */
-#define CHANNEL_DEFAULTS 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1
-const double DEFAULT_VALUES[N_VARIABLES] = {
-    0, 0, 0, 0, 0, 0, 0, 0,
-    CHANNEL_DEFAULTS, CHANNEL_DEFAULTS, CHANNEL_DEFAULTS, CHANNEL_DEFAULTS,
-};
-
-#define O CAUSALITY_OUTPUT
-#define P CAUSALITY_PARAMETER
-#define CHANNEL_P P, P, P, P, P, P, P, P, P, P, P, P, P, P
-const int VARIABLE_CAUSALITY[N_VARIABLES] = {O, O, O, O, O, O, O, O, CHANNEL_P, CHANNEL_P, CHANNEL_P, CHANNEL_P};
-#undef O
-#undef P
-#define CHANNEL_T TYPE_INTEGER, TYPE_REAL, TYPE_REAL, TYPE_REAL, TYPE_REAL, TYPE_REAL, TYPE_REAL, \
-    TYPE_REAL, TYPE_REAL, TYPE_REAL, TYPE_REAL, TYPE_REAL, TYPE_REAL, TYPE_REAL
-const int VARIABLE_TYPE[N_VARIABLES] = {
-    TYPE_REAL, TYPE_REAL, TYPE_REAL, TYPE_REAL, TYPE_REAL, TYPE_REAL, TYPE_REAL, TYPE_REAL,
-    CHANNEL_T, CHANNEL_T, CHANNEL_T, CHANNEL_T,
-};
-
 int model_check_parameters(const ModelData *m, char *msg, size_t len) {
     int vr, c, k;
-    for (vr = N_OUTPUTS; vr < N_VARIABLES; vr++) {
+    for (vr = VR_theta_ref_kind; vr < N_VARIABLES; vr++) {
         if (!isfinite(m->v[vr])) {
             snprintf(msg, len, "parameter %s = %g is not finite", VARIABLE_NAMES[vr], m->v[vr]);
             return 0;
@@ -111,9 +80,15 @@ static void evaluate_all(ModelData *m, double t) {
     m->v[VR_d_yaw] = y[0];
 }
 
-void model_apply_initial_state(ModelData *m) { evaluate_all(m, m->time); }
+void model_apply_initial_state(ModelData *m, double time) { evaluate_all(m, time); }
 
-int model_step(ModelData *m, double h) {
-    evaluate_all(m, m->time + h);
+double model_substeps(const ModelData *m, double h) {
+    (void)m;
+    (void)h;
+    return 0.0; /* closed forms: the work of a step does not grow with h */
+}
+
+int model_step(ModelData *m, double time, double h) {
+    evaluate_all(m, time + h);
     return 1;
 }
