@@ -105,6 +105,38 @@ def bench_run(paths, runs):
     return walls
 
 
+def _timed(fn, total):
+    """``fn`` with its own wall time added to ``total[0]`` [s] at every call."""
+    clock = time.perf_counter
+
+    def call(*args):
+        t0 = clock()
+        try:
+            return fn(*args)
+        finally:
+            total[0] += clock() - t0
+    return call
+
+
+def bench_shares(paths):
+    """Where one run of paper case 2 spends its time, measured inside that run:
+    timers around every FMI call of the master's loop, so controller + plant +
+    master add up to the run's wall time.  Returns (wall [s], controller [s],
+    plant [s]); the timers' own cost lands in the master's part."""
+    scenario = load_scenario(ROOT / "scenarios" / "paper_case2.toml")
+    with FmuFile(paths["HeliController"]) as cf, FmuFile(paths["HeliPlant"]) as pf, Master(cf, pf) as master:
+        master.run(scenario)  # creates the instances; the timed run reuses them
+        spent = {"controller": [0.0], "plant": [0.0]}
+        for who, inst in (("controller", master.controller), ("plant", master.plant)):
+            for name in ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal"):
+                setattr(inst.fmu, name, _timed(getattr(inst.fmu, name), spent[who]))
+        started = time.perf_counter()
+        r = master.run(scenario)
+        wall = time.perf_counter() - started
+        assert r.complete, r.error
+    return wall, spent["controller"][0], spent["plant"][0]
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--steps", type=int, default=20000)

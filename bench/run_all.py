@@ -12,8 +12,8 @@ percentile.
 2. plant step (one 1 ms communication step) through fmpy;
 3. paper case 2, 40 s at 1 kHz, through our master (recording every 10 ms):
    wall time, real-time factor, and the share of the time spent in each FMU
-   (their per-step medians from 1 and 2 times the step count) and in the
-   master (the rest);
+   and in the master, measured inside one run (timers around every FMI call
+   of the loop: the three add up to that run's wall time);
 4. the same system run by libcosim from our exported .ssp: ratio ours /
    libcosim;
 5. sweep throughput with 1 and 2 dask workers (40 s runs of case 2), the
@@ -40,7 +40,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))
 
-from bench_core import bench_run, bench_steps, build_floor  # noqa: E402
+from bench_core import bench_run, bench_shares, bench_steps, build_floor  # noqa: E402
 from heli_cosim.build import build_all  # noqa: E402
 from heli_cosim.fmu import FmuFile  # noqa: E402
 from heli_cosim.scenario import load_scenario  # noqa: E402
@@ -119,13 +119,13 @@ def main(argv=None):
                  ("plant step, 1 ms (set 4, doStep, get 4)", us(np.median(plant)), us(np.percentile(plant, 99)), "≤ 5 µs median")]
         walls = bench_run(paths, args.runs)
         wall = statistics.median(walls)
-        n = 40000
-        c_share = n * np.median(ctrl) / wall
-        p_share = n * np.median(plant) / wall
+        timed_wall, c_time, p_time = bench_shares(paths)
         rows += [(f"paper case 2, 40 s at 1 kHz, our master (median of {args.runs})", f"{wall:.3f} s",
                   f"x{40.0 / wall:.1f} real time", "≤ 1 s (x40)"),
-                 ("  share: controller FMU / plant FMU / master", f"{100 * c_share:.0f} % / {100 * p_share:.0f} % / "
-                  f"{100 * (1 - c_share - p_share):.0f} %", "", "")]
+                 ("  share: controller FMU / plant FMU / master (one timed run)",
+                  f"{100 * c_time / timed_wall:.0f} % / {100 * p_time / timed_wall:.0f} % / "
+                  f"{100 * (1 - (c_time + p_time) / timed_wall):.0f} %",
+                  f"timed run {timed_wall:.3f} s ({100 * (timed_wall / wall - 1):+.0f} % for the timers)", "")]
         lc = bench_libcosim(paths, tmp, max(1, args.runs // 2))
         lc_wall = statistics.median(lc)
         rows += [(f"same system from the exported .ssp, libcosim (median of {len(lc)})", f"{lc_wall:.3f} s",

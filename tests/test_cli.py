@@ -124,6 +124,7 @@ def test_help_on_every_command(command):
     assert proc.returncode == 0 and "usage: heli-cosim" in proc.stdout
 
 
+@pytest.mark.slow
 def test_sweep_command(tmp_path, build_dir):
     base = (SCENARIOS / "paper_case2.toml").read_text().replace("stop_time = 40.0", "stop_time = 2.0") \
         .replace("settle_time = 10.0", "settle_time = 1.0")

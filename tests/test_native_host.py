@@ -74,6 +74,7 @@ def write_config(path, files, scenario):
     path.write_text("\n".join(lines) + "\n")
 
 
+@pytest.mark.slow
 def test_c_host_reproduces_the_fmpy_master(host, fmus, tmp_path):
     scenario = load_scenario(SCENARIOS / "paper_case1.toml")
     files = {"signals": FmuFile(fmus["HeliSignals"]), "controller": FmuFile(fmus["HeliController"]),

@@ -201,15 +201,22 @@ def test_cli_run_with_a_corrupt_fmu_exit_2(tmp_path, fmus):
 
 
 # -- interruptions -------------------------------------------------------------------
-def wait_for(predicate, timeout=60.0):
-    end = time.time() + timeout
-    while time.time() < end:
+def wait_for(predicate, proc, timeout=60.0):
+    """Wait until ``predicate()`` holds while ``proc`` runs (False when it ends
+    first or the time is up).  The tick is a wait on the child process itself."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
         if predicate():
             return True
-        time.sleep(0.05)
+        try:
+            proc.wait(timeout=0.05)
+            return predicate()
+        except subprocess.TimeoutExpired:
+            pass
     return False
 
 
+@pytest.mark.slow
 def test_sigint_during_a_run_keeps_a_complete_partial_result(tmp_path, fmus):
     data = copy.deepcopy(BASE)
     data["simulation"]["stop_time"] = 4000.0
@@ -219,7 +226,9 @@ def test_sigint_during_a_run_keeps_a_complete_partial_result(tmp_path, fmus):
     proc = subprocess.Popen([sys.executable, "-m", "heli_cosim.cli", "run", str(scenario), "--out", str(out),
                              "--no-plot", "--build-dir", str(next(iter(fmus.values())).parent)],
                             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(6.0)  # interpreter start, FMU loading, some simulated seconds
+    # The streamed CSV's temporary file appears with the first chunk of rows
+    # (about 41 simulated seconds): the loop is stepping.
+    assert wait_for(lambda: list(out.glob(".results.csv.*.part")), proc, timeout=120)
     # Most of the loop's time is spent in the controller FMU's Python code (same
     # interpreter): the interrupt must not become an FMI failure there.
     proc.send_signal(signal.SIGINT)
@@ -233,6 +242,7 @@ def test_sigint_during_a_run_keeps_a_complete_partial_result(tmp_path, fmus):
     assert not list(out.glob("*.part"))
 
 
+@pytest.mark.slow
 def test_sigint_during_a_sweep_keeps_finished_runs_and_resumes(tmp_path, fmus):
     data = copy.deepcopy(BASE)
     data["simulation"].update(stop_time=4.0, settle_time=2.0)
@@ -247,7 +257,7 @@ def test_sigint_during_a_sweep_keeps_finished_runs_and_resumes(tmp_path, fmus):
                             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)  # its own process group, as on a terminal
     table = out / "runs.csv"
-    assert wait_for(lambda: table.is_file() and table.read_text().count("\n") > 4, timeout=120)
+    assert wait_for(lambda: table.is_file() and table.read_text().count("\n") > 4, proc, timeout=120)
     os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C reaches the master and every worker
     _, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 130, stderr

@@ -77,9 +77,12 @@ def test_bad_export_writes_nothing(fmus, tmp_path):
     assert not (tmp_path / "x.ssp").exists() and not (tmp_path / "x.ssp.part").exists()
 
 
+@pytest.mark.slow
 def test_libcosim_runs_case1_like_our_master(fmus, controller_file, plant_file, tmp_path):
     """libcosim steps all FMUs in parallel (Jacobi).  Our master in Jacobi mode
-    must give the same theta and phi at every step of 40 s within 1e-6 rad."""
+    must give the same theta and phi at every step of 40 s within 1e-11 rad
+    (3.2e-12 measured: the two differ only in the order of floating-point
+    operations outside the FMUs)."""
     scenario = every_step(SCENARIOS / "paper_case1.toml", coupling="jacobi")
     ssp = export_ssp(load_scenario(SCENARIOS / "paper_case1.toml"), fmus, tmp_path / "case1.ssp")
     theirs = run_libcosim(ssp, 40.0)
@@ -88,9 +91,10 @@ def test_libcosim_runs_case1_like_our_master(fmus, controller_file, plant_file, 
     assert len(ours) == 40000 and len(theirs["theta"]) >= 40000
     np.testing.assert_allclose(theirs["time"][:40000], ours["time"], atol=1e-9)
     for name in ("theta", "phi"):
-        np.testing.assert_allclose(theirs[name][:40000], ours[name], rtol=0, atol=1e-6)
+        np.testing.assert_allclose(theirs[name][:40000], ours[name], rtol=0, atol=1e-11)
 
 
+@pytest.mark.slow
 def test_coupling_order_difference_is_bounded_on_case2(fmus, controller_file, plant_file, tmp_path):
     """Our default (Gauss-Seidel, controller first) against libcosim (Jacobi):
     the one-step delay of u changes case 2's trajectory by a bounded amount."""
@@ -101,4 +105,4 @@ def test_coupling_order_difference_is_bounded_on_case2(fmus, controller_file, pl
         ours = m.run(scenario).data
     diff = max(np.abs(theirs[n][:40000] - ours[n]).max() for n in ("theta", "phi"))
     print(f"case 2, Gauss-Seidel vs libcosim Jacobi: max |difference| = {diff:.3e} rad")
-    assert 0 < diff < np.radians(0.1)
+    assert 1e-6 < diff < 3e-4  # measured 2.0e-4 rad: one step of delay on u, not noise

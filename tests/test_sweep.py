@@ -68,6 +68,7 @@ def test_expand_grid_and_samples(sweep_file, fmus):
     assert [r.key for r in runs] == [r.key for r in expanded(sweep_file, fmus)[1]]
 
 
+@pytest.mark.slow
 def test_sweep_with_failures_resume_and_summary(sweep_file, fmus, tmp_path):
     spec, runs = expanded(sweep_file, fmus)
     out = tmp_path / "out"
@@ -130,6 +131,7 @@ def test_bad_values_in_runs_are_reported_before_running(sweep_file, fmus):
     assert "controller.nn_nodes: must be >= 1" in text and "simulation.step_size: must be > 0" in text
 
 
+@pytest.mark.slow
 def test_sweep_on_an_existing_cluster_by_address(sweep_file, fmus, tmp_path):
     """--scheduler ADDRESS: the same sweep on a cluster the sweep did not start."""
     from dask.distributed import LocalCluster
