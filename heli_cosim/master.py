@@ -165,58 +165,109 @@ class Master:
         :class:`RunResult`.
         """
         check_overrides(scenario, {"plant": self.plant_file, "controller": self.controller_file})
+        ctrl, plant = self._initialise(scenario)
+        loop = _Loop(ctrl, plant, scenario, MemorySink() if sink is None else sink)
+        started = _time.perf_counter()
+        # Ctrl-C must not land inside an FMU: a pythonfmu FMU runs in this very
+        # interpreter, and a KeyboardInterrupt raised in its code is fmi2Fatal.
+        # The handler only raises a flag; the loop stops between two steps.
+        previous_handler = _catch_sigint(loop.stop_request)
+        try:
+            status, error = loop.run(progress)
+        finally:
+            _restore_sigint(previous_handler)
+        loop.flush()
+        wall = _time.perf_counter() - started
+        return RunResult(scenario, loop.sink.data(), status, error, wall, loop.n)
+
+    def _initialise(self, scenario: Scenario):
+        """Instances set up, parameterised and initialised for ``scenario``."""
         ctrl, plant = self._instances()
-        t0, h = scenario.start_time, scenario.step_size
-        n_steps, every = scenario.n_steps, scenario.record_every
-        t_stop = t0 + n_steps * h
+        t0 = scenario.start_time
+        t_stop = t0 + scenario.n_steps * scenario.step_size
         for inst, overrides in ((ctrl, scenario.controller), (plant, scenario.plant)):
             inst.call("setupExperiment", startTime=t0, stopTime=t_stop)
             inst.set(overrides)
             inst.call("enterInitializationMode")
         for inst in (plant, ctrl):
             inst.call("exitInitializationMode")
+        return ctrl, plant
 
+
+class _Loop:
+    """One run's stepping loop and its preallocated ctypes buffers.
+
+    The plant writes its outputs straight into the controller's input buffer
+    and the controller its Vp, Vy into the plant's, so nothing is allocated
+    per step.  ``n`` is the number of steps done; ``who`` the FMU of the call
+    in progress (named in an FMI error).
+    """
+
+    def __init__(self, ctrl: FmuInstance, plant: FmuInstance, scenario: Scenario, sink: "Sink"):
+        self.ctrl, self.plant, self.scenario, self.sink = ctrl, plant, scenario, sink
+        cfile, pfile = ctrl.file, plant.file
+        # Controller inputs: [plant outputs (4), references (6)].
+        self.c_in_vr = (c_uint * 10)(*cfile.vr(CONTROLLER_INPUTS))
+        self.c_in = (c_double * 10)()
+        self.x_view = (c_double * 4).from_buffer(self.c_in)  # plant outputs land here
+        self.c_u_vr = (c_uint * 2)(*cfile.vr(("Vp", "Vy")))
+        self.c_out_vr = (c_uint * 10)(*cfile.vr(CONTROLLER_OUTPUTS))
+        self.c_out = (c_double * 10)()
+        self.p_in_vr = (c_uint * 4)(*pfile.vr(PLANT_INPUTS))
+        self.p_in = (c_double * 4)()
+        self.u_view = (c_double * 2).from_buffer(self.p_in)  # controller's Vp, Vy land here
+        self.p_out_vr = (c_uint * 4)(*pfile.vr(PLANT_OUTPUTS))
+        self.u_next = (c_double * 2)()  # Jacobi: u_n, applied one step later
+        self.buf = np.empty((_CHUNK_ROWS, len(COLUMNS)))
+        self.row = 0
+        self.n = 0
+        self.who = plant
+        self.stop_request: List[int] = []
+
+    def flush(self) -> None:
+        if self.row:
+            self.sink.write(_structured(self.buf[:self.row]))
+            self.row = 0
+
+    def run(self, progress: Optional[ProgressCallback]):
+        """Step to the stop time; returns (status, error message or None)."""
+        sc = self.scenario
+        t0, h, limit = sc.start_time, sc.step_size, sc.angle_limit
+        try:
+            self._steps(progress)
+            for inst in (self.ctrl, self.plant):
+                inst.call("terminate")
+        except FMICallException as exc:
+            return RunStatus.FMI_ERROR, str(self.who.error(exc, t0 + self.n * h))
+        except _Diverged as exc:
+            return RunStatus.DIVERGED, (f"diverged: |theta| or |phi| exceeded angle_limit = {limit:g} rad at "
+                                        f"t = {exc.time:.6g} s")
+        except KeyboardInterrupt:
+            # Ctrl-C: stop between steps, keep what was simulated; the caller
+            # decides what to write.
+            return RunStatus.INTERRUPTED, f"interrupted at t = {t0 + self.n * h:.6g} s"
+        return RunStatus.OK, None
+
+    def _steps(self, progress: Optional[ProgressCallback]) -> None:
+        # The hot loop: everything it touches is a local.
+        sc = self.scenario
+        t0, h, n_steps, every, limit = sc.start_time, sc.step_size, sc.n_steps, sc.record_every, sc.angle_limit
+        ctrl, plant = self.ctrl, self.plant
         cf, pf = ctrl.fmu, plant.fmu
         cc, pc = cf.component, pf.component
-        # Controller inputs: [plant outputs (4), references (6)].
-        c_in_vr = (c_uint * 10)(*self.controller_file.vr(CONTROLLER_INPUTS))
-        c_in = (c_double * 10)()
-        x_view = (c_double * 4).from_buffer(c_in)  # plant outputs land here
-        c_in_np = np.ctypeslib.as_array(c_in)
-        c_u_vr = (c_uint * 2)(*self.controller_file.vr(("Vp", "Vy")))
-        c_out_vr = (c_uint * 10)(*self.controller_file.vr(CONTROLLER_OUTPUTS))
-        c_out = (c_double * 10)()
-        c_out_np = np.ctypeslib.as_array(c_out)
-        p_in_vr = (c_uint * 4)(*self.plant_file.vr(PLANT_INPUTS))
-        p_in = (c_double * 4)()
-        u_view = (c_double * 2).from_buffer(p_in)  # controller's Vp, Vy land here
-        p_in_np = np.ctypeslib.as_array(p_in)
-        p_out_vr = (c_uint * 4)(*self.plant_file.vr(PLANT_OUTPUTS))
-
         c_set, c_step, c_get = cf.fmi2SetReal, cf.fmi2DoStep, cf.fmi2GetReal
         p_set, p_step, p_get = pf.fmi2SetReal, pf.fmi2DoStep, pf.fmi2GetReal
-
-        sink = MemorySink() if sink is None else sink
-        chunk_rows = _CHUNK_ROWS
-        buf = np.empty((chunk_rows, len(COLUMNS)))
-        row = 0
-        signals = [scenario.references["theta"], scenario.references["phi"]]
-        dist_signals = [scenario.disturbances["pitch"], scenario.disturbances["yaw"]]
-        ref_order = [0, 3, 1, 4, 2, 5]  # [th, th', th'', ph, ph', ph''] -> FMU input order
-        status = RunStatus.OK
-        jacobi = scenario.coupling == "jacobi"
-        u_next = (c_double * 2)()
+        c_in, c_in_vr, c_out, c_out_vr, c_u_vr = self.c_in, self.c_in_vr, self.c_out, self.c_out_vr, self.c_u_vr
+        p_in, p_in_vr, p_out_vr, x_view, u_view = self.p_in, self.p_in_vr, self.p_out_vr, self.x_view, self.u_view
+        c_in_np, c_out_np, p_in_np = (np.ctypeslib.as_array(b) for b in (c_in, c_out, p_in))
+        jacobi = sc.coupling == "jacobi"
+        u_next = self.u_next
         u_dest = u_next if jacobi else u_view
-        error = None
-        limit = scenario.angle_limit
-        n = 0
-        who = plant
-        started = _time.perf_counter()
-        # Ctrl-C must not land inside an FMU: a pythonfmu FMU runs in this very
-        # interpreter, and a KeyboardInterrupt raised in its code is fmi2Fatal.
-        # The handler only raises a flag; the loop stops between two steps.
-        stop_request = []
-        previous_handler = _catch_sigint(stop_request)
+        buf, sink, chunk_rows, stop_request = self.buf, self.sink, _CHUNK_ROWS, self.stop_request
+        signals = [sc.references["theta"], sc.references["phi"]]
+        dist_signals = [sc.disturbances["pitch"], sc.disturbances["yaw"]]
+        ref_order = [0, 3, 1, 4, 2, 5]  # [th, th', th'', ph, ph', ph''] -> FMU input order
+        n, row, who = 0, 0, plant
         try:
             p_get(pc, p_out_vr, 4, x_view)  # initial state x(t_0)
             while n < n_steps:
@@ -258,24 +309,8 @@ class Master:
                         raise KeyboardInterrupt
                 if progress is not None:
                     progress(n, n_steps)
-            for inst in (ctrl, plant):
-                inst.call("terminate")
-        except FMICallException as exc:
-            status, error = RunStatus.FMI_ERROR, str(who.error(exc, t0 + n * h))
-        except _Diverged as exc:
-            status = RunStatus.DIVERGED
-            error = (f"diverged: |theta| or |phi| exceeded angle_limit = {limit:g} rad at "
-                     f"t = {exc.time:.6g} s")
-        except KeyboardInterrupt:
-            # Ctrl-C: stop between steps, keep what was simulated; the caller
-            # decides what to write.
-            status, error = RunStatus.INTERRUPTED, f"interrupted at t = {t0 + n * h:.6g} s"
         finally:
-            _restore_sigint(previous_handler)
-        if row:
-            sink.write(_structured(buf[:row]))
-        wall = _time.perf_counter() - started
-        return RunResult(scenario, sink.data(), status, error, wall, n)
+            self.n, self.row, self.who = n, row, who
 
 
 def _catch_sigint(flag: list):

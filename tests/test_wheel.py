@@ -3,6 +3,7 @@ the wheel, installed into a fresh virtual environment, builds every FMU and
 runs a shipped scenario by name from an empty folder."""
 
 import os
+import shutil
 import site
 import subprocess
 import sys
@@ -23,8 +24,11 @@ def run(cmd, cwd, env=None):
 @pytest.fixture(scope="module")
 def venv(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("wheel")
-    run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", tmp / "dist", ROOT],
-        cwd=tmp)
+    # Build from a copy: setuptools writes build/ and *.egg-info into the tree it builds.
+    source = tmp / "source"
+    shutil.copytree(ROOT, source, ignore=shutil.ignore_patterns(
+        ".git", "build", "results", ".ci-venv", "*.egg-info", "__pycache__", ".pytest_cache", ".hypothesis"))
+    run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", tmp / "dist", source], cwd=tmp)
     wheel = next((tmp / "dist").glob("heli_cosim-*.whl"))
     env_dir = tmp / "venv"
     run([sys.executable, "-m", "venv", "--without-pip", env_dir], cwd=tmp)
