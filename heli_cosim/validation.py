@@ -119,13 +119,15 @@ class Problems:
             return None
         return v
 
-    def boolean(self, table: dict, key: str, path: str, *, default: Optional[bool] = None) -> Optional[bool]:
-        where = f"{path}.{key}" if path else key
+    def _of_type(self, table: dict, key: str, path: str, default, kind: type, what: str):
         v = table.get(key, default)
-        if v is not None and not isinstance(v, bool):
-            self.add(where, f"must be true or false, got {v!r}")
+        if v is not None and not isinstance(v, kind):
+            self.add(f"{path}.{key}" if path else key, f"must be {what}, got {v!r}")
             return None
         return v
+
+    def boolean(self, table: dict, key: str, path: str, *, default: Optional[bool] = None) -> Optional[bool]:
+        return self._of_type(table, key, path, default, bool, "true or false")
 
     def choice(self, table: dict, key: str, path: str, choices: Iterable[str], *, default: str) -> Optional[str]:
         where = f"{path}.{key}" if path else key
@@ -138,12 +140,7 @@ class Problems:
 
     def table(self, data: dict, key: str, path: str, *, default: Optional[dict] = None,
               what: str = "a table") -> Optional[dict]:
-        where = f"{path}.{key}" if path else key
-        v = data.get(key, default)
-        if v is not None and not isinstance(v, dict):
-            self.add(where, f"must be {what}, got {v!r}")
-            return None
-        return v
+        return self._of_type(data, key, path, default, dict, what)
 
     def name(self, value: Any, path: str = "name") -> Optional[str]:
         problem = name_problem(value)
