@@ -48,6 +48,10 @@ def _pair(r: Row) -> str:
     return f"{_fmt(r.steady('pitch'))} / {_fmt(r.steady('yaw'))}"
 
 
+def _degrees(r: Row) -> str:
+    return f"{_fmt(r.steady('pitch'))}° / {_fmt(r.steady('yaw'))}°"
+
+
 def _section_cases(rep: Reproduction) -> List[str]:
     c1, c2, cl = rep.cases.case1, rep.cases.case2, rep.cases.claims
     sp, figs = rep.shares_printed, rep.figures
@@ -101,7 +105,7 @@ def _section_scan(rep: Reproduction) -> List[str]:
     a, b = best.case1, best.case2
     text = (f"**The smallest change: {best.label} = {best.value:g} instead of {best.printed:g}** (the passing "
             f"value closest to the printed one, in ratio). With it case 1 tracks to {_fmt(a.steady('pitch'))}° / "
-            f"{_fmt(a.steady('yaw'))}° RMS, |sat(u)| stays ≤ {_fmt(a.max_sat)} V, and case 2 ({_pair(b)}°) is "
+            f"{_fmt(a.steady('yaw'))}° RMS, |sat(u)| stays ≤ {_fmt(a.max_sat)} V, and case 2 ({_degrees(b)}) is "
             f"{_fmt(b.steady('pitch') / a.steady('pitch'))}× and {_fmt(b.steady('yaw') / a.steady('yaw'))}× "
             "worse: every qualitative claim of Sec. 4 holds.")
     sc = rep.shares_changed
@@ -122,8 +126,8 @@ def _section_ablation(rep: Reproduction) -> List[str]:
                      + _metrics_cells(e.row) for e in rep.ablation]), ""]
     if rep.scan.changed:
         by = {(e.params, e.plant, e.observer, e.nn): e.row for e in rep.ablation}
-        findings = [f"{pl} plant, observer {'on' if obs else 'off'}: NN on {_pair(by['changed', pl, obs, True])}°, "
-                    f"off {_pair(by['changed', pl, obs, False])}°"
+        findings = [f"{pl} plant, observer {'on' if obs else 'off'}: NN on {_degrees(by['changed', pl, obs, True])}, "
+                    f"off {_degrees(by['changed', pl, obs, False])}"
                     for pl in ("nominal", "mismatch") for obs in (True, False)]
         lines += ["What the NN contributes (changed parameters, steady RMS pitch / yaw): " + "; ".join(findings) + ".", ""]
     return lines
