@@ -14,8 +14,8 @@ percentile.
    wall time, real-time factor, and the share of the time spent in each FMU
    and in the master, measured inside one run (timers around every FMI call
    of the loop: the three add up to that run's wall time);
-4. the same system run by libcosim from our exported .ssp: ratio ours /
-   libcosim;
+4. the same system run by libcosim and by Ecos from our exported .ssp:
+   ratios ours / libcosim and ours / Ecos;
 5. sweep throughput with 1 and 2 dask workers (40 s runs of case 2), the
    per-run overhead of the sweep machinery (scheduling, transfer, writing:
    worker-seconds per run against the run's own wall time on its worker),
@@ -76,6 +76,22 @@ def bench_libcosim(paths, tmp, runs):
     return walls
 
 
+def bench_ecos(paths, tmp, runs):
+    """Wall times [s] of the exported paper case 2 run by Ecos (step by step to 40 s)."""
+    from ecospy import EcosSimulation
+    from heli_cosim.ssp import PARAMETER_SET, export_ssp
+    ssp = export_ssp(load_scenario(ROOT / "scenarios" / "paper_case2.toml"), paths, Path(tmp) / "case2_ecos.ssp")
+    walls = []
+    for _ in range(runs):
+        started = time.perf_counter()
+        sim = EcosSimulation(step_size=1e-3, ssp_path=str(ssp))
+        sim.init(parameter_set=PARAMETER_SET)
+        sim.step_until(40.0)
+        sim.terminate()
+        walls.append(time.perf_counter() - started)
+    return walls
+
+
 def bench_sweep(paths, tmp, n_runs):
     from heli_cosim.sweep import expand, load_sweep, run_sweep
     (Path(tmp) / "base.toml").write_text((ROOT / "scenarios" / "paper_case2.toml").read_text())
@@ -131,6 +147,11 @@ def main(argv=None):
         rows += [(f"same system from the exported .ssp, libcosim (median of {len(lc)})", f"{lc_wall:.3f} s",
                   f"x{40.0 / lc_wall:.1f} real time", ""),
                  ("ratio ours / libcosim (wall)", f"{wall / lc_wall:.2f}", "", "≤ 0.5")]
+        ec = bench_ecos(paths, tmp, max(1, args.runs // 2))
+        ec_wall = statistics.median(ec)
+        rows += [(f"same system from the exported .ssp, Ecos (median of {len(ec)})", f"{ec_wall:.3f} s",
+                  f"x{40.0 / ec_wall:.1f} real time", ""),
+                 ("ratio ours / Ecos (wall)", f"{wall / ec_wall:.2f}", "", "")]
         sw = bench_sweep(paths, tmp, args.sweep_runs)
         for w in (1, 2):
             rows.append((f"sweep, {args.sweep_runs} runs of 40 s case 2, {w} worker{'s' * (w > 1)} (median of 2)",

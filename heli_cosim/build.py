@@ -24,7 +24,7 @@ import sys
 import tempfile
 import zipfile
 from pathlib import Path
-from typing import Dict
+from typing import Callable, Dict, Optional
 
 from .errors import BuildError
 from .fileio import atomic_copy, atomic_write
@@ -108,10 +108,32 @@ def _assemble_c_sources(source_dir: Path, unzip: Path) -> Path:
     return sources
 
 
+WIN64_CC = "x86_64-w64-mingw32-gcc"  # Debian's gcc-mingw-w64-x86-64
+
+
+def win64_compiler() -> Optional[str]:
+    """The mingw-w64 cross compiler, when installed."""
+    return shutil.which(WIN64_CC)
+
+
+def _build_win64(unzip: Path, name: str, source_files) -> None:
+    """Cross-compile the FMU's sources into ``binaries/win64/NAME.dll``."""
+    target = unzip / "binaries" / "win64" / f"{name}.dll"
+    target.parent.mkdir(parents=True, exist_ok=True)
+    sources = unzip / "sources"
+    cmd = [win64_compiler(), "-shared", "-O2", "-Wall", "-static-libgcc", f"-I{sources}",
+           *(str(sources / f) for f in source_files), "-o", str(target)]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise BuildError(f"cross-compiling {name} for win64 failed:\n{proc.stderr.strip()}")
+
+
 def _build_c_fmu(name: str, source_dir: Path, build_dir: Path, quiet: bool) -> Path:
     """Assemble a C source FMU (sources, shared glue, FMI headers, and the
     modelDescription generated from the model's variable table), compile it
-    for this platform with fmpy.build and zip it into build_dir."""
+    for this platform with fmpy.build (and for win64 when mingw-w64 is
+    installed) and zip it into build_dir."""
+    import fmpy
     from fmpy.build import build_platform_binary
     from .c_model import model_description, read_model
 
@@ -133,11 +155,13 @@ def _build_c_fmu(name: str, source_dir: Path, build_dir: Path, quiet: bool) -> P
         try:
             with _redirect_fd(1, out), _redirect_fd(2, out):
                 build_platform_binary(unzip, cmake_build,
-                                      cmake_options={"CMAKE_SHARED_LINKER_FLAGS:STRING": "-lm",
+                                      cmake_options={"CMAKE_C_STANDARD_LIBRARIES:STRING": "-lm",
                                                      "CMAKE_C_FLAGS:STRING": "-O2 -Wall"})
         except (subprocess.CalledProcessError, OSError) as exc:
             raise BuildError(f"compiling {name} failed ({exc}); rerun 'heli-cosim build "
                              "--verbose' to see the compiler output") from exc
+        if win64_compiler() and fmpy.platform != "win64":
+            _build_win64(unzip, name, model.source_files)
         target = build_dir / f"{name}.fmu"
         _zip_dir(unzip, target)
     return target
@@ -213,8 +237,13 @@ def build_lqri(build_dir: Path = DEFAULT_BUILD_DIR, quiet: bool = True) -> Path:
                               _COMMON_DIR / "heli_nominal.py", lqri / "requirements.txt"], build_dir, quiet)
 
 
-def build_all(build_dir: Path = DEFAULT_BUILD_DIR, quiet: bool = True) -> Dict[str, Path]:
-    """Build every FMU; returns ``{model name: path}``."""
+def build_all(build_dir: Path = DEFAULT_BUILD_DIR, quiet: bool = True,
+              notice: Callable[[str], None] = lambda text: print(text, file=sys.stderr)) -> Dict[str, Path]:
+    """Build every FMU; returns ``{model name: path}``.  ``notice`` receives one
+    line when the C FMUs can carry linux64 binaries only."""
+    if win64_compiler() is None:
+        notice(f"notice: {WIN64_CC} not found: HeliPlant and HeliSignals get no win64 binary "
+               "(install Debian's gcc-mingw-w64-x86-64 to add it)")
     builders = {"HeliPlant": build_plant, "HeliController": build_controller, "HeliSignals": build_signals,
                 "HeliLQRI": build_lqri}
     return {name: builders[name](build_dir, quiet) for name in FMU_NAMES}

@@ -29,7 +29,13 @@ from .names import PLANT_FMU, SIGNALS_FMU
 from .scenario import Scenario, check_overrides
 from .signal_source import parameters_for, unsupported
 
-__all__ = ["export_ssp", "CONNECTIONS", "COMPONENTS"]
+__all__ = ["export_ssp", "CONNECTIONS", "COMPONENTS", "PARAMETER_SET"]
+
+# Every component's inline parameter set has this one name: libcosim applies
+# inline bindings whatever their name, Ecos applies the set named at
+# initialisation (EcosSimulation.init(parameter_set=PARAMETER_SET)) to every
+# component that has one of that name.
+PARAMETER_SET = "scenario"
 
 COMPONENTS = {"controller": "HeliController", "plant": PLANT_FMU, "signals": SIGNALS_FMU}
 
@@ -77,7 +83,7 @@ def _component_xml(name: str, fmu: FmuFile, parameters: Dict[str, object]) -> st
     if parameters:
         lines += ["        <ssd:ParameterBindings>", "          <ssd:ParameterBinding>",
                   "            <ssd:ParameterValues>",
-                  f'              <ssv:ParameterSet version="1.0" name="{name}_parameters">',
+                  f'              <ssv:ParameterSet version="1.0" name="{PARAMETER_SET}">',
                   "                <ssv:Parameters>"]
         for pname, value in parameters.items():
             lines.append(f"                  <ssv:Parameter name={quoteattr(pname)}>"

@@ -118,3 +118,30 @@ def test_without_libpython_the_controller_cannot_load(host, fmus, tmp_path):
         for f in files.values():
             f.close()
     assert proc.returncode != 0 and "undefined symbol" in proc.stderr
+
+
+@pytest.mark.parametrize("ending,expect_abort", [("_exit", False), ("return", True)], ids=["_exit", "return"])
+def test_how_a_host_ends_after_freeing_the_controller(host, fmus, tmp_path, ending, expect_abort):
+    """What the README states: pythonfmu 0.7's export library releases its static
+    interpreter state twice at process exit (upstream PythonFMU #228, #229), so a
+    host that returns from main after freeing the controller aborts once numpy's
+    BLAS has run; one that ends with _exit() exits cleanly.  When the 'return'
+    case stops aborting, pythonfmu has fixed it and the README must say so."""
+    scenario = parse_scenario({"simulation": {"stop_time": 0.5, "step_size": 0.001}})
+    files = {"signals": FmuFile(fmus["HeliSignals"]), "controller": FmuFile(fmus["HeliController"]),
+             "plant": FmuFile(fmus["HeliPlant"])}
+    try:
+        write_config(tmp_path / "host.cfg", files, scenario)
+        env = host_environment()
+        if ending == "return":
+            env["HELI_HOST_RETURN"] = "1"
+        proc = subprocess.run([str(host), str(tmp_path / "host.cfg"), str(tmp_path / "out.csv")],
+                              env=env, capture_output=True, text=True, timeout=120)
+    finally:
+        for f in files.values():
+            f.close()
+    assert len(np.loadtxt(tmp_path / "out.csv", delimiter=",", skiprows=1)) == 500  # every step ran
+    if expect_abort:
+        assert proc.returncode == -6 and "free(): corrupted" in proc.stderr
+    else:
+        assert proc.returncode == 0, proc.stderr

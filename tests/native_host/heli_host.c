@@ -188,5 +188,6 @@ int main(int argc, char **argv) {
      * chunks" (seen with numpy 2.4 / pythonfmu 0.7). Every FMI call has
      * returned and every file is flushed at this point. */
     fflush(NULL);
+    if (getenv("HELI_HOST_RETURN")) return 0; /* as an unmodified host would: see the README */
     _exit(0);
 }
