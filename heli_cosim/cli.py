@@ -1,7 +1,8 @@
 """The ``heli-cosim`` command line.
 
 Exit codes: 0 success, 1 the simulation (or a build) failed, 2 bad input
-(scenario, run folder or FMU file), 130 interrupted (Ctrl-C).  Errors are
+(scenario, run folder or FMU file), 128 + N stopped by signal N (130 SIGINT,
+143 SIGTERM, 129 SIGHUP).  Errors are
 printed as one line per problem, without a traceback.
 """
 
@@ -25,9 +26,23 @@ def _fmu_info(file) -> dict:
             "generationDateAndTime": md.generationDateAndTime}
 
 
+def _require(problems: List[str]) -> None:
+    """Bad input: stop before anything runs."""
+    if problems:
+        raise InputError(problems)
+
+
+def _build_dir(args) -> Path:
+    """The --build-dir, checked to be a folder we can write (exit 2 otherwise)."""
+    from .fileio import check_folder
+    path = Path(args.build_dir)
+    _require(check_folder(path, "--build-dir"))
+    return path
+
+
 def cmd_build(args) -> int:
     from .build import build_all
-    paths = build_all(Path(args.build_dir), quiet=not args.verbose)
+    paths = build_all(_build_dir(args), quiet=not args.verbose)
     for name, path in paths.items():
         print(f"{name}: {path}")
     return EXIT_OK
@@ -35,31 +50,16 @@ def cmd_build(args) -> int:
 
 def cmd_run(args) -> int:
     from .build import ensure_built
-    from .fmuset import FmuSet
-    from .metrics import format_table
-    from .names import PLANT_FMU
-    from .progress import Progress
-    from .results import CSV_NAME, CsvSink, write_run
+    from .fileio import check_folder
     from .scenario import load_scenario
 
     scenario = load_scenario(args.scenario)  # bad input stops here, before any build or write
-    paths = ensure_built(Path(args.build_dir))
     out = Path(args.out) if args.out else Path("results") / scenario.name
-    progress = Progress(not args.quiet)
-    with FmuSet(paths) as fmus:
-        master = fmus.master(scenario.controller_fmu)
-        cfile, pfile = master.controller_file, master.plant_file
-        # Rows stream to disk as they are recorded: memory stays flat on long runs.
-        sink = CsvSink(out / CSV_NAME, -(-scenario.n_steps // scenario.record_every),
-                       scenario.settle_time, scenario.output_interval)
-        result = master.run(scenario, progress, sink=sink)
-        progress.close()
-        s_max = scenario.controller.get("S_max", cfile.variables["S_max"].start)
-        metrics = sink.metrics.result()
-        written = write_run(result, out, metrics, {scenario.controller_fmu: _fmu_info(cfile),
-                                                   PLANT_FMU: _fmu_info(pfile)},
-                            plot=not args.no_plot, s_max=float(s_max), sink=sink)
+    _require(check_folder(out, "--out"))
+    paths = ensure_built(_build_dir(args))
+    result, written, metrics = _run_into(args, scenario, paths, out)
     if not args.quiet:
+        from .metrics import format_table
         sim = result.steps_done * scenario.step_size
         print(f"{scenario.name}: {result.steps_done} steps, {sim:g} s simulated in "
               f"{result.wall_time:.2f} s wall (x{sim / max(result.wall_time, 1e-9):.0f} real time)")
@@ -69,22 +69,60 @@ def cmd_run(args) -> int:
     if not result.complete:
         print(f"{'interrupted' if result.interrupted else 'error'}: {result.error}; results up to that "
               f"point are in {out} (marked incomplete in summary.json)", file=sys.stderr)
-        return EXIT_INTERRUPTED if result.interrupted else EXIT_FAILED
+        if result.interrupted:
+            from .interrupts import exit_code
+            return exit_code(_SIGNALS.received or 2)
+        return EXIT_FAILED
     return EXIT_OK
 
 
+def _run_into(args, scenario, paths, out: Path):
+    """Run ``scenario`` streaming into ``out`` and write the run folder;
+    (result, paths written, metrics)."""
+    from .fileio import FolderLock
+    from .fmuset import FmuSet
+    from .names import PLANT_FMU
+    from .progress import Progress
+    from .results import CSV_NAME, CsvSink, write_run
+    from .scenario import check_overrides
+    progress = Progress(not args.quiet)
+    with FmuSet(paths) as fmus:
+        master = fmus.master(scenario.controller_fmu)
+        cfile, pfile = master.controller_file, master.plant_file
+        check_overrides(scenario, {"plant": pfile, "controller": cfile})  # before the folder exists
+        out.mkdir(parents=True, exist_ok=True)
+        # Rows stream to disk as they are recorded: memory stays flat on long runs.
+        sink = CsvSink(out / CSV_NAME, -(-scenario.n_steps // scenario.record_every),
+                       scenario.settle_time, scenario.output_interval)
+        with FolderLock(out):  # one writer per run folder
+            try:
+                result = master.run(scenario, progress, sink=sink)
+                progress.close()
+                s_max = scenario.controller.get("S_max", cfile.variables["S_max"].start)
+                metrics = sink.metrics.result()
+                written = write_run(result, out, metrics, {scenario.controller_fmu: _fmu_info(cfile),
+                                                           PLANT_FMU: _fmu_info(pfile)},
+                                    plot=not args.no_plot, s_max=float(s_max), sink=sink)
+            finally:
+                sink.discard()  # nothing left when it was committed
+    return result, written, metrics
+
+
 def cmd_plot(args) -> int:
+    from .fileio import check_file_target
     from .plots import plot_run
     from .results import PLOT_NAME, load_run
     data, summary = load_run(args.run)
     out = Path(args.out) if args.out else Path(args.run) / PLOT_NAME
+    _require(check_file_target(out, "--out"))
     s_max = (summary.get("controller_overrides") or {}).get("S_max", 24.0)
-    plot_run(data, out, summary.get("scenario", Path(args.run).name), s_max=s_max)
+    plot_run(data, out, str(summary.get("scenario", Path(args.run).name)), s_max=s_max)
     print(out)
     return EXIT_OK
 
 
 def cmd_compare(args) -> int:
+    from .fileio import check_file_target
     from .metrics import format_table
     from .plots import plot_compare
     from .results import load_run
@@ -95,13 +133,13 @@ def cmd_compare(args) -> int:
             runs.append((run, *load_run(run)))
         except InputError as exc:
             problems += exc.problems
-    if problems:
-        raise InputError(problems)
-    labels = [summary.get("scenario", Path(run).name) for run, _, summary in runs]
+    _require(problems)
+    labels = [str(summary.get("scenario", Path(run).name)) for run, _, summary in runs]
     if labels[0] == labels[1]:
-        labels = [str(run) for run, _, _ in runs]
+        labels = [f"A: {runs[0][0]}", f"B: {runs[1][0]}"]
+    out = Path(args.out) if args.out else Path(args.run_a) / "compare.png"
+    _require(check_file_target(out, "--out"))
     print(format_table({label: summary["metrics"] for label, (_, _, summary) in zip(labels, runs)}))
-    out = Path(args.out) if args.out else Path(args.run_a).parent / f"compare_{labels[0]}_vs_{labels[1]}.png"
     s_max = (runs[0][2].get("controller_overrides") or {}).get("S_max", 24.0)
     plot_compare([(label, data) for label, (_, data, _) in zip(labels, runs)], out,
                  f"{labels[0]} (solid) vs {labels[1]} (dashed)", s_max=s_max)
@@ -111,11 +149,13 @@ def cmd_compare(args) -> int:
 
 def cmd_export_ssp(args) -> int:
     from .build import ensure_built
+    from .fileio import check_file_target
     from .scenario import load_scenario
     from .ssp import export_ssp
     scenario = load_scenario(args.scenario)
-    paths = ensure_built(Path(args.build_dir))
     out = Path(args.out) if args.out else Path(args.build_dir) / f"{scenario.name}.ssp"
+    _require(check_file_target(out, "--out"))
+    paths = ensure_built(_build_dir(args))
     export_ssp(scenario, paths, out)
     print(out)
     return EXIT_OK
@@ -123,17 +163,22 @@ def cmd_export_ssp(args) -> int:
 
 def cmd_sweep(args) -> int:
     from .build import ensure_built
+    from .fileio import FolderLock, check_folder
+    from .interrupts import exit_code
     from .sweep import expand_with_fmus, load_sweep, run_sweep
     spec = load_sweep(args.sweep)
-    paths = ensure_built(Path(args.build_dir))
-    runs = expand_with_fmus(spec, paths)
     out = Path(args.out) if args.out else Path("results") / "sweeps" / spec.name
-    summary = run_sweep(spec, runs, paths, out, workers=args.workers, scheduler=args.scheduler,
-                        progress=not args.quiet)
+    _require(check_folder(out, "--out"))
+    paths = ensure_built(_build_dir(args))
+    runs = expand_with_fmus(spec, paths)
+    out.mkdir(parents=True, exist_ok=True)
+    with FolderLock(out):
+        summary = run_sweep(spec, runs, paths, out, workers=args.workers, scheduler=args.scheduler,
+                            progress=not args.quiet)
     if summary.get("interrupted"):
         print(f"interrupted: {summary['runs']} of {len(runs)} runs are in {out / 'runs.csv'}; run the "
               "same command again to resume", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        return exit_code(_SIGNALS.received or 2)
     if not args.quiet:
         print((out / "summary.md").read_text())
         print(f"table: {out / 'runs.csv'}  ({summary['runs_this_session']} runs this time, "
@@ -143,8 +188,11 @@ def cmd_sweep(args) -> int:
 
 def cmd_reproduce(args) -> int:
     from .build import ensure_built
+    from .fileio import check_folder
     from .reproduce import reproduce
-    paths = ensure_built(Path(args.build_dir))
+    _require(check_folder(Path(args.out), "--out")
+             + ([] if args.no_docs or not args.docs else check_folder(Path(args.docs), "--docs")))
+    paths = ensure_built(_build_dir(args))
     log = (lambda msg: None) if args.quiet else print
     docs = None if args.no_docs or not args.docs else Path(args.docs)
     reproduce(paths, Path(args.out), Path(args.scenarios), log=log, docs_dir=docs)
@@ -182,7 +230,8 @@ def create_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="heli-cosim",
         description="Build and co-simulate the adaptive NN 2-DOF helicopter controller FMU with its plant FMU.",
-        epilog="Exit codes: 0 ok, 1 simulation or build failed, 2 bad input, 130 interrupted.")
+        epilog="Exit codes: 0 ok, 1 simulation or build failed, 2 bad input, 130 / 143 / 129 stopped by "
+               "SIGINT / SIGTERM / SIGHUP.")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     p = sub.add_parser("build", help="build the FMUs (plant, controller, baseline, signal source)",
@@ -230,7 +279,8 @@ def create_parser() -> argparse.ArgumentParser:
                                    "a local cluster of process workers, or an existing scheduler. Re-running "
                                    "the same sweep skips the runs already in OUT/runs.csv.")
     p.add_argument("sweep", help="sweep TOML file, e.g. scenarios/sweeps/robustness.toml")
-    p.add_argument("--workers", type=int, default=None, help="local worker processes (default: the number of cores)")
+    p.add_argument("--workers", type=_positive_int, default=None,
+                   help="local worker processes, >= 1 (default: the number of cores)")
     p.add_argument("--scheduler", help="address of an existing dask scheduler, e.g. tcp://HOST:8786 "
                                        "(the workers need heli-cosim installed)")
     p.add_argument("--out", help="output folder (default: results/sweeps/<sweep name>)")
@@ -260,21 +310,50 @@ def create_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number >= 1, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a whole number >= 1, got {text!r}")
+    return value
+
+
+_SIGNALS = None  # the termination signals received while the command runs
+
+
 def main(argv: Optional[List[str]] = None) -> int:
+    global _SIGNALS
+    from .interrupts import deferred_signals, exit_code, raising_signals, signal_name
     parser = create_parser()
     args = parser.parse_args(argv)
-    try:
-        return args.func(args)
-    except InputError as exc:
-        for problem in exc.problems:
-            print(f"error: {problem}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except HeliCosimError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return exc.exit_code
-    except KeyboardInterrupt:
-        print("interrupted: nothing half-written was left behind", file=sys.stderr)
-        return EXIT_INTERRUPTED
+    # A sweep's own process runs no FMU: signals may interrupt it anywhere.
+    # Every other command defers them to safe points (see heli_cosim.interrupts).
+    guard = raising_signals() if args.func is cmd_sweep else deferred_signals()
+    with guard as signals:
+        _SIGNALS = signals
+        try:
+            code = args.func(args)
+        except InputError as exc:
+            for problem in exc.problems:
+                print(f"error: {problem}", file=sys.stderr)
+            code = EXIT_BAD_INPUT
+        except HeliCosimError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            code = exc.exit_code
+        except OSError as exc:  # a full disk, a folder removed under us, ...
+            where = f": {exc.filename}" if exc.filename else ""
+            print(f"error: {exc.strerror or exc}{where}; nothing half-written was left", file=sys.stderr)
+            code = EXIT_FAILED
+        except KeyboardInterrupt:
+            print("interrupted: nothing half-written was left behind", file=sys.stderr)
+            code = exit_code(signals.received or 2)
+        if signals and code in (EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT):
+            name = signal_name(signals.received)
+            print(f"interrupted by {name}: what was finished is complete on disk", file=sys.stderr)
+            code = exit_code(signals.received)
+    return code
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -10,7 +10,8 @@ from __future__ import annotations
 
 from typing import Iterable, List
 
-__all__ = ["HeliCosimError", "InputError", "ScenarioError", "BuildError", "CosimError", "FmuLoadError"]
+__all__ = ["HeliCosimError", "InputError", "ScenarioError", "BuildError", "CosimError", "FmuLoadError",
+           "Interrupted"]
 
 
 class HeliCosimError(Exception):
@@ -49,4 +50,13 @@ class CosimError(HeliCosimError, RuntimeError):
 
     def __init__(self, message: str, time: float | None = None):
         self.time = time
+        super().__init__(message)
+
+
+class Interrupted(HeliCosimError):
+    """Work stopped by SIGINT, SIGTERM or SIGHUP; exit code 128 + the signal."""
+
+    def __init__(self, message: str, signum: int):
+        self.signum = signum
+        self.exit_code = 128 + int(signum)
         super().__init__(message)

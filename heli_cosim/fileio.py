@@ -1,4 +1,4 @@
-"""Writing files so that a reader never sees half of one.
+"""Writing files so that a reader never sees half of one, or half of a set.
 
 :func:`atomic_write` writes under a unique temporary name in the target's
 folder and renames into place only when the writer finished without an
@@ -16,7 +16,8 @@ import tempfile
 from pathlib import Path
 from typing import IO, Iterator
 
-__all__ = ["atomic_write", "atomic_copy", "write_text", "TEMP_SUFFIX"]
+__all__ = ["atomic_write", "atomic_copy", "write_text", "temp_path", "StagedFiles", "check_folder", "check_file_target",
+           "FolderLock", "TEMP_SUFFIX"]
 
 TEMP_SUFFIX = ".part"
 
@@ -57,3 +58,146 @@ def atomic_copy(source, target) -> Path:
     with open(source, "rb") as src, atomic_write(target, "wb") as dst:
         shutil.copyfileobj(src, dst)
     return Path(target)
+
+
+def temp_path(target) -> Path:
+    """A new, unique, empty temporary file next to ``target`` (for writers that
+    need a path, e.g. matplotlib); the caller renames or removes it."""
+    target = Path(target)
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=TEMP_SUFFIX, dir=target.parent)
+    os.close(fd)
+    return Path(tmp)
+
+
+class StagedFiles:
+    """A set of files that appear together or not at all.
+
+    ``stage(target)`` gives a temporary path next to ``target``; ``commit()``
+    renames every staged file into place and removes the ``obsolete`` ones,
+    with SIGINT / SIGTERM / SIGHUP held back meanwhile, so that a signal
+    cannot leave half of the new set beside half of the old one.
+    ``discard()`` (also on an exception inside ``with``) removes the
+    temporary files and leaves the previous set untouched.
+    """
+
+    def __init__(self):
+        self._staged: dict = {}
+
+    def stage(self, target) -> Path:
+        target = Path(target)
+        tmp = temp_path(target)
+        self._staged[target] = tmp
+        return tmp
+
+    def adopt(self, target, tmp) -> None:
+        """Stage an already written temporary file ``tmp`` for ``target``."""
+        self._staged[Path(target)] = Path(tmp)
+
+    def commit(self, obsolete=()) -> None:
+        from .interrupts import blocked
+        with blocked():
+            for target, tmp in self._staged.items():
+                os.chmod(tmp, 0o644)
+                os.replace(tmp, target)
+            for path in obsolete:
+                if Path(path) not in self._staged:
+                    with contextlib.suppress(FileNotFoundError):
+                        os.unlink(path)
+        self._staged.clear()
+
+    def discard(self) -> None:
+        for tmp in self._staged.values():
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
+        self._staged.clear()
+
+    def __enter__(self) -> "StagedFiles":
+        return self
+
+    def __exit__(self, exc_type, *exc) -> bool:
+        self.discard()  # after a commit there is nothing left to discard
+        return False
+
+
+def check_folder(path, what: str) -> list:
+    """Problems that keep ``path`` from being a folder we can write into; an
+    empty list when it is fine.  Nothing is created: the nearest existing
+    folder on the path is probed with a temporary file that is removed."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        return [f"{what} {path}: is not a folder"]
+    existing = path
+    while not existing.exists():
+        if existing.parent == existing:
+            break
+        existing = existing.parent
+    if not existing.is_dir():
+        return [f"{what} {path}: {existing} is not a folder"]
+    try:
+        probe = temp_path(existing / "write-test")
+        probe.unlink()
+    except OSError as exc:
+        return [f"{what} {path}: cannot write there ({exc.strerror or exc})"]
+    return []
+
+
+def check_file_target(path, what: str) -> list:
+    """Problems that keep ``path`` from being a file we can write (atomically,
+    through its folder); an empty list when it is fine."""
+    path = Path(path)
+    if path.is_dir():
+        return [f"{what} {path}: is a folder; name a file"]
+    if path.exists() and not path.is_file():
+        return [f"{what} {path}: is not a regular file"]
+    return [p.replace(f"{what} {path.parent}", f"{what} {path}") for p in check_folder(path.parent, what)]
+
+
+class FolderLock:
+    """An exclusive lock on a folder (``.heli-cosim.lock`` inside it, ``flock``),
+    taken at once or refused with :class:`~heli_cosim.errors.InputError`
+    naming the process that holds it."""
+
+    NAME = ".heli-cosim.lock"
+
+    def __init__(self, folder):
+        self.folder = Path(folder)
+        self.path = self.folder / self.NAME
+        self._fd = None
+
+    def acquire(self) -> "FolderLock":
+        import fcntl
+        from .errors import InputError
+        while True:
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                holder = os.read(fd, 64).decode("ascii", "replace").strip() or "unknown"
+                os.close(fd)
+                raise InputError([f"{self.folder}: in use by another heli-cosim process (pid {holder}); "
+                                  "wait for it or choose another --out"]) from None
+            try:
+                same = os.fstat(fd).st_ino == os.stat(self.path).st_ino
+            except FileNotFoundError:
+                same = False
+            if same:  # not a lock file that its holder removed meanwhile
+                break
+            os.close(fd)
+        os.ftruncate(fd, 0)
+        os.write(fd, str(os.getpid()).encode())
+        self._fd = fd
+        return self
+
+    def release(self) -> None:
+        if self._fd is not None:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(self.path)
+            os.close(self._fd)
+            self._fd = None
+
+    def __enter__(self) -> "FolderLock":
+        return self.acquire()
+
+    def __exit__(self, *exc) -> bool:
+        self.release()
+        return False

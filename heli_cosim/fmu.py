@@ -9,6 +9,7 @@ messages the FMU logged, raised in one place (:meth:`FmuInstance.call`).
 from __future__ import annotations
 
 import itertools
+import re
 import shutil
 import tempfile
 from ctypes import byref
@@ -43,6 +44,9 @@ class Variable:
     description: str
 
 
+_IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]{0,199}")
+
+
 def _number(text) -> Optional[float]:
     return None if text is None else float(text)
 
@@ -69,6 +73,9 @@ class FmuFile:
         if md.coSimulation is None:
             raise FmuLoadError(f"{self.path}: not a Co-Simulation FMU")
         self.model_identifier = md.coSimulation.modelIdentifier
+        if not _IDENTIFIER.fullmatch(self.model_identifier or ""):
+            raise FmuLoadError(f"{self.path}: modelIdentifier {self.model_identifier!r} is not a C identifier "
+                               "(FMI 2.0 requires one)")
         if model_name is not None and self.model_identifier != model_name:
             raise FmuLoadError(f"{self.path}: model identifier is {self.model_identifier!r}, "
                                f"expected {model_name!r}")
@@ -89,6 +96,13 @@ class FmuFile:
             self.close()
             raise FmuLoadError(f"{self.path}: no binary for this platform ({fmpy.platform}); "
                                "rebuild it with 'heli-cosim build'")
+
+    def require(self, names: Sequence[str]) -> None:
+        """:class:`FmuLoadError` naming the file and every variable of ``names`` it lacks."""
+        missing = [n for n in names if n not in self.variables]
+        if missing:
+            raise FmuLoadError(f"{self.path}: not a {self.model_identifier} FMU of this interface: "
+                               f"no variable {', '.join(missing)}")
 
     def names(self, causality: str) -> List[str]:
         """Names of the variables with the given causality, in declaration order."""

@@ -29,8 +29,6 @@ vice versa, so nothing is allocated per step.
 from __future__ import annotations
 
 import enum
-import signal
-import threading
 import time as _time
 from ctypes import c_double, c_uint
 from dataclasses import dataclass
@@ -40,6 +38,7 @@ import numpy as np
 from fmpy.fmi1 import FMICallException
 
 from .fmu import FmuFile, FmuInstance
+from .interrupts import Deferred, deferred_signals, signal_name
 from .names import CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, PLANT_INPUTS, PLANT_OUTPUTS
 from .scenario import Scenario, check_overrides
 from .signals import stack
@@ -59,7 +58,7 @@ class RunStatus(str, enum.Enum):
     OK = "ok"  # ran to the stop time
     DIVERGED = "diverged"  # |theta| or |phi| passed simulation.angle_limit
     FMI_ERROR = "fmi_error"  # an FMU returned an error status
-    INTERRUPTED = "interrupted"  # stopped by a signal (Ctrl-C) between two steps
+    INTERRUPTED = "interrupted"  # stopped by SIGINT, SIGTERM or SIGHUP between two steps
 
 
 @dataclass
@@ -110,6 +109,8 @@ class Master:
     """
 
     def __init__(self, controller: FmuFile, plant: FmuFile):
+        controller.require(CONTROLLER_INPUTS + CONTROLLER_OUTPUTS + ("S_max",))
+        plant.require(PLANT_INPUTS + PLANT_OUTPUTS)
         self.controller_file = controller
         self.plant_file = plant
         self.controller: Optional[FmuInstance] = None
@@ -165,17 +166,14 @@ class Master:
         :class:`RunResult`.
         """
         check_overrides(scenario, {"plant": self.plant_file, "controller": self.controller_file})
-        ctrl, plant = self._initialise(scenario)
-        loop = _Loop(ctrl, plant, scenario, MemorySink() if sink is None else sink)
-        started = _time.perf_counter()
-        # Ctrl-C must not land inside an FMU: a pythonfmu FMU runs in this very
-        # interpreter, and a KeyboardInterrupt raised in its code is fmi2Fatal.
-        # The handler only raises a flag; the loop stops between two steps.
-        previous_handler = _catch_sigint(loop.stop_request)
-        try:
+        # SIGINT / SIGTERM / SIGHUP must not land inside an FMU: a pythonfmu FMU
+        # runs in this very interpreter, and an exception raised in its code is
+        # fmi2Fatal.  They are recorded; the loop stops between two steps.
+        with deferred_signals() as signals:
+            ctrl, plant = self._initialise(scenario)
+            loop = _Loop(ctrl, plant, scenario, MemorySink() if sink is None else sink, signals)
+            started = _time.perf_counter()
             status, error = loop.run(progress)
-        finally:
-            _restore_sigint(previous_handler)
         loop.flush()
         wall = _time.perf_counter() - started
         return RunResult(scenario, loop.sink.data(), status, error, wall, loop.n)
@@ -203,7 +201,8 @@ class _Loop:
     in progress (named in an FMI error).
     """
 
-    def __init__(self, ctrl: FmuInstance, plant: FmuInstance, scenario: Scenario, sink: "Sink"):
+    def __init__(self, ctrl: FmuInstance, plant: FmuInstance, scenario: Scenario, sink: "Sink",
+                 signals: Deferred):
         self.ctrl, self.plant, self.scenario, self.sink = ctrl, plant, scenario, sink
         cfile, pfile = ctrl.file, plant.file
         # Controller inputs: [plant outputs (4), references (6)].
@@ -222,7 +221,7 @@ class _Loop:
         self.row = 0
         self.n = 0
         self.who = plant
-        self.stop_request: List[int] = []
+        self.stop_request = signals.signals  # non-empty once a termination signal came
 
     def flush(self) -> None:
         if self.row:
@@ -242,10 +241,11 @@ class _Loop:
         except _Diverged as exc:
             return RunStatus.DIVERGED, (f"diverged: |theta| or |phi| exceeded angle_limit = {limit:g} rad at "
                                         f"t = {exc.time:.6g} s")
-        except KeyboardInterrupt:
-            # Ctrl-C: stop between steps, keep what was simulated; the caller
-            # decides what to write.
-            return RunStatus.INTERRUPTED, f"interrupted at t = {t0 + self.n * h:.6g} s"
+        except _Interrupted:
+            # A termination signal: stop between steps, keep what was
+            # simulated; the caller decides what to write.
+            return RunStatus.INTERRUPTED, (f"interrupted by {signal_name(self.stop_request[0])} at "
+                                           f"t = {t0 + self.n * h:.6g} s")
         return RunStatus.OK, None
 
     def _steps(self, progress: Optional[ProgressCallback]) -> None:
@@ -269,6 +269,8 @@ class _Loop:
         ref_order = [0, 3, 1, 4, 2, 5]  # [th, th', th'', ph, ph', ph''] -> FMU input order
         n, row, who = 0, 0, plant
         try:
+            if stop_request:  # a signal during initialisation
+                raise _Interrupted
             p_get(pc, p_out_vr, 4, x_view)  # initial state x(t_0)
             while n < n_steps:
                 stop = min(n + _CHUNK, n_steps)
@@ -306,26 +308,11 @@ class _Loop:
                         u_view[0], u_view[1] = u_next[0], u_next[1]
                     n += 1
                     if stop_request:
-                        raise KeyboardInterrupt
+                        raise _Interrupted
                 if progress is not None:
                     progress(n, n_steps)
         finally:
             self.n, self.row, self.who = n, row, who
-
-
-def _catch_sigint(flag: list):
-    """Route SIGINT to ``flag.append`` while a run steps (main thread only)."""
-    if threading.current_thread() is not threading.main_thread():
-        return None
-    try:
-        return signal.signal(signal.SIGINT, lambda signum, frame: flag.append(signum))
-    except ValueError:  # pragma: no cover - not the main interpreter
-        return None
-
-
-def _restore_sigint(previous) -> None:
-    if previous is not None:
-        signal.signal(signal.SIGINT, previous)
 
 
 class MemorySink:
@@ -341,6 +328,10 @@ class MemorySink:
         if not self._chunks:
             return _structured(np.empty((0, len(COLUMNS))))
         return np.concatenate(self._chunks)
+
+
+class _Interrupted(Exception):
+    pass
 
 
 class _Diverged(Exception):

@@ -15,7 +15,7 @@ from typing import Any, Dict, Optional, Tuple
 import numpy as np
 
 from .errors import InputError
-from .fileio import TEMP_SUFFIX, atomic_write
+from .fileio import TEMP_SUFFIX, StagedFiles, atomic_write, temp_path
 from .master import COLUMNS, RunResult
 
 __all__ = ["write_run", "load_run", "CsvSink", "UNITS", "CSV_NAME", "SUMMARY_NAME", "PLOT_NAME"]
@@ -90,21 +90,25 @@ class CsvSink:
     def plot_data(self) -> np.ndarray:
         return np.concatenate(self._plot) if self._plot else empty_rows()
 
-    def close(self) -> Path:
-        """Put the complete file in place (a header-only file when no row came)."""
+    def finish(self) -> Path:
+        """Close the temporary file (a header-only one when no row came) and
+        return its path; the run folder's writer puts it in place."""
         if self._fh is None:
-            write_csv(self.path, empty_rows())
-            return self.path
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self.tmp = temp_path(self.path)
+            self._fh = open(self.tmp, "w", newline="")
+            _csv_header(self._fh, COLUMNS)
         self._fh.close()
         self._fh = None
-        os.chmod(self.tmp, 0o644)
-        os.replace(self.tmp, self.path)
-        return self.path
+        return self.tmp
 
     def discard(self) -> None:
         """Remove the temporary file of a run whose results are not kept."""
         if self._fh is not None:
-            self._fh.close()
+            try:
+                self._fh.close()
+            except OSError:  # the failed write that brought us here fails again on flush
+                pass
             self._fh = None
         if self.tmp is not None and self.tmp.exists():
             self.tmp.unlink()
@@ -153,24 +157,31 @@ def write_run(result: RunResult, out_dir, metrics: Dict[str, Any], fmus: Dict[st
               plot: bool = True, s_max: Optional[float] = None,
               sink: Optional[CsvSink] = None) -> Dict[str, Path]:
     """Write the run folder; returns the paths written.  With a ``sink`` the
-    CSV was streamed during the run and is only put in place here."""
+    CSV was streamed during the run and is only put in place here.
+
+    The folder's files are one set: ``results.csv``, ``summary.json`` and
+    (unless ``plot`` is False, or no row was recorded) ``tracking.png`` appear
+    together, replacing the previous run's set (a previous figure that this
+    run does not draw is removed); on an error nothing of the previous set is
+    touched."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = {"csv": out / CSV_NAME, "summary": out / SUMMARY_NAME}
-    if sink is not None:
-        sink.close()
-        plot_data = sink.plot_data()
-    else:
-        write_csv(paths["csv"], result.data)
-        plot_data = result.data
-    summary = summary_dict(result, metrics, fmus)
-    if plot and len(plot_data):
-        from .plots import plot_run
-        paths["plot"] = out / PLOT_NAME
-        status = "" if result.complete else " (incomplete)"
-        plot_run(plot_data, paths["plot"], f"{result.scenario.name}{status}", s_max=s_max)
-    with atomic_write(paths["summary"]) as fh:
-        json.dump(_json_safe(summary), fh, indent=2)
+    with StagedFiles() as staged:
+        if sink is not None:
+            staged.adopt(paths["csv"], sink.finish())
+            plot_data = sink.plot_data()
+        else:
+            write_csv(staged.stage(paths["csv"]), result.data)
+            plot_data = result.data
+        if plot and len(plot_data):
+            from .plots import plot_run
+            paths["plot"] = out / PLOT_NAME
+            status = "" if result.complete else " (incomplete)"
+            plot_run(plot_data, staged.stage(paths["plot"]), f"{result.scenario.name}{status}", s_max=s_max)
+        with open(staged.stage(paths["summary"]), "w") as fh:
+            json.dump(_json_safe(summary_dict(result, metrics, fmus)), fh, indent=2)
+        staged.commit(obsolete=[out / PLOT_NAME])
     return paths
 
 
@@ -199,6 +210,8 @@ def load_run(run_dir) -> Tuple[np.ndarray, Dict[str, Any]]:
             plain = np.loadtxt(fh, delimiter=",", ndmin=2)
     except (ValueError, OSError) as exc:
         raise InputError([f"{run}: unreadable run folder ({exc})"]) from None
+    if not isinstance(summary, dict) or not isinstance(summary.get("metrics"), dict):
+        raise InputError([f"{run / SUMMARY_NAME}: not a heli-cosim run summary (no 'metrics' table)"])
     missing = [n for n in COLUMNS if n not in names]
     if missing:
         raise InputError([f"{run / CSV_NAME}: missing columns {', '.join(missing)}"])

@@ -75,46 +75,67 @@ class Scenario:
         return int(round(self.output_interval / self.step_size))
 
 
-def _read_table(p: Problems, path: str, file: Path) -> Optional[Table]:
+MAX_TABLE_BYTES = 64 * 2 ** 20  # a table file beyond this is not a signal
+_TABLE_HEADERS = ("time", "value", "value_dot", "value_ddot")
+
+
+def _table_rows(p: Problems, path: str, file: Path) -> Optional[List[List[str]]]:
+    """The rows of a numeric CSV table file.  Messages name the file, never
+    quote its content."""
+    name = repr(str(file))
+    if file.suffix.lower() != ".csv":
+        p.add(path, f"table file {name} must be a .csv file")
+        return None
     if not file.is_file():
-        p.add(path, f"table file {str(file)!r} not found")
+        p.add(path, f"table file {name} not found" if not file.exists() else f"table file {name} is not a regular file")
+        return None
+    if file.stat().st_size > MAX_TABLE_BYTES:
+        p.add(path, f"table file {name} is larger than {MAX_TABLE_BYTES // 2 ** 20} MiB")
         return None
     try:
-        with open(file, newline="") as fh:
+        with open(file, newline="", encoding="utf-8-sig") as fh:
             rows = list(csv.reader(fh))
-    except (OSError, UnicodeDecodeError) as exc:
-        p.add(path, f"cannot read {str(file)!r}: {exc}")
+    except (OSError, UnicodeDecodeError, csv.Error) as exc:
+        reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else type(exc).__name__
+        p.add(path, f"cannot read {name} as a numeric CSV table ({reason})")
         return None
     if not rows:
-        p.add(path, f"{str(file)!r} is empty")
+        p.add(path, f"{name} is empty")
         return None
+    return rows
+
+
+def _read_table(p: Problems, path: str, file: Path) -> Optional[Table]:
+    rows = _table_rows(p, path, file)
+    if rows is None:
+        return None
+    name = repr(str(file))
     header = [h.strip() for h in rows[0]]
-    allowed = ["time", "value", "value_dot", "value_ddot"]
-    if header[:2] != ["time", "value"] or any(h not in allowed for h in header) or len(set(header)) != len(header):
-        p.add(path, f"{str(file)!r}: header must be 'time,value' optionally followed by "
-                    f"'value_dot', 'value_ddot'; got {','.join(header)!r}")
+    if header[:2] != ["time", "value"] or any(h not in _TABLE_HEADERS for h in header) or len(set(header)) != len(header):
+        p.add(path, f"{name}: the first line must be the header 'time,value', optionally followed by "
+                    "'value_dot', 'value_ddot'")
         return None
     columns: Dict[str, List[float]] = {h: [] for h in header}
     for lineno, row in enumerate(rows[1:], start=2):
         if len(row) != len(header):
-            p.add(path, f"{str(file)!r} line {lineno}: {len(row)} fields, expected {len(header)}")
+            p.add(path, f"{name} line {lineno}: {len(row)} fields, expected {len(header)}")
             return None
         for h, text in zip(header, row):
             try:
                 value = float(text)
             except ValueError:
-                p.add(path, f"{str(file)!r} line {lineno}: {h} {text!r} is not a number")
+                p.add(path, f"{name} line {lineno}: {h} is not a number")
                 return None
-            if not math.isfinite(value):
-                p.add(path, f"{str(file)!r} line {lineno}: {h} is not finite")
+            if not math.isfinite(value) or abs(value) > 1e12:
+                p.add(path, f"{name} line {lineno}: {h} is not finite or absurdly large (> 1e12)")
                 return None
             columns[h].append(value)
     times = columns["time"]
     if len(times) < 2:
-        p.add(path, f"{str(file)!r} needs at least two rows")
+        p.add(path, f"{name} needs at least two rows")
         return None
     if any(b <= a for a, b in zip(times, times[1:])):
-        p.add(path, f"{str(file)!r}: time must be strictly increasing")
+        p.add(path, f"{name}: time must be strictly increasing")
         return None
     return Table.from_columns(times, columns["value"], columns.get("value_dot"),
                               columns.get("value_ddot"))
@@ -265,6 +286,9 @@ def parse_scenario(data: Dict[str, Any], where: str = "<scenario>", base_dir: Pa
     description = data.get("description", "")
     if not isinstance(description, str):
         p.add("description", f"must be a string, got {description!r}")
+    elif any((ord(c) < 32 and c not in "\t\n\r") or 0xFFFE <= ord(c) <= 0xFFFF or 0xD800 <= ord(c) <= 0xDFFF
+             for c in description):
+        p.add("description", "must not contain control characters (they cannot be written to XML)")
     sim = _simulation(p, data)
     references = _signals(p, data, "reference", REFERENCE_AXES, {"kind": "constant", "value": 0.0}, base_dir,
                           allow_none=False)

@@ -26,6 +26,7 @@ __all__ = ["Problems", "read_toml", "name_problem", "check_value", "check_parame
 ABSURD = 1e12  # a time, gain or amplitude beyond this is a typo, not an experiment
 MAX_NAME_LENGTH = 100  # characters of a scenario or sweep name (it becomes a folder name)
 INT32_MIN, INT32_MAX = -2 ** 31, 2 ** 31 - 1  # fmi2Integer
+MAX_INPUT_BYTES = 2 ** 20  # a scenario, sweep or tuning file is text of a few kB
 
 
 def is_number(v: Any) -> bool:
@@ -91,7 +92,7 @@ class Problems:
         try:
             v = float(v)
         except OverflowError:  # a TOML integer beyond the float range
-            self.add(where, f"magnitude of {table[key]:.6g} is absurd (> {ABSURD:g})")
+            self.add(where, f"magnitude of an integer of {len(str(abs(table[key])))} digits is absurd (> {ABSURD:g})")
             return None
         if not math.isfinite(v):
             self.add(where, f"must be finite, got {v!r}")
@@ -157,6 +158,10 @@ def read_toml(path, what: str) -> Dict[str, Any]:
     UTF-8 byte-order mark is accepted.
     """
     path = Path(path)
+    if path.exists() and not path.is_file() and not path.is_dir():
+        raise InputError([f"{path}: not a regular file"])
+    if path.is_file() and path.stat().st_size > MAX_INPUT_BYTES:
+        raise InputError([f"{path}: larger than {MAX_INPUT_BYTES // 2 ** 20} MiB; not a {what} file"])
     try:
         text = path.read_bytes().decode("utf-8-sig")
     except FileNotFoundError:

@@ -234,9 +234,9 @@ def test_sigint_during_a_run_keeps_a_complete_partial_result(tmp_path, fmus):
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 130, stderr
-    assert "interrupted at t =" in stderr and str(out) in stderr
+    assert "interrupted by SIGINT at t =" in stderr and str(out) in stderr
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["complete"] is False and summary["error"].startswith("interrupted at t =")
+    assert summary["complete"] is False and summary["error"].startswith("interrupted by SIGINT at t =")
     rows = np.loadtxt(out / "results.csv", delimiter=",", skiprows=1)
     assert 0 < len(rows) < 40000 and rows.shape[1] == 23
     assert not list(out.glob("*.part"))

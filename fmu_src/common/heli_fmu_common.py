@@ -1,6 +1,7 @@
 """What every heli-cosim Python controller FMU shares: the interface (the
 names are a contract: a scenario switches controllers with one key), units,
-fast Real access and the modelDescription post-processing.
+the modelDescription post-processing, and :class:`ControllerSlave`, the FMI
+life cycle with fast Real access and the checks of every call.
 
 This module is shipped inside each controller FMU.  Every copy is built from
 this one file, so FMUs sharing one interpreter (one ``sys.modules``) also
@@ -11,7 +12,7 @@ import math
 from operator import attrgetter
 from xml.etree.ElementTree import Element, SubElement
 
-from pythonfmu import Fmi2Causality, Fmi2Variability, Real
+from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
 INPUTS = (
@@ -96,38 +97,6 @@ def register_interface(slave, real_parameters) -> None:
                                      variability=Fmi2Variability.fixed, description=desc))
 
 
-# pythonfmu's get_real/set_real dispatch every value through a lambda and an
-# isinstance check; on a 1 kHz loop that costs more than a control law.  These
-# do the same lookups (the same errors for unknown or non-Real references)
-# straight on the instance dictionary.
-def _real_names(slave):
-    names = slave.__dict__.get("_real_by_vr")
-    if names is None:
-        names = {vr: v.name for vr, v in slave.vars.items() if isinstance(v, Real)}
-        slave._real_by_vr = names
-    return names
-
-
-def fast_set_real(slave, vrs, values) -> None:
-    names = _real_names(slave)
-    d = slave.__dict__
-    for vr, value in zip(vrs, values):
-        name = names.get(vr)
-        if name is None:
-            raise TypeError(f"Variable with valueReference={vr} is not of type Real!")
-        d[name] = value
-
-
-def fast_get_real(slave, vrs):
-    names = _real_names(slave)
-    d = slave.__dict__
-    try:
-        return [float(d[names[vr]]) for vr in vrs]
-    except KeyError:
-        bad = next(vr for vr in vrs if vr not in names)
-        raise TypeError(f"Variable with valueReference={bad} is not of type Real!") from None
-
-
 def add_units_and_bounds(root: Element, real_parameters, integer_bounds) -> Element:
     """Write the units, min and max pythonfmu cannot write, and the
     UnitDefinitions, into a modelDescription tree."""
@@ -156,55 +125,188 @@ def add_units_and_bounds(root: Element, real_parameters, integer_bounds) -> Elem
 
 
 # -- the life cycle every controller adapter shares ------------------------------
-# Each adapter holds its law in ``_law`` (None until initialised, or when a
-# parameter was refused, with the reason in ``_init_error``).
-
-def create_law(slave, make_law) -> None:
-    """At exit_initialization_mode: build the law from the parameters.  A bad
-    parameter must not kill the host (an exception here is fmi2Fatal): it is
-    logged as an error and the first step is refused with fmi2Discard."""
-    try:
-        slave._law = make_law()
-        slave._init_error = None
-    except ValueError as exc:
-        slave._law = None
-        slave._init_error = f"invalid parameter: {exc}"
-        slave.log(slave._init_error, Fmi2Status.error)
-
-
+MAX_INPUT = 1e6  # |input| beyond this [rad, rad/s, rad/s2] is refused: no rig measures it
+MAX_STEP = 1.0  # [s] longest communication step: a sampled-data controller of milliseconds
 _INPUT_VALUES = attrgetter(*(name for name, _, _ in INPUTS))
 
 
-def step_inputs(slave, current_time):
-    """The ten input values for a step, or None (logged; do_step then returns
-    False = fmi2Discard) when the law is missing or an input is not finite."""
-    if slave._law is None:
-        slave.log(slave._init_error or "do_step called before initialization", Fmi2Status.error)
+class ControllerSlave(Fmi2Slave):
+    """The FMI side every controller adapter shares: fast Real access, the life cycle, the checks of every step,
+    the FMU state, and the rule that no Python exception escapes a callback.
+
+    pythonfmu turns an escaped exception into fmi2Fatal, and pythonfmu 0.7 does
+    not survive freeing a fatal instance; so a failure is logged as an error
+    and the instance refuses its steps (fmi2Discard, the refusal pythonfmu
+    lets a Python FMU return) until it is reset.  A subclass provides
+    ``REAL_PARAMETERS``, ``INTEGER_BOUNDS``, ``_make_law()`` and
+    ``_step(values, step_size)``, which sets the outputs.
+
+    An adapter imports it under the name ``Fmi2Slave`` and declares
+    ``class Name(Fmi2Slave):`` literally: pythonfmu's export library finds the
+    slave class with a regular expression on that line.
+    """
+
+    REAL_PARAMETERS = ()
+    INTEGER_BOUNDS = {}
+
+    def _init_state(self) -> None:
+        self._law = None  # None until initialised, or after a failure (reason in _init_error)
+        self._init_error = None
+        self._time = 0.0  # the communication point the next step must start from [s]
+        self._stop_time = None
+
+    def _fail(self, message: str) -> None:
+        """Log an error and refuse every later step until fmi2Reset."""
+        self._law = None
+        self._init_error = message
+        self.log(message, Fmi2Status.error)
+
+    # -- modelDescription: units, bounds ------------------------------------------
+    def to_xml(self, model_options=dict()):
+        return add_units_and_bounds(super().to_xml(model_options), self.REAL_PARAMETERS, self.INTEGER_BOUNDS)
+
+    # -- values ---------------------------------------------------------------------
+    # pythonfmu's get_real/set_real dispatch every value through a lambda and an
+    # isinstance check; on a 1 kHz loop that costs more than a control law.
+    # These do the same lookups straight on the instance dictionary.
+    def _real_names(self):
+        names = self.__dict__.get("_real_by_vr")
+        if names is None:
+            names = {vr: v.name for vr, v in self.vars.items() if isinstance(v, Real)}
+            self._real_by_vr = names
+        return names
+
+    def set_real(self, vrs, values):
+        names = self._real_names()
+        d = self.__dict__
+        try:
+            for vr, value in zip(vrs, values):
+                d[names[vr]] = value
+        except KeyError:
+            bad = next(vr for vr in vrs if vr not in names)
+            self._fail(f"fmi2SetReal: value reference {bad} is not a Real variable; the call was ignored "
+                       "from there on and the instance refuses its steps until reset")
+
+    def get_real(self, vrs):
+        names = self._real_names()
+        d = self.__dict__
+        try:
+            return [float(d[names[vr]]) for vr in vrs]
+        except KeyError:
+            bad = next(vr for vr in vrs if vr not in names)
+            self._fail(f"fmi2GetReal: value reference {bad} is not a Real variable (read as NaN); "
+                       "the instance refuses its steps until reset")
+            return [float(d[names[vr]]) if vr in names else math.nan for vr in vrs]
+
+    def _guarded(self, what: str, call, fallback):
+        try:
+            return call()
+        except Exception as exc:  # a wrong type or reference: never fmi2Fatal
+            self._fail(f"{what}: {exc}; the instance refuses its steps until reset")
+            return fallback
+
+    def get_integer(self, vrs):
+        return self._guarded("fmi2GetInteger", lambda: super(ControllerSlave, self).get_integer(vrs), [0] * len(vrs))
+
+    def get_boolean(self, vrs):
+        return self._guarded("fmi2GetBoolean", lambda: super(ControllerSlave, self).get_boolean(vrs),
+                             [False] * len(vrs))
+
+    def get_string(self, vrs):
+        return self._guarded("fmi2GetString", lambda: super(ControllerSlave, self).get_string(vrs), [""] * len(vrs))
+
+    def set_integer(self, vrs, values):
+        self._guarded("fmi2SetInteger", lambda: super(ControllerSlave, self).set_integer(vrs, values), None)
+
+    def set_boolean(self, vrs, values):
+        self._guarded("fmi2SetBoolean", lambda: super(ControllerSlave, self).set_boolean(vrs, values), None)
+
+    def set_string(self, vrs, values):
+        self._guarded("fmi2SetString", lambda: super(ControllerSlave, self).set_string(vrs, values), None)
+
+    # -- life cycle -------------------------------------------------------------------
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+        # pythonfmu 0.7's export library passes the start time only.
+        self._time = float(start_time)
+        self._stop_time = None if stop_time is None else float(stop_time)
+
+    def exit_initialization_mode(self):
+        """Build the law from the parameters.  A bad parameter is logged as an
+        error and the first step is refused with fmi2Discard."""
+        try:
+            self._law = self._make_law()
+            self._init_error = None
+        except Exception as exc:
+            self._fail(f"invalid parameter: {exc}")
+
+    def _refusal(self, t: float, h: float):
+        """Why a step from ``t`` over ``h`` [s] is refused, or None."""
+        if self._law is None:
+            return self._init_error or "do_step called before initialization"
+        if not (0.0 < h <= MAX_STEP):
+            return (f"communication step size {h!r} s refused: it must be > 0 and at most {MAX_STEP:g} s "
+                    "(a sampled-data controller)")
+        if not math.isfinite(t) or abs(t - self._time) > 1e-9 * max(1.0, abs(self._time)):
+            return f"communication point {t!r} s refused: the instance is at {self._time!r} s"
+        if self._stop_time is not None and t + h > self._stop_time + 1e-9 * max(1.0, abs(self._stop_time)):
+            return f"step to {t + h!r} s refused: it passes the stop time {self._stop_time!r} s"
         return None
-    values = _INPUT_VALUES(slave)
-    if math.isfinite(math.fsum(values)):
-        return values
-    bad = [name for (name, _, _), v in zip(INPUTS, values) if not math.isfinite(v)]
-    slave.log(f"non-finite input {', '.join(bad) or 'sum'} at t = {current_time:.6g} s; "
-              "step refused, state unchanged", Fmi2Status.error)
-    return None
 
+    def _inputs(self, t: float):
+        """The ten input values, or None (logged) when one is not finite or
+        beyond +-MAX_INPUT."""
+        values = _INPUT_VALUES(self)
+        try:
+            if math.isfinite(math.fsum(values)) and -MAX_INPUT <= min(values) and max(values) <= MAX_INPUT:
+                return values
+        except (OverflowError, TypeError, ValueError):
+            pass
+        bad = [name for (name, _, _), v in zip(INPUTS, values)
+               if not isinstance(v, (int, float)) or not abs(v) <= MAX_INPUT]
+        self.log(f"input {', '.join(bad)} at t = {t:.6g} s is not finite or beyond +-{MAX_INPUT:g}; "
+                 "step refused, state unchanged", Fmi2Status.error)
+        return None
 
-def get_fmu_state(slave) -> dict:
-    """Registered variables plus the law's internal state (JSON-serialisable)."""
-    state = {v.name: v.getter() for v in slave.vars.values()}
-    state["__law__"] = None if slave._law is None else slave._law.get_state()
-    state["__init_error__"] = slave._init_error
-    return state
+    def do_step(self, current_time, step_size):
+        refusal = self._refusal(current_time, step_size)
+        if refusal is not None:
+            self.log(refusal + "; state unchanged", Fmi2Status.error)
+            return False
+        values = self._inputs(current_time)
+        if values is None:
+            return False
+        try:
+            self._step(values, step_size)
+        except Exception as exc:  # the law's own failure: refuse from here on
+            self._fail(f"the control law failed at t = {current_time:.6g} s ({type(exc).__name__}: {exc}); "
+                       "the instance refuses its steps until reset")
+            return False
+        self._time = current_time + step_size
+        return True
 
+    # -- FMU state: registered variables plus the law's internal state ------------
+    def _get_fmu_state(self):
+        try:
+            state = {v.name: v.getter() for v in self.vars.values()}
+            state["__law__"] = None if self._law is None else self._law.get_state()
+            state["__init_error__"] = self._init_error
+            state["__time__"] = [self._time, self._stop_time]
+            return state
+        except Exception as exc:
+            self._fail(f"fmi2GetFMUstate: {exc}")
+            return {"__law__": None, "__init_error__": self._init_error, "__time__": [self._time, self._stop_time]}
 
-def set_fmu_state(slave, state: dict, make_law) -> None:
-    for v in slave.vars.values():
-        if v.name in state and v.setter is not None:
-            v.setter(state[v.name])
-    slave._init_error = state.get("__init_error__")
-    law_state = state.get("__law__")
-    slave._law = None
-    if law_state is not None:
-        slave._law = make_law()
-        slave._law.set_state(law_state)
+    def _set_fmu_state(self, state):
+        try:
+            for v in self.vars.values():
+                if v.name in state and v.setter is not None:
+                    v.setter(state[v.name])
+            self._init_error = state.get("__init_error__")
+            self._time, self._stop_time = state.get("__time__", [0.0, None])
+            law_state = state.get("__law__")
+            self._law = None
+            if law_state is not None:
+                self._law = self._make_law()
+                self._law.set_state(law_state)
+        except Exception as exc:
+            self._fail(f"fmi2SetFMUstate: not a state of this FMU ({exc})")

@@ -1,16 +1,17 @@
 """FMI 2.0 Co-Simulation adapter around :mod:`heli_nn_law` (built with pythonfmu).
 
-Only the FMI surface lives here: variable registration, units, the life cycle
-and state capture.  The control law itself is in ``heli_nn_law``.  The module
+Only the FMI surface lives here: the variables and how the law is made and
+stepped; the life cycle, the checks and the state capture are
+``heli_fmu_common.ControllerSlave``.  The control law itself is in ``heli_nn_law``.  The module
 name is unique on purpose: every pythonfmu FMU in a process shares one
 ``sys.modules``.
 """
 
-from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Boolean, Integer
+from pythonfmu import Fmi2Causality, Fmi2Variability, Boolean, Integer
 
-from heli_fmu_common import (NOMINAL_NAMES, NOMINAL_PARAMETERS, add_units_and_bounds, create_law,
-                             fast_get_real, fast_set_real, get_fmu_state, register_interface,
-                             set_fmu_state, step_inputs)
+# ControllerSlave under the name pythonfmu's export library looks for (see its docstring).
+from heli_fmu_common import ControllerSlave as Fmi2Slave
+from heli_fmu_common import NOMINAL_NAMES, NOMINAL_PARAMETERS, register_interface
 from heli_nn_law import AdaptiveNNLaw, LawParameters, NominalModel
 
 # name, unit, description, min, max; then the nominal model.
@@ -52,9 +53,7 @@ class HeliController(Fmi2Slave):
         self.nn_nodes = defaults.nn_nodes
         self.nn_seed = defaults.nn_seed
 
-        self._law = None
-        self._init_error = None
-
+        self._init_state()
         register_interface(self, REAL_PARAMETERS)
         self.register_variable(Boolean("use_observer", causality=Fmi2Causality.parameter,
                                        variability=Fmi2Variability.fixed,
@@ -69,41 +68,17 @@ class HeliController(Fmi2Slave):
                                        variability=Fmi2Variability.fixed,
                                        description="Seed of the RBF centre draw (numpy PCG64)"))
 
-    # -- fast Real access (see heli_fmu_common) ---------------------------------
-    def set_real(self, vrs, values):
-        fast_set_real(self, vrs, values)
+    REAL_PARAMETERS = REAL_PARAMETERS
+    INTEGER_BOUNDS = {"nn_nodes": (1, 100000), "nn_seed": (0, None)}
 
-    def get_real(self, vrs):
-        return fast_get_real(self, vrs)
-
-    # -- modelDescription: units, bounds ------------------------------------
-    def to_xml(self, model_options=dict()):
-        return add_units_and_bounds(super().to_xml(model_options), REAL_PARAMETERS,
-                                    {"nn_nodes": (1, 100000), "nn_seed": (0, None)})
-
-    # -- life cycle ---------------------------------------------------------
-    def _parameters(self) -> LawParameters:
+    def _make_law(self) -> AdaptiveNNLaw:
         nominal = NominalModel(**{n: getattr(self, n + "_nom") for n in NOMINAL_NAMES})
         kwargs = {name: getattr(self, name) for name, _, _, _, _ in REAL_PARAMETERS
                   if not name.endswith("_nom")}
-        return LawParameters(use_observer=bool(self.use_observer), use_nn=bool(self.use_nn),
-                             nn_nodes=int(self.nn_nodes), nn_seed=int(self.nn_seed),
-                             nominal=nominal, **kwargs)
+        return AdaptiveNNLaw(LawParameters(use_observer=bool(self.use_observer), use_nn=bool(self.use_nn),
+                                           nn_nodes=int(self.nn_nodes), nn_seed=int(self.nn_seed),
+                                           nominal=nominal, **kwargs))
 
-    def exit_initialization_mode(self):
-        create_law(self, lambda: AdaptiveNNLaw(self._parameters()))
-
-    def do_step(self, current_time, step_size):
-        values = step_inputs(self, current_time)
-        if values is None:
-            return False
+    def _step(self, values, step_size):
         (self.Vp, self.Vy, self.u_pitch, self.u_yaw, self.e_pitch, self.e_yaw,
          self.xi_hat_pitch, self.xi_hat_yaw, self.nn_pitch, self.nn_yaw) = self._law.step(*values, step_size)
-        return True
-
-    # -- FMU state: registered variables plus the law's internal state ----
-    def _get_fmu_state(self):
-        return get_fmu_state(self)
-
-    def _set_fmu_state(self, state):
-        set_fmu_state(self, state, lambda: AdaptiveNNLaw(self._parameters()))

@@ -5,11 +5,9 @@ controllers with one key; the outputs it does not have (the observer
 estimate and the NN term) read 0.
 """
 
-from pythonfmu import Fmi2Slave
-
-from heli_fmu_common import (NOMINAL_NAMES, NOMINAL_PARAMETERS, add_units_and_bounds, create_law,
-                             fast_get_real, fast_set_real, get_fmu_state, register_interface,
-                             set_fmu_state, step_inputs)
+# ControllerSlave under the name pythonfmu's export library looks for (see its docstring).
+from heli_fmu_common import ControllerSlave as Fmi2Slave
+from heli_fmu_common import NOMINAL_NAMES, NOMINAL_PARAMETERS, register_interface
 from heli_lqri_law import LQRILaw, LQRIParameters, Nominal
 
 REAL_PARAMETERS = (
@@ -34,36 +32,15 @@ class HeliLQRI(Fmi2Slave):
         for name, _, _, _, _ in REAL_PARAMETERS:
             source = defaults.nominal if name.endswith("_nom") else defaults
             setattr(self, name, float(getattr(source, name[:-4] if name.endswith("_nom") else name)))
-        self._law = None
-        self._init_error = None
+        self._init_state()
         register_interface(self, REAL_PARAMETERS)
 
-    def set_real(self, vrs, values):
-        fast_set_real(self, vrs, values)
+    REAL_PARAMETERS = REAL_PARAMETERS
 
-    def get_real(self, vrs):
-        return fast_get_real(self, vrs)
-
-    def to_xml(self, model_options=dict()):
-        return add_units_and_bounds(super().to_xml(model_options), REAL_PARAMETERS, {})
-
-    def _parameters(self) -> LQRIParameters:
+    def _make_law(self) -> LQRILaw:
         nominal = Nominal(**{n: getattr(self, n + "_nom") for n in NOMINAL_NAMES})
-        return LQRIParameters(q_angle=self.q_angle, q_rate=self.q_rate, q_int=self.q_int, r=self.r,
-                              S_max=self.S_max, nominal=nominal)
+        return LQRILaw(LQRIParameters(q_angle=self.q_angle, q_rate=self.q_rate, q_int=self.q_int, r=self.r,
+                                      S_max=self.S_max, nominal=nominal))
 
-    def exit_initialization_mode(self):
-        create_law(self, lambda: LQRILaw(self._parameters()))
-
-    def do_step(self, current_time, step_size):
-        values = step_inputs(self, current_time)
-        if values is None:
-            return False
+    def _step(self, values, step_size):
         (self.Vp, self.Vy, self.u_pitch, self.u_yaw, self.e_pitch, self.e_yaw) = self._law.step(*values, step_size)
-        return True
-
-    def _get_fmu_state(self):
-        return get_fmu_state(self)
-
-    def _set_fmu_state(self, state):
-        set_fmu_state(self, state, lambda: LQRILaw(self._parameters()))

@@ -66,6 +66,10 @@ class Runner:
         sc = parse_scenario(data, str(path), path.parent, scenario)
         started = time.perf_counter()
         result = self.fmus.master(sc.controller_fmu).run(sc)
+        if result.interrupted:  # a signal: stop the whole study, write no report
+            from ..errors import Interrupted
+            from ..interrupts import pending
+            raise Interrupted(f"{result.error}; no report was written", pending() or 2)
         row = Row(label, scenario, sc.controller_fmu, ", ".join(changes) or "printed",
                   result, compute_metrics(result.data, sc.settle_time))
         self.rows.append(row)

@@ -119,12 +119,20 @@ def _fmu_blobs(paths: Mapping[str, Path]) -> Dict[str, bytes]:
     return {name: Path(paths[name]).read_bytes() for name in (*CONTROLLER_FMUS, PLANT_FMU) if name in paths}
 
 
+SCHEDULER_TIMEOUT = 10.0  # [s] to reach an existing scheduler
+
+
 def _client(workers: Optional[int], scheduler: Optional[str]):
     """(client, cluster or None): a client of ``scheduler``, or of a new local cluster."""
     import logging
     from dask.distributed import Client
+    from ..errors import InputError
     if scheduler:
-        return Client(scheduler), None
+        try:
+            return Client(scheduler, timeout=SCHEDULER_TIMEOUT), None
+        except (OSError, TimeoutError, ValueError, TypeError) as exc:
+            raise InputError([f"--scheduler {scheduler}: cannot reach a dask scheduler there within "
+                              f"{SCHEDULER_TIMEOUT:g} s ({type(exc).__name__}: {exc})"]) from None
     cluster = _local_cluster(workers or os.cpu_count() or 1, logging.CRITICAL)
     return Client(cluster), cluster
 

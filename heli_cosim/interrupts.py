@@ -1,0 +1,114 @@
+"""Termination signals as requests, never as exceptions inside FMU code.
+
+A pythonfmu FMU runs in this very interpreter: a ``KeyboardInterrupt``
+raised while its code runs becomes fmi2Fatal, and pythonfmu 0.7 does not
+survive freeing a fatal instance.  :func:`deferred_signals` therefore turns
+SIGINT, SIGTERM and SIGHUP into a recorded request that the master polls
+between two steps and the CLI checks at safe points.  Nested uses share one
+record.  Outside the main thread it records nothing (signals go to the main
+thread only).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import signal
+import threading
+from typing import Iterator, List, Optional
+
+__all__ = ["deferred_signals", "raising_signals", "Deferred", "HANDLED", "exit_code", "signal_name", "blocked",
+           "pending"]
+
+HANDLED = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+
+def exit_code(signum: int) -> int:
+    """The shell's convention: 128 + the signal number (130, 143, 129)."""
+    return 128 + int(signum)
+
+
+def signal_name(signum: int) -> str:
+    return signal.Signals(signum).name
+
+
+class Deferred:
+    """The signals received while deferred (first one first)."""
+
+    def __init__(self):
+        self.signals: List[int] = []
+
+    @property
+    def received(self) -> Optional[int]:
+        return self.signals[0] if self.signals else None
+
+    def __bool__(self) -> bool:
+        return bool(self.signals)
+
+
+_active: List[Deferred] = []
+
+
+@contextlib.contextmanager
+def deferred_signals() -> Iterator[Deferred]:
+    """Record SIGINT / SIGTERM / SIGHUP instead of acting on them, for the
+    duration; the previous handlers come back afterwards."""
+    if _active:
+        yield _active[-1]
+        return
+    record = Deferred()
+    if threading.current_thread() is not threading.main_thread():
+        yield record
+        return
+    previous = {}
+    try:
+        for sig in HANDLED:
+            previous[sig] = signal.signal(sig, lambda signum, frame: record.signals.append(signum))
+    except ValueError:  # pragma: no cover - not the main interpreter
+        pass
+    _active.append(record)
+    try:
+        yield record
+    finally:
+        _active.remove(record)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+def pending() -> Optional[int]:
+    """The first signal recorded by the innermost active deferral, if any."""
+    return _active[-1].received if _active else None
+
+
+@contextlib.contextmanager
+def blocked() -> Iterator[None]:
+    """Hold the handled signals back entirely (they are delivered on exit):
+    for a few renames that must happen together."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, HANDLED)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
+@contextlib.contextmanager
+def raising_signals() -> Iterator[Deferred]:
+    """SIGTERM and SIGHUP raise ``KeyboardInterrupt`` as SIGINT does, and every
+    one is recorded: for code that runs no FMU itself (the sweep's own
+    process, whose FMUs run in worker processes)."""
+    record = Deferred()
+    if threading.current_thread() is not threading.main_thread():
+        yield record
+        return
+
+    def handler(signum, frame):
+        record.signals.append(signum)
+        raise KeyboardInterrupt
+    previous = {sig: signal.signal(sig, handler) for sig in HANDLED}
+    try:
+        yield record
+    finally:
+        for sig, old in previous.items():
+            signal.signal(sig, old)
