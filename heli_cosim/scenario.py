@@ -40,6 +40,7 @@ _SIGNAL_KEYS = {
     "none": (set(), set()),
 }
 _MAX_STEPS = 10 ** 9
+MIN_STEP = 1e-9  # [s] shortest communication step
 DEFAULT_ANGLE_LIMIT = 100.0  # [rad] divergence guard (about 16 turns), not a physical stop
 
 
@@ -214,6 +215,9 @@ def _simulation(p: Problems, data: Dict[str, Any]) -> Dict[str, Any]:
     start = p.number(sim, "start_time", "simulation", default=0.0)
     stop = p.number(sim, "stop_time", "simulation", required=True)
     step = p.number(sim, "step_size", "simulation", required=True, positive=True)
+    if step is not None and step < MIN_STEP:
+        p.add("simulation.step_size", f"must be at least {MIN_STEP:g} s, got {step!r}")
+        step = None
     interval = p.number(sim, "output_interval", "simulation", positive=True, default=None)
     settle = p.number(sim, "settle_time", "simulation", nonnegative=True, default=None)
     out["angle_limit"] = p.number(sim, "angle_limit", "simulation", positive=True, default=DEFAULT_ANGLE_LIMIT)

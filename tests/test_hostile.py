@@ -367,3 +367,41 @@ def test_a_write_failure_is_a_message_and_leaves_the_previous_run(tmp_path, buil
     no_traceback(proc)
     assert proc.returncode == 1 and "File too large" in proc.stderr
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before  # the previous set, whole
+
+
+# -- generated numeric extremes -------------------------------------------------------------
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+EXTREMES = st.one_of(st.integers(min_value=-10 ** 400, max_value=10 ** 400), st.floats(allow_nan=True),
+                     st.sampled_from([0, -0.0, 5e-324, 1.7976931348623157e308, 2 ** 31, -2 ** 31 - 1, 2 ** 63]))
+KEYS = st.sampled_from(["simulation.start_time", "simulation.stop_time", "simulation.step_size",
+                        "simulation.output_interval", "simulation.settle_time", "simulation.angle_limit",
+                        "plant.theta_dot_0", "plant.noise_seed", "plant.encoder_counts_pitch", "plant.max_internal_step",
+                        "controller.nn_nodes", "controller.gamma", "reference.theta.amplitude",
+                        "disturbance.pitch.omega"])
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow,
+                                                                   HealthCheck.function_scoped_fixture])
+@given(st.lists(st.tuples(KEYS, EXTREMES), min_size=1, max_size=4))
+def test_numeric_extremes_are_accepted_or_refused_with_a_message(controller_file, plant_file, changes):
+    """Any number at any numeric key: a valid scenario, or one InputError whose
+    lines each name a key; never another exception."""
+    from heli_cosim.errors import InputError
+    from heli_cosim.scenario import check_overrides, parse_scenario
+    data = copy.deepcopy(BASE)
+    for key, value in changes:
+        section, *rest = key.split(".")
+        node = data.setdefault(section, {})
+        for part in rest[:-1]:
+            node = node.setdefault(part, {})
+        node[rest[-1]] = value
+    try:
+        scenario = parse_scenario(data, where="gen.toml")
+        check_overrides(scenario, {"plant": plant_file, "controller": controller_file})
+    except InputError as exc:
+        assert exc.problems and all(p.startswith("gen.toml: ") or p.startswith("<scenario>: ") for p in exc.problems)
+        text = "\n".join(exc.problems)
+        # each message names a key: the changed one, or the one it is checked against
+        assert any(key in text or f": {key.split('.')[0]}." in text for key, _ in changes), text
