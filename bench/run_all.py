@@ -16,6 +16,8 @@ percentile.
    of the loop: the three add up to that run's wall time);
 4. the same system run by libcosim and by Ecos from our exported .ssp:
    ratios ours / libcosim and ours / Ecos;
+6. tune throughput with 1 and 2 dask workers (trials per second, the share of
+   the workers' time spent outside trials, the speed-up);
 5. sweep throughput with 1 and 2 dask workers (40 s runs of case 2), the
    per-run overhead of the sweep machinery (scheduling, transfer, writing:
    worker-seconds per run against the run's own wall time on its worker),
@@ -92,6 +94,33 @@ def bench_ecos(paths, tmp, runs):
     return walls
 
 
+def bench_tune(paths, tmp, n_trials):
+    """Tune throughput with 1 and 2 workers: trials of 2 plants x 20 s of the
+    paper's references; the machinery's share of a trial is the worker time
+    not spent inside trials (Optuna, the shared study, scheduling)."""
+    from heli_cosim.fmuset import FmuSet
+    from heli_cosim.tune import load_tune, plant_overrides, run_tune
+    (Path(tmp) / "refs.toml").write_text((ROOT / "scenarios" / "paper_references.toml").read_text())
+    (Path(tmp) / "tune.toml").write_text(
+        'name = "bench"\nscenarios = ["refs.toml"]\nstop_time = 20.0\nsettle_time = 10.0\n'
+        '[plants]\nsamples = 1\nseed = 1\n[parameters]\ngamma = { low = 0.001, high = 0.05, log = true }\n'
+        'k1 = { low = 10.0, high = 40.0, keys = ["k1_pitch", "k1_yaw"] }\n'
+        f'[budget]\ntrials = {n_trials}\nseed = 1\n')
+    spec = load_tune(Path(tmp) / "tune.toml")
+    with FmuSet(paths) as fmus:
+        plants = plant_overrides(spec, fmus.file("HeliPlant"))
+    out = {}
+    for round_, workers in enumerate((1, 2, 1, 2)):
+        folder = Path(tmp) / f"tune{round_}"
+        summary = run_tune(spec, plants, paths, folder, workers=workers, progress=False)
+        table = list(__import__("csv").DictReader(open(folder / "trials.csv")))
+        inside = sum(float(r["seconds"]) for r in table if r["seconds"])
+        wall = summary["execution_wall_time_s"]
+        out.setdefault(workers, []).append({"trials_per_s": len(table) / wall,
+                                            "machinery": 1 - inside / (wall * workers)})
+    return {w: {k: statistics.median(x[k] for x in v) for k in v[0]} for w, v in out.items()}
+
+
 def bench_sweep(paths, tmp, n_runs):
     from heli_cosim.sweep import expand, load_sweep, run_sweep
     (Path(tmp) / "base.toml").write_text((ROOT / "scenarios" / "paper_case2.toml").read_text())
@@ -121,6 +150,7 @@ def main(argv=None):
     ap.add_argument("--steps", type=int, default=20000)
     ap.add_argument("--runs", type=int, default=5)
     ap.add_argument("--sweep-runs", type=int, default=12)
+    ap.add_argument("--tune-trials", type=int, default=16)
     ap.add_argument("--out", default=str(ROOT / "bench" / "results.md"))
     args = ap.parse_args(argv)
     started = time.perf_counter()
@@ -160,6 +190,13 @@ def main(argv=None):
                          f"{100 * sw[w]['setup']:.1f} % of its stepping", "≤ 10 %" if w == 1 else ""))
         rows += [
                  ("speed-up 2 workers / 1 worker", f"{sw[2]['runs_per_s'] / sw[1]['runs_per_s']:.2f}", "", "≥ 1.7")]
+        tu = bench_tune(paths, tmp, args.tune_trials)
+        for w in (1, 2):
+            rows.append((f"tune, {args.tune_trials} trials of 2 plants x 20 s, {w} worker{'s' * (w > 1)} (median of 2)",
+                         f"{tu[w]['trials_per_s']:.3f} trials/s",
+                         f"machinery {100 * tu[w]['machinery']:.1f} % of the workers' time", "≤ 10 %"))
+        rows.append(("tune speed-up 2 workers / 1 worker", f"{tu[2]['trials_per_s'] / tu[1]['trials_per_s']:.2f}",
+                     "", "≥ 1.7"))
     total = time.perf_counter() - started
     header = (f"# heli-cosim benchmarks\n\n{cpu_name()}, {__import__('os').cpu_count()} cores, "
               f"Python {platform.python_version()}, numpy {np.__version__}; `python bench/run_all.py` "

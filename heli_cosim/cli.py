@@ -57,7 +57,7 @@ def cmd_run(args) -> int:
     out = Path(args.out) if args.out else Path("results") / scenario.name
     _require(check_folder(out, "--out"))
     paths = ensure_built(_build_dir(args))
-    result, written, metrics = _run_into(args, scenario, paths, out)
+    result, written, metrics, s_max = _run_into(args, scenario, paths, out)
     if not args.quiet:
         from .metrics import format_table
         sim = result.steps_done * scenario.step_size
@@ -66,6 +66,9 @@ def cmd_run(args) -> int:
         print(format_table({scenario.name: metrics}))
         for kind, path in written.items():
             print(f"{kind}: {path}")
+    if not args.quiet or not result.complete:
+        from .verdict import verdict
+        print(verdict(result, metrics, s_max).text)
     if not result.complete:
         print(f"{'interrupted' if result.interrupted else 'error'}: {result.error}; results up to that "
               f"point are in {out} (marked incomplete in summary.json)", file=sys.stderr)
@@ -78,7 +81,7 @@ def cmd_run(args) -> int:
 
 def _run_into(args, scenario, paths, out: Path):
     """Run ``scenario`` streaming into ``out`` and write the run folder;
-    (result, paths written, metrics)."""
+    (result, paths written, metrics, S_max [V])."""
     from .fileio import FolderLock
     from .fmuset import FmuSet
     from .names import PLANT_FMU
@@ -105,7 +108,7 @@ def _run_into(args, scenario, paths, out: Path):
                                     plot=not args.no_plot, s_max=float(s_max), sink=sink)
             finally:
                 sink.discard()  # nothing left when it was committed
-    return result, written, metrics
+    return result, written, metrics, float(s_max)
 
 
 def cmd_plot(args) -> int:
@@ -186,6 +189,37 @@ def cmd_sweep(args) -> int:
     return EXIT_OK
 
 
+def cmd_tune(args) -> int:
+    from .build import ensure_built
+    from .fileio import FolderLock, check_folder
+    from .fmuset import FmuSet
+    from .interrupts import exit_code
+    from .tune import check_against_fmus, load_tune, plant_overrides, run_tune
+    spec = load_tune(args.tunefile)
+    if args.trials:
+        spec.trials = args.trials
+    out = Path(args.out) if args.out else Path("results") / "tuning" / spec.name
+    _require(check_folder(out, "--out"))
+    paths = ensure_built(_build_dir(args))
+    with FmuSet(paths) as fmus:
+        files = fmus.sections(spec.controller_fmu)
+        check_against_fmus(spec, files)
+        plants = plant_overrides(spec, files["plant"])
+    out.mkdir(parents=True, exist_ok=True)
+    with FolderLock(out):
+        summary = run_tune(spec, plants, paths, out, workers=args.workers, scheduler=args.scheduler,
+                           progress=not args.quiet)
+    if summary.get("interrupted"):
+        print(f"interrupted: {summary['trials']} of {spec.trials} trials are in {out / 'study.journal'}; run the "
+              "same command again to resume", file=sys.stderr)
+        return exit_code(_SIGNALS.received or 2)
+    if not args.quiet:
+        print((out / "summary.md").read_text())
+        print(f"best scenario: {out / 'best.toml'}  ({summary['trials'] - summary['trials_before']} trials this "
+              f"time, {summary['wall_time_s']:.1f} s)")
+    return EXIT_OK
+
+
 def cmd_reproduce(args) -> int:
     from .build import ensure_built
     from .fileio import check_folder
@@ -195,7 +229,7 @@ def cmd_reproduce(args) -> int:
     paths = ensure_built(_build_dir(args))
     log = (lambda msg: None) if args.quiet else print
     docs = None if args.no_docs or not args.docs else Path(args.docs)
-    reproduce(paths, Path(args.out), Path(args.scenarios), log=log, docs_dir=docs)
+    reproduce(paths, Path(args.out), Path(args.scenarios), log=log, docs_dir=docs, workers=args.workers)
     return EXIT_OK
 
 
@@ -288,6 +322,21 @@ def create_parser() -> argparse.ArgumentParser:
     _add_build_dir(p)
     p.set_defaults(func=cmd_sweep)
 
+    p = sub.add_parser("tune", help="tune a controller robustly with Optuna on dask",
+                       description="Robust parameter tuning (Optuna TPE or CMA-ES): every trial runs the tuning "
+                                   "file's scenarios on its plant samples; trials run in parallel on a local dask "
+                                   "cluster or an existing scheduler; the study is kept in OUT/study.journal, so "
+                                   "the same command resumes an interrupted tune.")
+    p.add_argument("tunefile", help="tuning TOML file, e.g. scenarios/tuning/nn_robust.toml")
+    p.add_argument("--trials", type=_positive_int, help="the budget (default: the file's budget.trials)")
+    p.add_argument("--workers", type=_positive_int, default=None,
+                   help="local worker processes, >= 1 (default: the number of cores)")
+    p.add_argument("--scheduler", help="address of an existing dask scheduler, e.g. tcp://HOST:8786")
+    p.add_argument("--out", help="output folder (default: results/tuning/<tuning name>)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar, no summary print")
+    _add_build_dir(p)
+    p.set_defaults(func=cmd_tune)
+
     p = sub.add_parser("reproduce", help="measure the paper's claims: report with figures and tables",
                        description="Run the paper's cases, a one-parameter scan, the ablation, the NN study and "
                                    "the scenarios beyond the paper against the LQR+I baseline; write report.md, "
@@ -299,6 +348,8 @@ def create_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-docs", action="store_true", help="write only the report folder")
     p.add_argument("--scenarios", default=str(SCENARIO_ROOT),
                    help="folder of the scenario files (default: the shipped scenarios, %(default)s)")
+    p.add_argument("--workers", type=_positive_int, default=None,
+                   help="dask workers of the joint NN study, >= 1 (default: the number of cores)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     _add_build_dir(p)
     p.set_defaults(func=cmd_reproduce)
@@ -328,9 +379,9 @@ def main(argv: Optional[List[str]] = None) -> int:
     from .interrupts import deferred_signals, exit_code, raising_signals, signal_name
     parser = create_parser()
     args = parser.parse_args(argv)
-    # A sweep's own process runs no FMU: signals may interrupt it anywhere.
+    # A sweep's or tune's own process runs no FMU: signals may interrupt it anywhere.
     # Every other command defers them to safe points (see heli_cosim.interrupts).
-    guard = raising_signals() if args.func is cmd_sweep else deferred_signals()
+    guard = raising_signals() if args.func in (cmd_sweep, cmd_tune) else deferred_signals()
     with guard as signals:
         _SIGNALS = signals
         try:

@@ -8,7 +8,11 @@ uses the samples with ``time >= settle_time`` only:
 * ``iae`` [rad s]: integral of |z1| (rectangle rule at the recording interval);
 * ``rms_voltage`` [V]: RMS of the applied input sat(u) (control effort);
 * ``saturated_fraction`` [-]: share of samples with sat(u) != u;
-* ``peak_abs_u`` [V]: largest |u| before saturation.
+* ``peak_abs_u`` [V]: largest |u| before saturation;
+* ``rms_nn`` [rad/s2]: RMS of the NN compensation term F^-1 W^T H;
+* ``windup_fraction`` [-]: share of samples whose u before saturation is
+  more than ten times the applied sat(u) (the controller asks for an order
+  of magnitude more than the actuator gives: it has wound up).
 
 The recorded samples are every ``output_interval``, so metrics are computed
 at that resolution.
@@ -23,9 +27,10 @@ import numpy as np
 
 __all__ = ["AXES", "compute_metrics", "MetricsAccumulator", "METRIC_UNITS"]
 
-AXES = {"pitch": ("e_pitch", "Vp", "u_pitch"), "yaw": ("e_yaw", "Vy", "u_yaw")}
+AXES = {"pitch": ("e_pitch", "Vp", "u_pitch", "nn_pitch"), "yaw": ("e_yaw", "Vy", "u_yaw", "nn_yaw")}
 METRIC_UNITS = {"rms_error": "rad", "max_abs_error": "rad", "iae": "rad.s",
-                "rms_voltage": "V", "saturated_fraction": "1", "peak_abs_u": "V"}
+                "rms_voltage": "V", "saturated_fraction": "1", "peak_abs_u": "V", "windup_fraction": "1", "rms_nn": "rad/s2"}
+WINDUP_RATIO = 10.0  # |u| / |sat(u)| beyond which a sample counts as wound up
 
 
 class MetricsAccumulator:
@@ -46,7 +51,7 @@ class MetricsAccumulator:
         self.dt = dt
         self.samples = 0
         self._last_time = None
-        self._acc = {axis: dict(e2=0.0, emax=0.0, eabs=0.0, v2=0.0, sat=0, umax=0.0) for axis in AXES}
+        self._acc = {axis: dict(e2=0.0, emax=0.0, eabs=0.0, v2=0.0, sat=0, umax=0.0, wound=0, nn2=0.0) for axis in AXES}
 
     def update(self, data: np.ndarray) -> "MetricsAccumulator":
         t = data["time"]
@@ -62,8 +67,8 @@ class MetricsAccumulator:
         if not count:
             return self
         self.samples += count
-        for axis, (e_name, v_name, u_name) in AXES.items():
-            e, v, u = data[e_name][mask], data[v_name][mask], data[u_name][mask]
+        for axis, (e_name, v_name, u_name, nn_name) in AXES.items():
+            e, v, u, nn = data[e_name][mask], data[v_name][mask], data[u_name][mask], data[nn_name][mask]
             a = self._acc[axis]
             a["e2"] += float(np.dot(e, e))
             a["emax"] = max(a["emax"], float(np.max(np.abs(e))))
@@ -71,6 +76,8 @@ class MetricsAccumulator:
             a["v2"] += float(np.dot(v, v))
             a["sat"] += int(np.count_nonzero(v != u))
             a["umax"] = max(a["umax"], float(np.max(np.abs(u))))
+            a["wound"] += int(np.count_nonzero(np.abs(u) > WINDUP_RATIO * np.abs(v)))
+            a["nn2"] += float(np.dot(nn, nn))
         return self
 
     def result(self) -> Dict[str, object]:
@@ -85,6 +92,8 @@ class MetricsAccumulator:
                 "rms_voltage": math.sqrt(a["v2"] / n),
                 "saturated_fraction": a["sat"] / n,
                 "peak_abs_u": a["umax"],
+                "windup_fraction": a["wound"] / n,
+                "rms_nn": math.sqrt(a["nn2"] / n),
             }
         return out
 
@@ -103,7 +112,8 @@ def format_table(metrics_by_run: Dict[str, Dict[str, object]]) -> str:
     rows = [("rms_error", "RMS error [deg]", np.degrees), ("max_abs_error", "max |error| [deg]", np.degrees),
             ("iae", "IAE [deg s]", np.degrees), ("rms_voltage", "RMS sat(u) [V]", float),
             ("saturated_fraction", "time saturated [%]", lambda x: 100.0 * x),
-            ("peak_abs_u", "peak |u| [V]", float)]
+            ("peak_abs_u", "peak |u| [V]", float),
+            ("windup_fraction", "wound up [%]", lambda x: 100.0 * x)]
     names = list(metrics_by_run)
     header = ["metric (t >= %g s)" % next(iter(metrics_by_run.values()))["settle_time"]]
     for name in names:

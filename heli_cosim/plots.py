@@ -152,3 +152,70 @@ def plot_signals(data: np.ndarray, path, title: str, s_max: Optional[float] = No
         ax.legend(loc="best", fontsize=8)
     fig.suptitle(title.replace("$", r"\$"), fontsize=12)
     return save_figure(fig, path)
+
+
+def plot_tune_history(trials, scores, path, title: str) -> Path:
+    """Score per trial (log scale) and the best so far; ``None`` scores are failed trials."""
+    fig, ax = plt.subplots(figsize=(8, 4.5), constrained_layout=True)
+    pts = [(t, s) for t, s in zip(trials, scores) if s is not None and s > 0]
+    if pts:
+        order = sorted(pts)
+        ax.scatter([t for t, _ in order], [s for _, s in order], s=10, alpha=0.6, label="trial")
+        best, run = [], float("inf")
+        for _, s in order:
+            run = min(run, s)
+            best.append(run)
+        ax.step([t for t, _ in order], best, where="post", color="k", lw=1.2, label="best so far")
+        ax.set_yscale("log")
+    ax.set_xlabel("trial")
+    ax.set_ylabel("score [deg]")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(title, loc="left", fontsize=10)
+    return save_figure(fig, path)
+
+
+def plot_tune_importance(importances, path, title: str) -> Path:
+    """Horizontal bars of the parameter importances."""
+    names = list(importances)[::-1]
+    fig, ax = plt.subplots(figsize=(7, 0.4 * len(names) + 1.5), constrained_layout=True)
+    ax.barh(names, [importances[n] for n in names], color="tab:blue")
+    ax.set_xlabel("importance")
+    ax.set_title(title, loc="left", fontsize=10)
+    return save_figure(fig, path)
+
+
+def plot_nn_heatmap(rows, grid, path) -> Path:
+    """Pitch error reduction by the NN [%] over Γw × σ1, one panel per setup and
+    (nodes, width) pair; diverged designs are grey with an x."""
+    gammas, sigmas = grid["controller.Gamma_w"], grid["controller.sigma_1"]
+    setups = list(dict.fromkeys(r["setup"] for r in rows))
+    shapes = list(dict.fromkeys((r["nn_nodes"], r["nn_width"]) for r in rows))
+    fig, axs = plt.subplots(len(shapes), len(setups), figsize=(4.2 * len(setups), 3.4 * len(shapes)),
+                            constrained_layout=True, squeeze=False)
+    values = [100 * r["reduction_pitch"] for r in rows if r["reduction_pitch"] is not None]
+    vmax = max([abs(v) for v in values] + [1.0])
+    image = None
+    for i, shape in enumerate(shapes):
+        for j, setup in enumerate(setups):
+            ax = axs[i][j]
+            z = np.full((len(sigmas), len(gammas)), np.nan)
+            for r in rows:
+                if r["setup"] == setup and (r["nn_nodes"], r["nn_width"]) == shape:
+                    gi, si = gammas.index(r["Gamma_w"]), sigmas.index(r["sigma_1"])
+                    if r["reduction_pitch"] is not None:
+                        z[si, gi] = 100 * r["reduction_pitch"]
+                    else:
+                        ax.text(gi, si, "x", ha="center", va="center", color="0.3")
+            image = ax.imshow(z, origin="lower", cmap="RdBu", vmin=-vmax, vmax=vmax, aspect="auto")
+            for (si, gi), v in np.ndenumerate(z):
+                if np.isfinite(v):
+                    ax.text(gi, si, f"{v:.2g}", ha="center", va="center", fontsize=7)
+            ax.set_xticks(range(len(gammas)), [f"{g:g}" for g in gammas], fontsize=7)
+            ax.set_yticks(range(len(sigmas)), [f"{s:g}" for s in sigmas], fontsize=7)
+            ax.set_xlabel("Γw")
+            ax.set_ylabel("σ1")
+            ax.set_title(f"{setup}: {shape[0]} nodes, width {shape[1]:g}", loc="left", fontsize=9)
+    fig.colorbar(image, ax=axs, shrink=0.6, label="pitch error reduction by the NN [%] (x: diverged)")
+    fig.suptitle("The NN's effect on the steady pitch RMS error: 1 - (NN on) / (NN off)", fontsize=11)
+    return save_figure(fig, path)

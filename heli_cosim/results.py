@@ -127,7 +127,9 @@ def _versions() -> Dict[str, str]:
     return out
 
 
-def summary_dict(result: RunResult, metrics: Dict[str, Any], fmus: Dict[str, Any]) -> Dict[str, Any]:
+def summary_dict(result: RunResult, metrics: Dict[str, Any], fmus: Dict[str, Any],
+                 s_max: Optional[float] = None) -> Dict[str, Any]:
+    from .verdict import verdict
     sc = result.scenario
     simulated = result.steps_done * sc.step_size
     return {
@@ -137,6 +139,7 @@ def summary_dict(result: RunResult, metrics: Dict[str, Any], fmus: Dict[str, Any
         "complete": result.complete,
         "status": result.status.value,
         "error": result.error,
+        "verdict": verdict(result, metrics, s_max).as_dict() if metrics else None,
         "simulation": {"start_time": sc.start_time, "stop_time": sc.stop_time,
                        "step_size": sc.step_size, "output_interval": sc.output_interval,
                        "settle_time": sc.settle_time, "steps_done": result.steps_done,
@@ -180,7 +183,7 @@ def write_run(result: RunResult, out_dir, metrics: Dict[str, Any], fmus: Dict[st
             status = "" if result.complete else " (incomplete)"
             plot_run(plot_data, staged.stage(paths["plot"]), f"{result.scenario.name}{status}", s_max=s_max)
         with open(staged.stage(paths["summary"]), "w") as fh:
-            json.dump(_json_safe(summary_dict(result, metrics, fmus)), fh, indent=2)
+            json.dump(_json_safe(summary_dict(result, metrics, fmus, s_max)), fh, indent=2)
         staged.commit(obsolete=[out / PLOT_NAME])
     return paths
 

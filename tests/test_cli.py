@@ -46,6 +46,18 @@ def test_run_writes_results_and_prints_metrics(short_case2):
     assert summary["metrics"]["pitch"]["rms_error"] > 0
     assert summary["columns"]["Vp"] == "V"
     assert (out / "tracking.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # one verdict line, the same as summary.json's
+    assert summary["verdict"]["kind"] == "tracks" and proc.stdout.strip().splitlines()[-1] == summary["verdict"]["text"]
+
+
+def test_the_printed_case_1_ends_with_a_wound_up_verdict(tmp_path, build_dir):
+    scenario = tmp_path / "c1.toml"
+    scenario.write_text((SCENARIOS / "paper_case1.toml").read_text().replace("stop_time = 40.0", "stop_time = 20.0"))
+    proc = cli("run", scenario, "--out", tmp_path / "c1", "--no-plot", "--build-dir", build_dir)
+    assert proc.returncode == 0, proc.stderr
+    last = proc.stdout.strip().splitlines()[-1]
+    assert last.startswith("wound up: |u| was more than ten times S_max = 24 V") and "docs/reproduction.md" in last
+    assert json.loads((tmp_path / "c1" / "summary.json").read_text())["verdict"]["kind"] == "wound_up"
 
 
 def test_quiet_prints_nothing(tmp_path, build_dir):

@@ -54,15 +54,27 @@ def test_fmu_is_the_law_bit_for_bit(controller_file, params):
     assert np.array_equal(got, expected)
 
 
-def test_defaults_are_the_papers_section_4_values(controller_file):
+def test_defaults_are_the_tuned_design_and_the_paper_case_is_explicit(controller_file):
+    import tomllib
+    from conftest import SCENARIOS
+    from heli_nn_law import PRINTED
+    from heli_cosim.tune import load_tune
     v = controller_file.variables
-    expected = dict(k1_pitch=15, k1_yaw=15, k2_pitch=20, k2_yaw=20, Gamma_w=15, sigma_1=0.1, gamma=0.1,
-                    F_pitch=15, F_yaw=15, S_max=24, Jp_nom=0.0215, Jy_nom=0.0237, Ma_nom=1.075,
-                    Dp_nom=0.0071, Dy_nom=0.022, la_nom=0.002, Kpp_nom=0.0011, Kpy_nom=0.0021,
-                    Kyp_nom=-0.0027, Kyy_nom=0.0022, g_nom=9.81)
-    for name, value in expected.items():
+    law = LawParameters()
+    for name in PRINTED:
+        assert float(v[name].start) == getattr(law, name), name
+    tuned = [k for x in load_tune(SCENARIOS / "tuning" / "nn_robust.toml").parameters for k in x.keys]
+    for name in tuned:
+        assert "nn_robust.toml" in v[name].description and float(v[name].start) != PRINTED[name], name
+    nominal = dict(Jp_nom=0.0215, Jy_nom=0.0237, Ma_nom=1.075, Dp_nom=0.0071, Dy_nom=0.022, la_nom=0.002,
+                   Kpp_nom=0.0011, Kpy_nom=0.0021, Kyp_nom=-0.0027, Kyy_nom=0.0022, g_nom=9.81)
+    for name, value in nominal.items():
         assert float(v[name].start) == pytest.approx(value), name
     assert v["use_observer"].start in (True, "true")
+    # the paper's printed values stay explicit in its two cases
+    for case in ("paper_case1", "paper_case2"):
+        controller = tomllib.loads((SCENARIOS / f"{case}.toml").read_text())["controller"]
+        assert {k: controller[k] for k in PRINTED} == PRINTED
 
 
 def test_interface_has_units_and_descriptions(controller_file, plant_file):

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from heli_nn_law import AdaptiveNNLaw, LawParameters, NominalModel, nominal_p, nominal_q, rbf_centres, saturate
+from heli_nn_law import PRINTED, AdaptiveNNLaw, LawParameters, NominalModel, nominal_p, nominal_q, rbf_centres, saturate
 
 H = 1e-3
 
@@ -94,7 +94,7 @@ def test_hover_at_rest_by_hand():
     """theta = phi = 0, at rest, zero references: z1 = z2 = 0, alpha_dot = 0, the
     NN weights are zero and Xi(0) = 0, so v = (P P^T + gamma I)^-1 (-Q)."""
     m = NominalModel()
-    law = AdaptiveNNLaw(LawParameters())
+    law = AdaptiveNNLaw(LawParameters(**PRINTED))
     out = law.step(0, 0, 0, 0, 0, 0, 0, 0, 0, 0, H)
     jp = 0.0215 + 1.075 * 0.002 ** 2
     jy = 0.0237 + 1.075 * 0.002 ** 2

@@ -9,7 +9,7 @@ from heli_cosim.fmu import FmuFile
 from heli_cosim.master import Master
 from heli_cosim.metrics import compute_metrics
 from heli_cosim.scenario import load_scenario, parse_scenario
-from heli_lqri_law import LQRILaw, LQRIParameters, care, design
+from heli_lqri_law import BRYSON, LQRILaw, LQRIParameters, care, design
 
 from conftest import SCENARIOS
 
@@ -23,8 +23,9 @@ def test_riccati_solution_matches_scipy():
     np.testing.assert_allclose(care(a, b, q, r), solve_continuous_are(a, b, q, r), rtol=1e-8, atol=1e-10)
 
 
-def test_design_stabilises_the_linearisation():
-    params = LQRIParameters()
+@pytest.mark.parametrize("weights", [{}, BRYSON], ids=["tuned defaults", "Bryson"])
+def test_design_stabilises_the_linearisation(weights):
+    params = LQRIParameters(**weights)
     k = design(params)
     m = params.nominal
     mal2 = m.Ma * m.la ** 2
@@ -37,7 +38,7 @@ def test_design_stabilises_the_linearisation():
 
 
 def test_anti_windup_freezes_the_integrators():
-    law = LQRILaw(LQRIParameters())
+    law = LQRILaw(LQRIParameters(**BRYSON))  # gentle weights: a small error does not saturate
     law.step(0.5, 0.5, 0, 0, 0, 0, 0, 0, 0, 0, 1e-3)  # a large error saturates both inputs
     assert law.integral == [0.0, 0.0]
     law.step(0.001, 0.0, 0, 0, 0, 0, 0, 0, 0, 0, 1e-3)  # a small one integrates

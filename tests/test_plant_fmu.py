@@ -259,3 +259,69 @@ def test_rate_filter_differentiates_the_measured_angles(plant_file):
     late = slice(1000, None)
     err = rate[late] - rows[late, 6]
     assert abs(np.mean(err)) < 0.01 and np.max(np.abs(err)) < 0.2
+
+
+# -- the rig's extras: thrust lag and pitch stops -----------------------------------------------
+# A plant reduced to a double integrator on pitch (no gravity arm, no friction, no
+# coupling): theta'' = Kpp V_eff / Jp, which has closed forms.
+BARE = dict(Ma=0.0, la=0.0, Dp=0.0, Dy=0.0, Kpy=0.0, Kyp=0.0)
+
+
+def test_thrust_lag_matches_the_first_order_closed_form(plant_file):
+    tau, volts = 0.05, 10.0
+    inst = start(plant_file, {**BARE, "thrust_time_constant": tau})
+    try:
+        times, traj = run_steps(inst, [1e-3] * 500, [volts, 0.0, 0.0, 0.0])
+    finally:
+        inst.free()
+    gain = TABLE1["Kpp"] / TABLE1["Jp"] * volts
+    t = times
+    rate = gain * (t - tau * (1 - np.exp(-t / tau)))  # V_eff = V (1 - exp(-t / tau)), from rest
+    angle = gain * (t ** 2 / 2 - tau * t + tau ** 2 * (1 - np.exp(-t / tau)))
+    assert_allclose(traj[:, 2], rate, rtol=0, atol=1e-9)
+    assert_allclose(traj[:, 0], angle, rtol=0, atol=1e-10)
+    # without the lag the same plant has the full torque at once
+    inst = start(plant_file, BARE)
+    try:
+        _, direct = run_steps(inst, [1e-3] * 500, [volts, 0.0, 0.0, 0.0])
+    finally:
+        inst.free()
+    assert_allclose(direct[:, 2], gain * t, rtol=0, atol=1e-9)
+
+
+def test_pitch_stops_hold_the_angle_and_zero_the_rate(plant_file):
+    inst = start(plant_file, {**BARE, "pitch_stops": 1, "pitch_min": -0.2, "pitch_max": 0.3})
+    try:
+        times, up = run_steps(inst, [1e-3] * 2000, [20.0, 0.0, 0.0, 0.0])  # full thrust up
+    finally:
+        inst.free()
+    gain = TABLE1["Kpp"] / TABLE1["Jp"] * 20.0
+    impact = math.sqrt(2 * 0.3 / gain)  # theta = gain t^2 / 2 reaches the stop
+    before = times < impact - 2e-3
+    assert_allclose(up[before, 0], gain * times[before] ** 2 / 2, rtol=0, atol=1e-10)  # free flight until then
+    after = times > impact + 2e-3
+    assert np.all(up[after, 0] == 0.3) and np.all(up[after, 2] == 0.0) and up[:, 0].max() == 0.3
+    inst = start(plant_file, {**BARE, "pitch_stops": 1, "pitch_min": -0.2, "pitch_max": 0.3})
+    try:
+        _, down = run_steps(inst, [1e-3] * 2000, [-20.0, 0.0, 0.0, 0.0])
+    finally:
+        inst.free()
+    assert down[:, 0].min() == -0.2 and down[-1, 2] == 0.0
+
+
+@pytest.mark.parametrize("params,expect", [
+    ({"thrust_time_constant": -1.0}, "thrust_time_constant"),
+    ({"pitch_stops": 1, "pitch_min": 0.5, "pitch_max": 0.1}, "pitch_min"),
+    ({"pitch_stops": 1, "theta_0": 1.0}, "theta_0"),
+], ids=["negative lag", "crossed stops", "start outside"])
+def test_rig_parameters_are_checked_at_initialisation(plant_file, params, expect):
+    inst = plant_file.instantiate("bad")
+    try:
+        inst.call("setupExperiment", startTime=0.0)
+        inst.set(params)
+        inst.call("enterInitializationMode")
+        with pytest.raises(Exception) as info:
+            inst.call("exitInitializationMode")
+        assert expect in str(info.value)
+    finally:
+        inst.free()

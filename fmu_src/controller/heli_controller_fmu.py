@@ -12,19 +12,24 @@ from pythonfmu import Fmi2Causality, Fmi2Variability, Boolean, Integer
 # ControllerSlave under the name pythonfmu's export library looks for (see its docstring).
 from heli_fmu_common import ControllerSlave as Fmi2Slave
 from heli_fmu_common import NOMINAL_NAMES, NOMINAL_PARAMETERS, register_interface
-from heli_nn_law import AdaptiveNNLaw, LawParameters, NominalModel
+from heli_nn_law import PRINTED, AdaptiveNNLaw, LawParameters, NominalModel
+
+
+def _tuned(description: str, printed: float) -> str:
+    return f"{description}; default: the tuned design (scenarios/tuning/nn_robust.toml), printed: {printed:g}"
+
 
 # name, unit, description, min, max; then the nominal model.
 REAL_PARAMETERS = (
-    ("k1_pitch", "1/s", "Virtual-control gain k1 (pitch), eq. (29)", 1e-12, None),
-    ("k1_yaw", "1/s", "Virtual-control gain k1 (yaw), eq. (29)", 1e-12, None),
-    ("k2_pitch", "1/s", "Control gain k2 (pitch), eq. (34)", 1e-12, None),
-    ("k2_yaw", "1/s", "Control gain k2 (yaw), eq. (34)", 1e-12, None),
-    ("gamma", "1", "Regularisation gamma of P P^T + gamma I, eq. (9)", 1e-12, None),
-    ("F_pitch", "1/s", "Observer / NN scaling F (pitch), eqs. (10), (18)", 1e-12, None),
-    ("F_yaw", "1/s", "Observer / NN scaling F (yaw), eqs. (10), (18)", 1e-12, None),
-    ("Gamma_w", "1", "Adaptation gain Gamma_w (times identity), eq. (35)", 1e-12, None),
-    ("sigma_1", "1", "Sigma-modification sigma_1, eq. (35)", 1e-12, None),
+    ("k1_pitch", "1/s", _tuned("Virtual-control gain k1 (pitch), eq. (29)", PRINTED["k1_pitch"]), 1e-12, None),
+    ("k1_yaw", "1/s", _tuned("Virtual-control gain k1 (yaw), eq. (29)", PRINTED["k1_yaw"]), 1e-12, None),
+    ("k2_pitch", "1/s", _tuned("Control gain k2 (pitch), eq. (34)", PRINTED["k2_pitch"]), 1e-12, None),
+    ("k2_yaw", "1/s", _tuned("Control gain k2 (yaw), eq. (34)", PRINTED["k2_yaw"]), 1e-12, None),
+    ("gamma", "1", _tuned("Regularisation gamma of P P^T + gamma I, eq. (9)", PRINTED["gamma"]), 1e-12, None),
+    ("F_pitch", "1/s", _tuned("Observer / NN scaling F (pitch), eqs. (10), (18)", PRINTED["F_pitch"]), 1e-12, None),
+    ("F_yaw", "1/s", _tuned("Observer / NN scaling F (yaw), eqs. (10), (18)", PRINTED["F_yaw"]), 1e-12, None),
+    ("Gamma_w", "1", _tuned("Adaptation gain Gamma_w (times identity), eq. (35)", PRINTED["Gamma_w"]), 1e-12, None),
+    ("sigma_1", "1", _tuned("Sigma-modification sigma_1, eq. (35)", PRINTED["sigma_1"]), 1e-12, None),
     ("S_max", "V", "Saturation bound S_max, eq. (8)", 1e-12, None),
     ("nn_width", "1", "Common Gaussian width b_j of every RBF node (scaled inputs), eq. (13)", 1e-12, None),
     ("nn_scale_angle", "rad", "NN input scaling of angles and references", 1e-12, None),
@@ -38,7 +43,8 @@ class HeliController(Fmi2Slave):
 
     author = "heli-cosim"
     description = ("Adaptive RBF neural-network control with disturbance observer and input "
-                   "saturation for a 2-DOF helicopter (pitch, yaw)")
+                   "saturation for a 2-DOF helicopter (pitch, yaw). Defaults: the robust design tuned by "
+                   "scenarios/tuning/nn_robust.toml; the paper's printed values are scenarios/paper_case1.toml")
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)

@@ -66,6 +66,7 @@ import numpy as np
 from heli_nominal import NominalModel, nominal_p, nominal_q
 
 __all__ = [
+    "PRINTED",
     "NominalModel",
     "LawParameters",
     "LawOutput",
@@ -97,9 +98,22 @@ def rbf_centres(nodes: int, seed: int) -> np.ndarray:
     return rng.uniform(-1.0, 1.0, size=(nodes, NN_INPUTS))
 
 
+# The paper's Section 4 design values (k3 = 6 has no role in the law).
+PRINTED = dict(k1_pitch=15.0, k1_yaw=15.0, k2_pitch=20.0, k2_yaw=20.0, gamma=0.1, F_pitch=15.0, F_yaw=15.0,
+               Gamma_w=15.0, sigma_1=0.1, S_max=24.0)
+
+
 @dataclass
 class LawParameters:
-    """Design parameters of the law; defaults are the paper's Section 4 values.
+    """Design parameters of the law.
+
+    The defaults of the design parameters (``k1_*``, ``k2_*``, ``gamma``,
+    ``F_*``, ``Gamma_w``, ``sigma_1``) are the best design of
+    ``scenarios/tuning/nn_robust.toml`` (worst steady RMS error over the
+    nominal plant and three within +-20 %, rounded to three digits); the
+    paper's printed Section 4 values are in ``PRINTED`` and in
+    ``scenarios/paper_case1.toml``.  ``S_max`` and the NN structure are the
+    paper's (the structure is the reproduction's choice, the paper gives none).
 
     ``k1_*`` [1/s] and ``k2_*`` [1/s] are the diagonal gains of (29) and
     (34); ``gamma`` [-] regularises P P^T in (9); ``F_*`` [1/s] is the
@@ -108,15 +122,15 @@ class LawParameters:
     ``S_max`` [V] the saturation bound of (8).
     """
 
-    k1_pitch: float = 15.0
-    k1_yaw: float = 15.0
-    k2_pitch: float = 20.0
-    k2_yaw: float = 20.0
-    gamma: float = 0.1
-    F_pitch: float = 15.0
-    F_yaw: float = 15.0
-    Gamma_w: float = 15.0
-    sigma_1: float = 0.1
+    k1_pitch: float = 27.7
+    k1_yaw: float = 27.7
+    k2_pitch: float = 79.8
+    k2_yaw: float = 79.8
+    gamma: float = 0.00104
+    F_pitch: float = 7.02
+    F_yaw: float = 7.02
+    Gamma_w: float = 644.0
+    sigma_1: float = 0.0367
     S_max: float = 24.0
     use_observer: bool = True
     use_nn: bool = True

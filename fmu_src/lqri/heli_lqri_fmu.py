@@ -11,10 +11,10 @@ from heli_fmu_common import NOMINAL_NAMES, NOMINAL_PARAMETERS, register_interfac
 from heli_lqri_law import LQRILaw, LQRIParameters, Nominal
 
 REAL_PARAMETERS = (
-    ("q_angle", "1/rad2", "LQR weight on each angle error", 1e-12, None),
-    ("q_rate", "s2/rad2", "LQR weight on each rate error", 1e-12, None),
-    ("q_int", "1/(rad2.s2)", "LQR weight on each integrated angle error", 1e-12, None),
-    ("r", "1/V2", "LQR weight on each input voltage", 1e-12, None),
+    ("q_angle", "1/rad2", "LQR weight on each angle error; default: tuned (scenarios/tuning/lqri_robust.toml)", 1e-12, None),
+    ("q_rate", "s2/rad2", "LQR weight on each rate error; default: tuned (scenarios/tuning/lqri_robust.toml)", 1e-12, None),
+    ("q_int", "1/(rad2.s2)", "LQR weight on each integrated angle error; default: tuned (scenarios/tuning/lqri_robust.toml)", 1e-12, None),
+    ("r", "1/V2", "LQR weight on each input voltage; default: tuned (scenarios/tuning/lqri_robust.toml)", 1e-12, None),
     ("S_max", "V", "Saturation bound of the applied voltages", 1e-12, None),
 ) + NOMINAL_PARAMETERS
 
@@ -24,7 +24,8 @@ class HeliLQRI(Fmi2Slave):
 
     author = "heli-cosim"
     description = ("LQR + integral baseline for the 2-DOF helicopter, designed on the linearisation "
-                   "at theta = 0 from its nominal parameters; same interface as HeliController")
+                   "at theta = 0 from its nominal parameters; same interface as HeliController. Default "
+                   "weights: the robust design tuned by scenarios/tuning/lqri_robust.toml")
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)

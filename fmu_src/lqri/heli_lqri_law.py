@@ -34,18 +34,26 @@ from heli_nominal import NominalModel as Nominal, nominal_p
 __all__ = ["LQRIParameters", "LQRILaw", "care", "design", "Nominal"]
 
 
+# Bryson's rule: 1 deg of angle error, 0.2 rad/s of rate error, 0.01 rad s of
+# integrated error, 24 V of input.
+BRYSON = dict(q_angle=1.0 / math.radians(1.0) ** 2, q_rate=1.0 / 0.2 ** 2, q_int=1.0 / 0.01 ** 2, r=1.0 / 24.0 ** 2)
+
+
 @dataclass
 class LQRIParameters:
-    """Weights (Bryson's rule defaults) and saturation; see the module docstring.
+    """Weights and saturation; see the module docstring.
 
     ``q_angle`` [1/rad^2], ``q_rate`` [s^2/rad^2], ``q_int`` [1/(rad^2 s^2)],
-    ``r`` [1/V^2], ``S_max`` [V].
+    ``r`` [1/V^2], ``S_max`` [V].  The default weights are the best design of
+    ``scenarios/tuning/lqri_robust.toml`` (the same scenarios, plants,
+    objective and budget as the NN controller's tuning), rounded to three
+    digits; ``BRYSON`` holds the Bryson's-rule weights of the first release.
     """
 
-    q_angle: float = 1.0 / math.radians(1.0) ** 2
-    q_rate: float = 1.0 / 0.2 ** 2
-    q_int: float = 1.0 / 0.01 ** 2
-    r: float = 1.0 / 24.0 ** 2
+    q_angle: float = 3.36e7
+    q_rate: float = 5.41
+    q_int: float = 9.61e8
+    r: float = 1.00e-5
     S_max: float = 24.0
     nominal: Nominal = field(default_factory=Nominal)
 

@@ -14,7 +14,7 @@ import numpy as np
 from ..master import RunResult
 
 __all__ = ["Row", "Claims", "PaperCases", "ScanEntry", "Scan", "AblationEntry", "NnEntry", "BeyondEntry",
-           "GainShares", "NnEvidence", "Reproduction", "CLAIM_RMS_DEG", "CLAIM_RATIO"]
+           "GainShares", "NnEvidence", "NnCosts", "Reproduction", "CLAIM_RMS_DEG", "CLAIM_RATIO"]
 
 CLAIM_RMS_DEG = 0.01  # steady RMS error on both axes after the settle time [deg]
 CLAIM_RATIO = 5.0  # case 1 at least this much better than case 2 on both axes
@@ -125,7 +125,8 @@ class BeyondEntry:
     scenario: str
     printed: Row
     changed: Optional[Row]
-    lqri: Row
+    lqri: Row  # HeliLQRI with its defaults (the tuned baseline)
+    tuned: Optional[Row] = None  # HeliController with its defaults (the tuned design)
 
 
 @dataclass(frozen=True)
@@ -147,6 +148,20 @@ class NnEvidence:
 
 
 @dataclass
+class NnCosts:
+    """What the best NN design of the joint study costs, NN on against off."""
+
+    setup: str
+    design: Dict[str, Any]  # Gamma_w, sigma_1, nn_nodes, nn_width
+    reduction: Tuple[Optional[float], Optional[float]]  # pitch, yaw in its setup
+    sensors_on: Row  # sensor_realism.toml with the design
+    sensors_off: Row
+    hour: Row  # one hour with the design
+    nn_rms_first: Tuple[float, float]  # RMS of the NN term over [settle, settle + 600 s] [rad/s2]
+    nn_rms_last: Tuple[float, float]  # ... over the last 600 s
+
+
+@dataclass
 class Reproduction:
     """Everything the report states, measured."""
 
@@ -154,13 +169,15 @@ class Reproduction:
     scan: Scan
     ablation: List[AblationEntry]
     nn: List[NnEntry]
-    nn_evidence: Optional[NnEvidence]
-    beyond: List[BeyondEntry]
-    shares_printed: GainShares
-    shares_changed: Optional[GainShares]
-    mismatch: Dict[str, float]  # plant overrides of the mismatched plant
-    nominal: Dict[str, float]  # the controller's nominal model (Table 1), read from the built FMU
-    s_max: float  # [V]
+    nn_evidence: Optional[NnEvidence] = None
+    nn_joint: Optional[Any] = None  # nn_study.NnStudy
+    nn_costs: Optional[NnCosts] = None
+    beyond: List[BeyondEntry] = field(default_factory=list)
+    shares_printed: Optional[GainShares] = None
+    shares_changed: Optional[GainShares] = None
+    mismatch: Dict[str, float] = field(default_factory=dict)  # plant overrides of the mismatched plant
+    nominal: Dict[str, float] = field(default_factory=dict)  # the controller's nominal model (Table 1), from the FMU
+    s_max: float = 24.0  # [V]
     rows: List[Row] = field(default_factory=list)  # every run, in order
     seconds: float = 0.0
     figures: Dict[str, str] = field(default_factory=dict)

@@ -7,11 +7,11 @@ from __future__ import annotations
 import csv
 import io
 import math
-from typing import List
+from typing import List, Optional
 
 from .records import AXES, CLAIM_RATIO, CLAIM_RMS_DEG, Reproduction, Row
 
-__all__ = ["render_report", "render_metrics_md", "render_metrics_csv", "METRIC_HEADER"]
+__all__ = ["render_report", "render_metrics_md", "render_metrics_csv", "render_nn_csv", "METRIC_HEADER"]
 
 METRIC_HEADER = ["RMS e pitch [deg]", "RMS e yaw [deg]", "max e pitch [deg]", "max e yaw [deg]",
                  "RMS V pitch [V]", "RMS V yaw [V]", "saturated [%] p / y", "ran to the end"]
@@ -134,9 +134,10 @@ def _section_ablation(rep: Reproduction) -> List[str]:
 
 
 def _section_nn(rep: Reproduction) -> List[str]:
-    lines = ["## 4. When does the NN help?", "",
+    lines = ["## 4. When does the NN help?", "", "### 4a. One factor at a time", "",
              "Where the NN has the most to do: no observer (the NN is the only compensation), the changed "
-             "parameters, the mismatched plant; one NN design parameter at a time, NN on against NN off:", "",
+             "parameters, the mismatched plant; one NN design parameter at a time, NN on against NN off "
+             "(section 4b crosses them):", "",
              _table(["NN setting", "NN on RMS p / y [deg]", "NN off RMS p / y [deg]", "reduction p / y [%]"],
                     [[e.key + ("" if e.value is None else f" = {e.value:g}"), _pair(e.on), _pair(e.off),
                       " / ".join("-" if e.reduction(a) is None else _fmt(100 * e.reduction(a), 3) for a in AXES)]
@@ -153,7 +154,7 @@ def _section_nn(rep: Reproduction) -> List[str]:
     if best.reduction("pitch") > 0.1:
         text += " The NN measurably reduces the error under these conditions."
     elif ev is not None:
-        text += (" In this loop, over this one-factor study, the NN does not measurably reduce the tracking "
+        text += (" Over this one-factor study, the NN does not measurably reduce the tracking "
                  f"error: its term F⁻¹ŴᵀH has an RMS of {ev.nn[0]:.2g} rad/s² on pitch and {ev.nn[1]:.2g} rad/s² "
                  f"on yaw after the settle time, {100 * ev.nn[0] / ev.disturbance[0]:.2g} % and "
                  f"{100 * ev.nn[1] / ev.disturbance[1]:.2g} % of the RMS external disturbance alone "
@@ -161,15 +162,114 @@ def _section_nn(rep: Reproduction) -> List[str]:
     return lines + [text, ""]
 
 
+def _share(x: Optional[float]) -> str:
+    return "-" if x is None else f"{100 * x:.3g} %"
+
+
+def _section_nn_joint(rep: Reproduction) -> List[str]:
+    study = rep.nn_joint
+    if study is None:
+        return []
+    from .nn_study import SETUPS
+    g = study.grid
+    rows = study.rows
+    searched = ", ".join(f"{k.split('.')[-1]} ∈ {{{', '.join(f'{v:g}' for v in vals)}}}" for k, vals in g.items())
+    lines = ["### 4b. Γw × σ1 × nodes × width, crossed", "",
+             f"Searched: {searched}, every combination ({len(rows) // max(1, len(study.setups))} designs), on "
+             f"{len(study.setups)} setups: " + "; ".join(
+                 f"`{name}` ({file}.toml{', ' + ', '.join(f'{k} = {v}' for k, v in ctrl.items()) if ctrl else ''}"
+                 f"{', mismatched plant' if mm else ''})" for name, (file, ctrl, mm) in study.setups.items())
+             + f". {len(rows)} runs with the NN on through the sweep engine on dask, each against the same setup "
+               "with the NN off; the table is [nn_study.csv](nn_study.csv), one row per design and setup.", ""]
+    if "nn_heatmap" in rep.figures:
+        lines += [f"![NN error reduction over Γw × σ1]({rep.figures['nn_heatmap']})", ""]
+    table = []
+    for setup in study.setups:
+        mine = [r for r in rows if r["setup"] == setup]
+        ok = [r for r in mine if r["reduction_pitch"] is not None]
+        failed = len(mine) - len(ok)
+        if not ok:
+            table.append([setup, "-", "-", "-", "-", str(failed)])
+            continue
+        best = max(ok, key=lambda r: r["reduction_pitch"])
+        design = f"Γw = {best['Gamma_w']:g}, σ1 = {best['sigma_1']:g}, {best['nn_nodes']} nodes, width {best['nn_width']:g}"
+        big = sum(r["reduction_pitch"] >= 0.1 for r in ok)
+        table.append([setup, design, f"{_share(best['reduction_pitch'])} / {_share(best['reduction_yaw'])}",
+                      f"{best['rms_pitch_deg']:.3g} / {best['rms_pitch_nn_off_deg']:.3g}",
+                      f"{big} of {len(ok)}", str(failed)])
+    lines += [_table(["setup", "largest pitch reduction at", "reduction p / y", "pitch RMS NN on / off [deg]",
+                      "designs with ≥ 10 % pitch reduction", "designs that diverged or failed"], table), ""]
+    ok = [r for r in rows if r["reduction_pitch"] is not None]
+    findings = []
+    if ok:
+        best = max(ok, key=lambda r: r["reduction_pitch"])
+        findings.append(f"Over the whole searched space the largest reduction of the pitch error is "
+                        f"{_share(best['reduction_pitch'])} (`{best['setup']}`, Γw = {best['Gamma_w']:g}, "
+                        f"σ1 = {best['sigma_1']:g}, {best['nn_nodes']} nodes, width {best['nn_width']:g}); the median "
+                        f"over all designs and setups is {_share(sorted(r['reduction_pitch'] for r in ok)[len(ok) // 2])}.")
+        big = [r for r in ok if r["reduction_pitch"] >= 0.1]
+        if big:
+            findings.append(f"A reduction of 10 % or more occurs in {len(big)} of {len(ok)} designs, all with "
+                            f"Γw ≥ {min(r['Gamma_w'] for r in big):g} and σ1 ≤ {max(r['sigma_1'] for r in big):g}, "
+                            f"in the setups {', '.join(sorted({r['setup'] for r in big}))}.")
+        else:
+            findings.append("Nowhere in the searched space does the NN reduce the pitch error by 10 % or more.")
+        obs = [r for r in ok if r["setup"] == "case1_corrected"]
+        if obs:
+            findings.append(f"With the observer on (`case1_corrected`) the reduction lies between "
+                            f"{_share(min(r['reduction_pitch'] for r in obs))} and "
+                            f"{_share(max(r['reduction_pitch'] for r in obs))}: the observer leaves the NN little to do.")
+    bad = [r for r in rows if r["reduction_pitch"] is None]
+    if bad:
+        findings.append(f"{len(bad)} designs diverged or failed, all with Γw ≥ {min(r['Gamma_w'] for r in bad):g} "
+                        f"(σ1 from {min(r['sigma_1'] for r in bad):g} to {max(r['sigma_1'] for r in bad):g}): "
+                        "the explicit-Euler adaptive law at 1 ms does not survive the largest gains.")
+    lines += ["Measured, in the searched space only: " + " ".join(findings), ""]
+    c = rep.nn_costs
+    if c is not None:
+        on, off = c.sensors_on, c.sensors_off
+        growth = [c.nn_rms_last[i] / c.nn_rms_first[i] if c.nn_rms_first[i] > 0 else math.nan for i in range(2)]
+        d = c.hour.result.data
+        lines += ["### 4c. What the best design costs", "",
+                  f"The best design of 4b (`{c.setup}`, " + ", ".join(f"{k} = {v:g}" for k, v in c.design.items())
+                  + f"; pitch / yaw error reduced by {_share(c.reduction[0])} / {_share(c.reduction[1])}), measured "
+                  "where it could hurt:", "",
+                  _table(["cost", "NN on", "NN off / reference"], [
+                      ["realistic sensors (`sensor_realism.toml`): RMS error p / y [deg]", _pair(on), _pair(off)],
+                      ["realistic sensors: RMS sat(u) p / y [V]",
+                       f"{_fmt(on.metrics['pitch']['rms_voltage'])} / {_fmt(on.metrics['yaw']['rms_voltage'])}",
+                       f"{_fmt(off.metrics['pitch']['rms_voltage'])} / {_fmt(off.metrics['yaw']['rms_voltage'])}"],
+                      ["realistic sensors: peak |u| [V]", _fmt(on.peak_u), _fmt(off.peak_u)],
+                      ["one hour: NN term RMS, last 10 min / first 10 min (p / y)",
+                       f"{_fmt(growth[0])} / {_fmt(growth[1])}", "1 = no drift"],
+                      ["one hour: RMS error p / y [deg], ran to the end",
+                       f"{_pair(c.hour)}, {'yes' if c.hour.result.complete else c.hour.result.status.value}", ""],
+                      ["one hour: peak |u| [V]", _fmt(c.hour.peak_u), f"S_max = {rep.s_max:g}"],
+                  ]), ""]
+        if len(d) == 0:
+            lines += ["(The one-hour run recorded nothing.)", ""]
+    return lines
+
+
 def _section_beyond(rep: Reproduction) -> List[str]:
-    lines = ["## 5. Scenarios beyond the paper, against an LQR + integral baseline", "",
-             "`HeliLQRI`: LQR with integral action on the angles, designed on the linearisation at θ = 0 from "
-             "the nominal parameters (Bryson weights: 1° of angle error, 0.2 rad/s of rate error, 0.01 rad·s "
-             f"of integrated error, {rep.s_max:g} V), gravity feed-forward, integrators frozen while an input "
-             "saturates. Same FMU interface; a scenario switches with `controller_fmu = \"HeliLQRI\"`.", "",
+    lines = ["## 5. Scenarios beyond the paper: tuned NN against tuned LQR + integral", "",
+             "Four controllers on every scenario: the NN controller with the printed parameters, with the "
+             "smallest change of section 2, and with its defaults (**NN tuned**: the best design of "
+             "`scenarios/tuning/nn_robust.toml`, robust over ±20 % plants); and `HeliLQRI` with its defaults "
+             "(**LQR+I tuned**: the best design of `scenarios/tuning/lqri_robust.toml`, the same scenarios, "
+             "plants, objective and budget). HeliLQRI is LQR with integral action on the angles, designed on the "
+             "linearisation at θ = 0 from its nominal parameters, with gravity feed-forward and integrators frozen "
+             "while an input saturates. The figures overlay the two tuned controllers.", "",
              _table(["scenario", "controller"] + METRIC_HEADER,
                     [[e.scenario, r.label.split(": ")[1]] + _metrics_cells(r)
-                     for e in rep.beyond for r in (e.printed, e.changed, e.lqri) if r is not None]), ""]
+                     for e in rep.beyond for r in (e.printed, e.changed, e.tuned, e.lqri) if r is not None]), ""]
+    wins = [(e.scenario, e.tuned, e.lqri) for e in rep.beyond if e.tuned is not None]
+    if wins:
+        better = [sc for sc, t, q in wins if all(t.steady(a) < q.steady(a) for a in AXES)]
+        worse = [sc for sc, t, q in wins if all(t.steady(a) > q.steady(a) for a in AXES)]
+        lines += [f"Tuned against tuned: the NN controller has the smaller steady RMS error on both axes in "
+                  f"{len(better)} of {len(wins)} scenarios ({', '.join(better) or 'none'}), the LQR+I in "
+                  f"{len(worse)} ({', '.join(worse) or 'none'}); the rest split by axis.", ""]
     for e in rep.beyond:
         lines += [f"![{e.scenario}]({rep.figures[f'beyond_{e.scenario}']})", ""]
     lines += ["Scenario files: `scenarios/paper_case1.toml`, `plant_mismatch.toml`, `step_setpoints.toml` "
@@ -189,7 +289,8 @@ def render_report(rep: Reproduction) -> str:
         f"Metrics after t = 10 s; the claims are checked as: steady RMS tracking error ≤ {CLAIM_RMS_DEG}° on "
         f"both axes, |sat(u)| ≤ {rep.s_max:g} V throughout, and case 1 at least {CLAIM_RATIO:g}× better than "
         "case 2 in steady RMS error on both axes.", ""]
-    for section in (_section_cases, _section_scan, _section_ablation, _section_nn, _section_beyond):
+    for section in (_section_cases, _section_scan, _section_ablation, _section_nn, _section_nn_joint,
+                    _section_beyond):
         lines += section(rep)
     return "\n".join(lines)
 
@@ -209,4 +310,15 @@ def render_metrics_csv(rows: List[Row]) -> str:
     for r in rows:
         w.writerow([r.label, r.scenario, r.controller, r.changes, r.result.complete, r.result.status.value,
                     r.result.error or ""] + [r.metrics[a][k] for a in AXES for k in keys])
+    return buf.getvalue()
+
+
+def render_nn_csv(rows) -> str:
+    """``nn_study.csv``: one row per design and setup (errors in degrees)."""
+    from .nn_study import COLUMNS
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(COLUMNS)
+    for r in rows:
+        w.writerow(["" if r[c] is None else (f"{r[c]:.6g}" if isinstance(r[c], float) else r[c]) for c in COLUMNS])
     return buf.getvalue()

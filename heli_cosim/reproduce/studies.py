@@ -19,7 +19,8 @@ from ..scenario import load_scenario, parse_scenario
 from .records import (AXES, CLAIM_RATIO, CLAIM_RMS_DEG, AblationEntry, BeyondEntry, Claims, GainShares, NnEntry,
                       NnEvidence, PaperCases, Row, Scan, ScanEntry)
 
-__all__ = ["Runner", "claims", "paper_cases", "parameter_scan", "ablation", "nn_study", "beyond",
+__all__ = ["Runner", "claims", "paper_cases", "parameter_scan", "ablation", "nn_study", "beyond", "nn_costs",
+           "tuned_design",
            "gain_shares", "nn_evidence", "nominal_model", "mismatch_plant", "SCAN", "PRINTED", "NN_STUDY",
            "BEYOND"]
 
@@ -35,7 +36,7 @@ SCAN = (
 PRINTED = {"gamma": 0.1, "F": 15.0, "k1": 15.0, "k2": 20.0, "Gamma_w": 15.0, "sigma_1": 0.1}
 NN_STUDY = (("Gamma_w", (150.0, 1500.0)), ("nn_nodes", (8, 128)), ("nn_width", (1.0, 4.0)),
             ("nn_scale_angle", (0.1,)), ("sigma_1", (0.01,)))
-BEYOND = ("paper_case1", "plant_mismatch", "step_setpoints", "sensor_realism", "gust")
+BEYOND = ("paper_case1", "plant_mismatch", "step_setpoints", "sensor_realism", "gust", "rig_realism")
 _NOMINAL_NAMES = ("Jp", "Jy", "Ma", "Dp", "Dy", "la", "Kpp", "Kpy", "Kyp", "Kyy", "g")
 
 
@@ -50,10 +51,12 @@ class Runner:
         self.s_max = float(fmus.file(DEFAULT_CONTROLLER).variables["S_max"].start)
 
     def run(self, label: str, scenario: str, controller: Optional[Mapping[str, Any]] = None,
-            plant: Optional[Mapping[str, Any]] = None, lqri: bool = False) -> Row:
+            plant: Optional[Mapping[str, Any]] = None, lqri: bool = False,
+            simulation: Optional[Mapping[str, Any]] = None) -> Row:
         path = self.dir / f"{scenario}.toml"
         data = copy.deepcopy(load_scenario(path).data)
-        changes = []
+        data["simulation"] = {**data.get("simulation", {}), **(simulation or {})}
+        changes = [f"{k} = {v:g}" for k, v in (simulation or {}).items()]
         if lqri:
             data["controller_fmu"] = "HeliLQRI"
             data["controller"] = {"S_max": data.get("controller", {}).get("S_max", self.s_max)}
@@ -174,8 +177,46 @@ def nn_evidence(row: Row, settle_time: float = 10.0) -> NnEvidence:
     return NnEvidence((rms(d["nn_pitch"]), rms(d["nn_yaw"])), (rms(d["d_pitch"]), rms(d["d_yaw"])))
 
 
-def beyond(runner: Runner, changed: Mapping[str, float]) -> List[BeyondEntry]:
-    """The scenarios beyond the paper: NN printed, NN changed, LQR+I."""
+def tuned_design(fmus: FmuSet, scenario_dir: Path) -> Dict[str, Any]:
+    """The controller FMU's defaults for every key that ``tuning/nn_robust.toml``
+    tunes: the tuned design, which the scenario files' printed values override."""
+    from ..tune.spec import load_tune
+    spec = load_tune(Path(scenario_dir) / "tuning" / "nn_robust.toml")
+    variables = fmus.file(DEFAULT_CONTROLLER).variables
+    return {k: float(variables[k].start) for x in spec.parameters for k in x.keys}
+
+
+def beyond(runner: Runner, changed: Mapping[str, float], tuned: Mapping[str, float]) -> List[BeyondEntry]:
+    """The scenarios beyond the paper: NN printed, NN changed, NN tuned, LQR+I tuned (its defaults)."""
     return [BeyondEntry(sc, runner.run(f"{sc}: NN printed", sc),
                         runner.run(f"{sc}: NN changed", sc, dict(changed)) if changed else None,
-                        runner.run(f"{sc}: LQR+I", sc, lqri=True)) for sc in BEYOND]
+                        runner.run(f"{sc}: LQR+I tuned", sc, lqri=True),
+                        runner.run(f"{sc}: NN tuned", sc, dict(tuned))) for sc in BEYOND]
+
+
+def nn_costs(runner: Runner, study, mismatch: Mapping[str, float]):
+    """The best design of the joint NN study (largest pitch reduction), and what
+    it costs: sensor sensitivity (sensor_realism.toml, NN on and off), the
+    NN term's drift over one hour, its peak voltage (in the study table)."""
+    from .nn_study import SETUPS
+    from .records import NnCosts
+    rows = [r for r in study.rows if r["reduction_pitch"] is not None]
+    if not rows:
+        return None
+    best = max(rows, key=lambda r: r["reduction_pitch"])
+    _, setup_ctrl, mismatched = SETUPS[best["setup"]]
+    design = {k: best[k] for k in ("Gamma_w", "sigma_1", "nn_nodes", "nn_width")}
+    ctrl = {"gamma": 0.02, **setup_ctrl, **design}
+    plant = dict(mismatch) if mismatched else {}
+    on = runner.run("NN cost: sensors, NN on", "sensor_realism", {**ctrl, "use_nn": True}, plant)
+    off = runner.run("NN cost: sensors, NN off", "sensor_realism", {**ctrl, "use_nn": False}, plant)
+    hour = runner.run("NN cost: one hour", "paper_case1", {**ctrl, "use_nn": True}, plant,
+                      simulation={"stop_time": 3600.0})
+    d = hour.result.data
+    settle = hour.result.scenario.settle_time
+    first = (d["time"] >= settle) & (d["time"] < settle + 600.0)
+    last = d["time"] >= d["time"][-1] - 600.0 if len(d) else first
+    rms = lambda x, m: float(np.sqrt(np.mean(x[m] ** 2))) if m.any() else math.nan  # noqa: E731
+    return NnCosts(best["setup"], design, (best["reduction_pitch"], best["reduction_yaw"]), on, off, hour,
+                   (rms(d["nn_pitch"], first), rms(d["nn_yaw"], first)),
+                   (rms(d["nn_pitch"], last), rms(d["nn_yaw"], last)))

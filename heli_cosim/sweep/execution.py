@@ -162,9 +162,12 @@ class _Dispatcher:
         slots = max(1, sum(self.client.nthreads().values()))
         for _ in range(min(slots, len(self.queue))):
             self.submit()
+        from ..interrupts import pending
         last_write = time.perf_counter()
         failed = sum(1 for r in self.rows if r.get("status") != "ok")
         for fut in self.completed:
+            if pending():  # a deferred signal (e.g. a sweep inside reproduce): stop as Ctrl-C does
+                raise KeyboardInterrupt
             run = self.by_future.pop(fut.key)
             try:
                 row = fut.result()

@@ -9,7 +9,8 @@
 int model_check_parameters(const ModelData *m, char *msg, size_t len) {
     int vr;
     const double *v = m->v;
-    for (vr = VR_Jp; vr <= VR_rate_filter_cutoff; vr++) {
+    for (vr = VR_Jp; vr < N_VARIABLES; vr++) {
+        if (VARIABLE_CAUSALITY[vr] != CAUSALITY_PARAMETER) continue;
         if (!isfinite(v[vr])) {
             snprintf(msg, len, "parameter %s = %g is not finite", VARIABLE_NAMES[vr], v[vr]);
             return 0;
@@ -29,7 +30,7 @@ int model_check_parameters(const ModelData *m, char *msg, size_t len) {
     {
         static const int nonnegative[] = {VR_Ma, VR_Dp, VR_Dy, VR_la, VR_encoder_counts_pitch,
                                           VR_encoder_counts_yaw, VR_noise_std, VR_noise_seed,
-                                          VR_rate_filter_cutoff};
+                                          VR_rate_filter_cutoff, VR_thrust_time_constant};
         size_t i;
         for (i = 0; i < sizeof(nonnegative) / sizeof(nonnegative[0]); i++) {
             if (!(v[nonnegative[i]] >= 0.0)) {
@@ -38,6 +39,19 @@ int model_check_parameters(const ModelData *m, char *msg, size_t len) {
                 return 0;
             }
         }
+    }
+    if (v[VR_pitch_stops] != 0.0 && v[VR_pitch_stops] != 1.0) {
+        snprintf(msg, len, "parameter pitch_stops = %g must be 0 or 1", v[VR_pitch_stops]);
+        return 0;
+    }
+    if (v[VR_pitch_stops] == 1.0 && !(v[VR_pitch_min] < v[VR_pitch_max])) {
+        snprintf(msg, len, "parameter pitch_min = %g must be below pitch_max = %g", v[VR_pitch_min], v[VR_pitch_max]);
+        return 0;
+    }
+    if (v[VR_pitch_stops] == 1.0 && !(v[VR_pitch_min] <= v[VR_theta_0] && v[VR_theta_0] <= v[VR_pitch_max])) {
+        snprintf(msg, len, "parameter theta_0 = %g lies outside the pitch stops [%g, %g]", v[VR_theta_0],
+                 v[VR_pitch_min], v[VR_pitch_max]);
+        return 0;
     }
     return 1;
 }
@@ -102,6 +116,7 @@ void model_apply_initial_state(ModelData *m, double time) {
     x[1] = m->v[VR_phi_0];
     x[2] = m->v[VR_theta_dot_0];
     x[3] = m->v[VR_phi_dot_0];
+    m->v_eff[0] = m->v_eff[1] = 0.0; /* motors at rest */
     /* the seed is a parameter: the noise sequence restarts with every initialisation */
     m->rng = 0x9E3779B97F4A7C15ULL ^ (unsigned long long)m->v[VR_noise_seed];
     if (m->rng == 0) m->rng = 1;
@@ -130,6 +145,48 @@ static void derivatives(const double *v, double Vp, double Vy, const double *x, 
             / (v[VR_Jy] + mal2 * c * c) + v[VR_d_yaw];
 }
 
+/* The rig's extras, kept apart so that the paper's model above runs the very
+ * same arithmetic when they are off: the thrust lag (two more states, the
+ * effective voltages, integrated in the same RK4) and the pitch stops
+ * (applied after each substep: the angle held at the stop, an outward rate
+ * zeroed). */
+static void step_rig(ModelData *m, double Vp, double Vy, double *x, long n, double dt) {
+    const double *v = m->v;
+    const double tau = v[VR_thrust_time_constant];
+    double y[6], k1[6], k2[6], k3[6], k4[6], tmp[6];
+    long i;
+    int j;
+    for (j = 0; j < 4; j++) y[j] = x[j];
+    y[4] = tau > 0.0 ? m->v_eff[0] : Vp;
+    y[5] = tau > 0.0 ? m->v_eff[1] : Vy;
+    for (i = 0; i < n; i++) {
+        double *ks[4] = {k1, k2, k3, k4};
+        const double c[4] = {0.0, 0.5, 0.5, 1.0};
+        int s;
+        for (s = 0; s < 4; s++) {
+            for (j = 0; j < 6; j++) tmp[j] = s == 0 ? y[j] : y[j] + c[s] * dt * ks[s - 1][j];
+            derivatives(v, tmp[4], tmp[5], tmp, ks[s]);
+            ks[s][4] = tau > 0.0 ? (Vp - tmp[4]) / tau : 0.0;
+            ks[s][5] = tau > 0.0 ? (Vy - tmp[5]) / tau : 0.0;
+        }
+        for (j = 0; j < 6; j++) y[j] += dt / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]);
+        if (v[VR_pitch_stops] == 1.0) {
+            if (y[0] < v[VR_pitch_min]) {
+                y[0] = v[VR_pitch_min];
+                if (y[2] < 0.0) y[2] = 0.0;
+            } else if (y[0] > v[VR_pitch_max]) {
+                y[0] = v[VR_pitch_max];
+                if (y[2] > 0.0) y[2] = 0.0;
+            }
+        }
+    }
+    for (j = 0; j < 4; j++) x[j] = y[j];
+    if (tau > 0.0) {
+        m->v_eff[0] = y[4];
+        m->v_eff[1] = y[5];
+    }
+}
+
 double model_substeps(const ModelData *m, double h) {
     return ceil(h / m->v[VR_max_internal_step] * (1.0 - 1e-12));
 }
@@ -152,6 +209,14 @@ int model_step(ModelData *m, double time, double h) {
     dt = h / (double)n;
 
     for (j = 0; j < 4; j++) x[j] = v[VR_theta_true + j];
+    if (v[VR_thrust_time_constant] > 0.0 || v[VR_pitch_stops] == 1.0) {
+        step_rig(m, Vp, Vy, x, n, dt);
+        for (j = 0; j < 4; j++) {
+            if (!isfinite(x[j])) return 0;
+        }
+        measure(m, x, h, 1);
+        return 1;
+    }
     for (i = 0; i < n; i++) {
         derivatives(v, Vp, Vy, x, k1);
         for (j = 0; j < 4; j++) tmp[j] = x[j] + 0.5 * dt * k1[j];

@@ -89,7 +89,14 @@
     X(theta_dot_true, OUTPUT, REAL, 0, "rad/s", "", "", "theta_dot_0", \
       "True pitch rate") \
     X(phi_dot_true, OUTPUT, REAL, 0, "rad/s", "", "", "phi_dot_0", \
-      "True yaw rate")
+      "True yaw rate") \
+    X(thrust_time_constant, PARAMETER, REAL, 0, "s", "0", "", "", \
+      "0: the motors' thrust follows the voltage at once; else the first-order lag (motor and propeller) " \
+      "of the clipped voltages, dV_eff/dt = (V - V_eff)/thrust_time_constant, from rest") \
+    X(pitch_stops, PARAMETER, INTEGER, 0, "", "0", "1", "", \
+      "1: mechanical stops limit the pitch to [pitch_min, pitch_max], the pitch rate is zeroed at impact; 0: none") \
+    X(pitch_min, PARAMETER, REAL, -0.65, "rad", "", "", "", "Lower pitch stop (with pitch_stops = 1)") \
+    X(pitch_max, PARAMETER, REAL, 0.65, "rad", "", "", "", "Upper pitch stop (with pitch_stops = 1)")
 
 #include "fmi2_model.h"
 
@@ -97,6 +104,7 @@
  * so that the FMU state is a byte copy of it. */
 struct ModelData {
     double v[N_VARIABLES];   /* every variable, indexed by value reference */
+    double v_eff[2];         /* lagged voltages (thrust_time_constant > 0) [V] */
     unsigned long long rng;  /* xorshift64* state of the measurement noise */
     double prev_angles[2];   /* measured angles at the previous communication point [rad] */
 };

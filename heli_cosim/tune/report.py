@@ -1,0 +1,127 @@
+"""A study's files: ``trials.csv`` (one row per trial), ``best.toml`` (the
+first scenario with the best design as its ``[controller]``: runnable with
+``heli-cosim run``), ``history.png``, ``importance.png``, ``summary.md`` and
+``summary.json``.  Reads the study; runs nothing."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+from pathlib import Path
+from typing import Any, Dict, List
+
+from ..fileio import write_text
+from ..tomlwrite import dumps
+from .spec import TuneSpec
+
+__all__ = ["write_report", "TRIALS_NAME", "BEST_NAME"]
+
+TRIALS_NAME, BEST_NAME = "trials.csv", "best.toml"
+
+
+def _rows(spec: TuneSpec, study) -> List[Dict[str, Any]]:
+    from optuna.trial import TrialState
+    rows = []
+    for t in study.get_trials(deepcopy=False):
+        if t.state not in (TrialState.COMPLETE, TrialState.FAIL):
+            continue
+        row = {"trial": t.number, "state": t.state.name.lower(), "score": t.value,
+               **{x.name: t.params.get(x.name) for x in spec.parameters},
+               **{k: t.user_attrs.get(k) for k in ("worst_rms_deg", "effort_v", "status", "reason", "runs", "seconds")}}
+        if row["status"] is None:  # cut off by an interruption (or the optimiser itself failed)
+            row["status"], row["reason"] = "interrupted", "the tune was stopped while this trial ran"
+        rows.append(row)
+    return rows
+
+
+def _design(spec: TuneSpec, params: Dict[str, Any]) -> Dict[str, Any]:
+    return {k: params[x.name] for x in spec.parameters for k in x.keys}
+
+
+def write_report(spec: TuneSpec, study, plants, out: Path) -> Dict[str, Any]:
+    from ..plots import plot_tune_history, plot_tune_importance
+    rows = _rows(spec, study)
+    columns = ["trial", "state", "score", *[x.name for x in spec.parameters], "worst_rms_deg", "effort_v", "status",
+               "reason", "runs", "seconds"]
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=columns)
+    w.writeheader()
+    for r in rows:
+        w.writerow({c: "" if r.get(c) is None else r.get(c) for c in columns})
+    write_text(out / TRIALS_NAME, buf.getvalue())
+    ok = [r for r in rows if r["status"] == "ok" and r["score"] is not None]
+    best = min(ok, key=lambda r: r["score"]) if ok else None
+    summary: Dict[str, Any] = {
+        "tune": spec.name, "source": str(spec.source), "controller_fmu": spec.controller_fmu,
+        "scenarios": [label for label, _, _ in spec.scenarios], "plants": len(plants),
+        "runs_per_trial": spec.runs_per_trial, "trials": len(rows), "budget": spec.trials, "sampler": spec.sampler,
+        "ok": len(ok), "statuses": {s: sum(r["status"] == s for r in rows) for s in sorted({str(r["status"]) for r in rows})},
+        "objective": {"worst steady RMS error [deg] over scenarios x plants x axes": True,
+                      "effort_weight_deg_per_v": spec.effort_weight, "failed_score_deg": spec.failed_score},
+        "best": None if best is None else {"trial": best["trial"], "score": best["score"],
+                                           "worst_rms_deg": best["worst_rms_deg"], "effort_v": best["effort_v"],
+                                           "controller": _design(spec, {x.name: best[x.name] for x in spec.parameters})},
+        "trial_seconds_median": _median([r["seconds"] for r in rows if r["seconds"]]),
+    }
+    if best is not None:
+        label, data, folder = spec.scenarios[0]
+        scenario = json.loads(json.dumps(data))
+        scenario["name"] = f"{spec.name}_best"
+        scenario["controller_fmu"] = spec.controller_fmu
+        scenario["controller"] = {**scenario.get("controller", {}), **summary["best"]["controller"]}
+        header = (f"The best design of the tuning '{spec.name}' ({spec.source.name}), trial {best['trial']} of "
+                  f"{len(rows)}:\nworst steady RMS error {best['worst_rms_deg']:.4g} deg over {spec.runs_per_trial} "
+                  f"runs per trial. Base scenario: {label}.toml (relative paths are relative to {folder}).")
+        write_text(out / BEST_NAME, dumps(scenario, header))
+    importances = _importances(study)
+    summary["importance"] = importances
+    write_text(out / "summary.json", json.dumps(summary, indent=2, default=str))
+    write_text(out / "summary.md", _markdown(spec, summary))
+    if rows:
+        plot_tune_history([r["trial"] for r in rows], [r["score"] if r["status"] == "ok" else None for r in rows],
+                          out / "history.png", f"{spec.name}: score per trial (failed trials not drawn)")
+    if importances:
+        plot_tune_importance(importances, out / "importance.png", f"{spec.name}: parameter importance (fANOVA)")
+    return summary
+
+
+def _median(values):
+    values = sorted(v for v in values if v is not None)
+    if not values:
+        return None
+    mid = len(values) // 2
+    return values[mid] if len(values) % 2 else 0.5 * (values[mid - 1] + values[mid])
+
+
+def _importances(study) -> Dict[str, float]:
+    import optuna
+    from optuna.trial import TrialState
+    complete = [t for t in study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
+                if t.user_attrs.get("status") == "ok"]
+    if len(complete) < 4 or len(study.best_trial.params) < 2:
+        return {}
+    try:
+        return {k: float(v) for k, v in optuna.importance.get_param_importances(
+            study, evaluator=optuna.importance.FanovaImportanceEvaluator(seed=0),
+            target=lambda t: math.log10(max(t.value, 1e-12))).items()}
+    except Exception:  # too few distinct designs for the evaluator
+        return {}
+
+
+def _markdown(spec: TuneSpec, s: Dict[str, Any]) -> str:
+    lines = [f"# Tuning {spec.name}", "", spec.description, "",
+             f"{s['trials']} trials ({s['ok']} ok; " + ", ".join(f"{k}: {v}" for k, v in s["statuses"].items())
+             + f"), sampler {spec.sampler}, {s['runs_per_trial']} runs per trial "
+             f"({len(spec.scenarios)} scenario(s) x {s['plants']} plant(s)); median trial "
+             f"{s['trial_seconds_median'] or 0:.2f} s.", ""]
+    if s["best"]:
+        b = s["best"]
+        lines += [f"Best: trial {b['trial']}, score {b['score']:.4g} (worst steady RMS error {b['worst_rms_deg']:.4g}°, "
+                  f"largest RMS voltage {b['effort_v']:.3g} V).", "", "| parameter | value |", "|---|---|"]
+        lines += [f"| {k} | {v:.6g} |" if isinstance(v, float) else f"| {k} | {v} |" for k, v in b["controller"].items()]
+    if s["importance"]:
+        lines += ["", "| parameter | importance (fANOVA on log10 score) |", "|---|---|"]
+        lines += [f"| {k} | {v:.2f} |" for k, v in s["importance"].items()]
+    return "\n".join(lines) + "\n"
