@@ -8,14 +8,15 @@ printed as one line per problem, without a traceback.
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 from typing import List, Optional
 
+from .cli_parser import create_parser
 from .errors import HeliCosimError, InputError
 
 __all__ = ["main", "create_parser"]
+
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
@@ -254,124 +255,9 @@ def cmd_info(args) -> int:
     return EXIT_OK
 
 
-def _add_build_dir(p: argparse.ArgumentParser, help: str = "where the FMUs are") -> None:
-    from .build import DEFAULT_BUILD_DIR
-    p.add_argument("--build-dir", default=str(DEFAULT_BUILD_DIR), help=f"{help} (default: %(default)s)")
-
-
-def create_parser() -> argparse.ArgumentParser:
-    from .build import CHECKOUT, REPO_ROOT, SCENARIO_ROOT
-    parser = argparse.ArgumentParser(
-        prog="heli-cosim",
-        description="Build and co-simulate the adaptive NN 2-DOF helicopter controller FMU with its plant FMU.",
-        epilog="Exit codes: 0 ok, 1 simulation or build failed, 2 bad input, 130 / 143 / 129 stopped by "
-               "SIGINT / SIGTERM / SIGHUP.")
-    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-
-    p = sub.add_parser("build", help="build the FMUs (plant, controller, baseline, signal source)",
-                       description="Build HeliPlant.fmu and HeliSignals.fmu (C, compiled here) and "
-                                   "HeliController.fmu and HeliLQRI.fmu (pythonfmu).")
-    _add_build_dir(p, "output folder")
-    p.add_argument("--verbose", action="store_true", help="show compiler and pythonfmu output")
-    p.set_defaults(func=cmd_build)
-
-    p = sub.add_parser("run", help="run a scenario file",
-                       description="Run a scenario (building the FMUs first if needed); writes results.csv, "
-                                   "summary.json and tracking.png and prints the metrics.")
-    p.add_argument("scenario", help="scenario TOML file, e.g. scenarios/paper_case1.toml, or the name of a "
-                                    "shipped scenario, e.g. paper_case1")
-    p.add_argument("--out", help="output folder (default: results/<scenario name>)")
-    p.add_argument("--quiet", action="store_true", help="print nothing but errors; no progress bar")
-    p.add_argument("--no-plot", action="store_true", help="skip the PNG")
-    _add_build_dir(p)
-    p.set_defaults(func=cmd_run)
-
-    p = sub.add_parser("plot", help="redraw the figure of a run folder",
-                       description="Redraw the Fig. 2-style figure of a run folder.")
-    p.add_argument("run", help="run folder written by 'heli-cosim run'")
-    p.add_argument("--out", help="PNG file (default: RUN/tracking.png)")
-    p.set_defaults(func=cmd_plot)
-
-    p = sub.add_parser("compare", help="overlay two runs and print their metrics side by side",
-                       description="Overlay two run folders (A solid, B dashed) and print both metric tables.")
-    p.add_argument("run_a", help="first run folder")
-    p.add_argument("run_b", help="second run folder")
-    p.add_argument("--out", help="PNG file (default: next to RUN_A)")
-    p.set_defaults(func=cmd_compare)
-
-    p = sub.add_parser("export-ssp", help="export a scenario as a self-contained SSP 1.0 package",
-                       description="Write an SSP 1.0 package (SystemStructure.ssd plus HeliController, "
-                                   "HeliPlant and HeliSignals FMUs) with the scenario's parameters as "
-                                   "parameter bindings, runnable by a third-party master such as libcosim.")
-    p.add_argument("scenario", help="scenario TOML file (closed-form signals only)")
-    p.add_argument("--out", help="output .ssp file (default: BUILD_DIR/<scenario name>.ssp)")
-    _add_build_dir(p)
-    p.set_defaults(func=cmd_export_ssp)
-
-    p = sub.add_parser("sweep", help="run a grid / Monte Carlo sweep on dask",
-                       description="Expand a sweep file into runs and execute them on dask.distributed: "
-                                   "a local cluster of process workers, or an existing scheduler. Re-running "
-                                   "the same sweep skips the runs already in OUT/runs.csv.")
-    p.add_argument("sweep", help="sweep TOML file, e.g. scenarios/sweeps/robustness.toml")
-    p.add_argument("--workers", type=_positive_int, default=None,
-                   help="local worker processes, >= 1 (default: the number of cores)")
-    p.add_argument("--scheduler", help="address of an existing dask scheduler, e.g. tcp://HOST:8786 "
-                                       "(the workers need heli-cosim installed)")
-    p.add_argument("--out", help="output folder (default: results/sweeps/<sweep name>)")
-    p.add_argument("--quiet", action="store_true", help="no progress bar, no summary print")
-    _add_build_dir(p)
-    p.set_defaults(func=cmd_sweep)
-
-    p = sub.add_parser("tune", help="tune a controller robustly with Optuna on dask",
-                       description="Robust parameter tuning (Optuna TPE or CMA-ES): every trial runs the tuning "
-                                   "file's scenarios on its plant samples; trials run in parallel on a local dask "
-                                   "cluster or an existing scheduler; the study is kept in OUT/study.journal, so "
-                                   "the same command resumes an interrupted tune.")
-    p.add_argument("tunefile", help="tuning TOML file, e.g. scenarios/tuning/nn_robust.toml")
-    p.add_argument("--trials", type=_positive_int, help="the budget (default: the file's budget.trials)")
-    p.add_argument("--workers", type=_positive_int, default=None,
-                   help="local worker processes, >= 1 (default: the number of cores)")
-    p.add_argument("--scheduler", help="address of an existing dask scheduler, e.g. tcp://HOST:8786")
-    p.add_argument("--out", help="output folder (default: results/tuning/<tuning name>)")
-    p.add_argument("--quiet", action="store_true", help="no progress bar, no summary print")
-    _add_build_dir(p)
-    p.set_defaults(func=cmd_tune)
-
-    p = sub.add_parser("reproduce", help="measure the paper's claims: report with figures and tables",
-                       description="Run the paper's cases, a one-parameter scan, the ablation, the NN study and "
-                                   "the scenarios beyond the paper against the LQR+I baseline; write report.md, "
-                                   "metrics.csv, metrics.md and the figures.")
-    p.add_argument("--out", default="results/reproduction", help="report folder (default: %(default)s)")
-    p.add_argument("--docs", default=str(REPO_ROOT / "docs") if CHECKOUT else "",
-                   help="also write DOCS/reproduction.md and its figures in DOCS/reproduction/ "
-                        "(default: a checkout's docs/; none for an installed package)")
-    p.add_argument("--no-docs", action="store_true", help="write only the report folder")
-    p.add_argument("--scenarios", default=str(SCENARIO_ROOT),
-                   help="folder of the scenario files (default: the shipped scenarios, %(default)s)")
-    p.add_argument("--workers", type=_positive_int, default=None,
-                   help="dask workers of the joint NN study, >= 1 (default: the number of cores)")
-    p.add_argument("--quiet", action="store_true", help="no progress lines")
-    _add_build_dir(p)
-    p.set_defaults(func=cmd_reproduce)
-
-    p = sub.add_parser("info", help="print an FMU's interface with units",
-                       description="Print the variables of an FMU: causality, type, start, unit, range.")
-    p.add_argument("fmu", help=".fmu file")
-    p.set_defaults(func=cmd_info)
-    return parser
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a whole number >= 1, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be a whole number >= 1, got {text!r}")
-    return value
-
-
 _SIGNALS = None  # the termination signals received while the command runs
+COMMANDS = {"build": cmd_build, "run": cmd_run, "plot": cmd_plot, "compare": cmd_compare, "info": cmd_info,
+            "export-ssp": cmd_export_ssp, "sweep": cmd_sweep, "tune": cmd_tune, "reproduce": cmd_reproduce}
 
 
 def main(argv: Optional[List[str]] = None) -> int:
@@ -379,6 +265,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     from .interrupts import deferred_signals, exit_code, raising_signals, signal_name
     parser = create_parser()
     args = parser.parse_args(argv)
+    args.func = COMMANDS[args.command]
     # A sweep's or tune's own process runs no FMU: signals may interrupt it anywhere.
     # Every other command defers them to safe points (see heli_cosim.interrupts).
     guard = raising_signals() if args.func in (cmd_sweep, cmd_tune) else deferred_signals()
@@ -393,6 +280,10 @@ def main(argv: Optional[List[str]] = None) -> int:
         except HeliCosimError as exc:
             print(f"error: {exc}", file=sys.stderr)
             code = exc.exit_code
+        except BrokenPipeError:  # `heli-cosim info X | head`: the reader has what it wanted
+            import os
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            code = EXIT_OK
         except OSError as exc:  # a full disk, a folder removed under us, ...
             where = f": {exc.filename}" if exc.filename else ""
             print(f"error: {exc.strerror or exc}{where}; nothing half-written was left", file=sys.stderr)

@@ -7,7 +7,6 @@ dying with it."""
 
 import copy
 import json
-import os
 import resource
 import signal
 import subprocess

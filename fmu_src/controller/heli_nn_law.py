@@ -110,7 +110,7 @@ class LawParameters:
     The defaults of the design parameters (``k1_*``, ``k2_*``, ``gamma``,
     ``F_*``, ``Gamma_w``, ``sigma_1``) are the best design of
     ``scenarios/tuning/nn_robust.toml`` (worst steady RMS error over the
-    nominal plant and three within +-20 %, rounded to three digits); the
+    nominal plant and nine within +-20 %, rounded to three digits); the
     paper's printed Section 4 values are in ``PRINTED`` and in
     ``scenarios/paper_case1.toml``.  ``S_max`` and the NN structure are the
     paper's (the structure is the reproduction's choice, the paper gives none).

@@ -170,7 +170,6 @@ def _section_nn_joint(rep: Reproduction) -> List[str]:
     study = rep.nn_joint
     if study is None:
         return []
-    from .nn_study import SETUPS
     g = study.grid
     rows = study.rows
     searched = ", ".join(f"{k.split('.')[-1]} ∈ {{{', '.join(f'{v:g}' for v in vals)}}}" for k, vals in g.items())
@@ -225,6 +224,11 @@ def _section_nn_joint(rep: Reproduction) -> List[str]:
                         f"(σ1 from {min(r['sigma_1'] for r in bad):g} to {max(r['sigma_1'] for r in bad):g}): "
                         "the explicit-Euler adaptive law at 1 ms does not survive the largest gains.")
     lines += ["Measured, in the searched space only: " + " ".join(findings), ""]
+    return lines + _section_nn_costs(rep)
+
+
+def _section_nn_costs(rep: Reproduction) -> List[str]:
+    lines: List[str] = []
     c = rep.nn_costs
     if c is not None:
         on, off = c.sensors_on, c.sensors_off
