@@ -252,28 +252,29 @@ class ControllerSlave(Fmi2Slave):
             return f"step to {t + h!r} s refused: it passes the stop time {self._stop_time!r} s"
         return None
 
-    def _inputs(self, t: float):
-        """The ten input values, or None (logged) when one is not finite or
-        beyond +-MAX_INPUT."""
-        values = _INPUT_VALUES(self)
-        try:
-            if math.isfinite(math.fsum(values)) and -MAX_INPUT <= min(values) and max(values) <= MAX_INPUT:
-                return values
-        except (OverflowError, TypeError, ValueError):
-            pass
+    def _refused_inputs(self, t: float, values) -> None:
+        """Log which input is not finite or beyond +-MAX_INPUT."""
         bad = [name for (name, _, _), v in zip(INPUTS, values)
                if not isinstance(v, (int, float)) or not abs(v) <= MAX_INPUT]
-        self.log(f"input {', '.join(bad)} at t = {t:.6g} s is not finite or beyond +-{MAX_INPUT:g}; "
-                 "step refused, state unchanged", Fmi2Status.error)
-        return None
+        self.log(f"input {', '.join(bad) or '(sum overflows)'} at t = {t:.6g} s is not finite or beyond "
+                 f"+-{MAX_INPUT:g}; step refused, state unchanged", Fmi2Status.error)
 
     def do_step(self, current_time, step_size):
-        refusal = self._refusal(current_time, step_size)
-        if refusal is not None:
-            self.log(refusal + "; state unchanged", Fmi2Status.error)
+        # The checks of every step, cheapest first: they run at 1 kHz.
+        now = self._time
+        if (self._law is None or not 0.0 < step_size <= MAX_STEP
+                or not abs(current_time - now) <= 1e-9 * (abs(now) if abs(now) > 1.0 else 1.0)
+                or (self._stop_time is not None and self._refusal(current_time, step_size))):
+            self.log(self._refusal(current_time, step_size) + "; state unchanged", Fmi2Status.error)
             return False
-        values = self._inputs(current_time)
-        if values is None:
+        values = _INPUT_VALUES(self)
+        try:
+            total = math.fsum(values)
+            ok = total - total == 0.0 and max(values) <= MAX_INPUT and min(values) >= -MAX_INPUT
+        except (OverflowError, TypeError):
+            ok = False
+        if not ok:
+            self._refused_inputs(current_time, values)
             return False
         try:
             self._step(values, step_size)

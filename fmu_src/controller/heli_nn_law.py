@@ -108,9 +108,11 @@ class LawParameters:
     """Design parameters of the law.
 
     The defaults of the design parameters (``k1_*``, ``k2_*``, ``gamma``,
-    ``F_*``, ``Gamma_w``, ``sigma_1``) are the best design of
+    ``F_*``, ``Gamma_w``, ``sigma_1``) are the best-scoring design of
     ``scenarios/tuning/nn_robust.toml`` (worst steady RMS error over the
-    nominal plant and nine within +-20 %, rounded to three digits); the
+    nominal plant and nine within +-20 %) that also keeps every plant of
+    ``scenarios/sweeps/robustness_defaults.toml`` bounded, rounded to three
+    digits (scenarios/tuning/README.md); the
     paper's printed Section 4 values are in ``PRINTED`` and in
     ``scenarios/paper_case1.toml``.  ``S_max`` and the NN structure are the
     paper's (the structure is the reproduction's choice, the paper gives none).
@@ -122,15 +124,15 @@ class LawParameters:
     ``S_max`` [V] the saturation bound of (8).
     """
 
-    k1_pitch: float = 27.7
-    k1_yaw: float = 27.7
-    k2_pitch: float = 79.8
-    k2_yaw: float = 79.8
-    gamma: float = 0.00104
-    F_pitch: float = 7.02
-    F_yaw: float = 7.02
-    Gamma_w: float = 644.0
-    sigma_1: float = 0.0367
+    k1_pitch: float = 3.92
+    k1_yaw: float = 3.92
+    k2_pitch: float = 38.4
+    k2_yaw: float = 38.4
+    gamma: float = 0.00191
+    F_pitch: float = 52.7
+    F_yaw: float = 52.7
+    Gamma_w: float = 17.9
+    sigma_1: float = 0.0289
     S_max: float = 24.0
     use_observer: bool = True
     use_nn: bool = True

@@ -50,10 +50,10 @@ class LQRIParameters:
     digits; ``BRYSON`` holds the Bryson's-rule weights of the first release.
     """
 
-    q_angle: float = 3.36e7
-    q_rate: float = 5.41
-    q_int: float = 9.61e8
-    r: float = 1.00e-5
+    q_angle: float = 6.15e6
+    q_rate: float = 1.96
+    q_int: float = 9.75e8
+    r: float = 1.04e-5
     S_max: float = 24.0
     nominal: Nominal = field(default_factory=Nominal)
 
