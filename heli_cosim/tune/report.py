@@ -8,7 +8,6 @@ from __future__ import annotations
 import csv
 import io
 import json
-import math
 from pathlib import Path
 from typing import Any, Dict, List
 
@@ -83,7 +82,7 @@ def write_report(spec: TuneSpec, study, plants, out: Path) -> Dict[str, Any]:
         plot_tune_history([r["trial"] for r in rows], [r["score"] if r["status"] == "ok" else None for r in rows],
                           out / "history.png", f"{spec.name}: score per trial (failed trials not drawn)")
     if importances:
-        plot_tune_importance(importances, out / "importance.png", f"{spec.name}: parameter importance (fANOVA)")
+        plot_tune_importance(importances, out / "importance.png", f"{spec.name}: parameter importance (PED-ANOVA)")
     return summary
 
 
@@ -100,12 +99,11 @@ def _importances(study) -> Dict[str, float]:
     from optuna.trial import TrialState
     complete = [t for t in study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
                 if t.user_attrs.get("status") == "ok"]
-    if len(complete) < 4 or len(study.best_trial.params) < 2:
+    if len(complete) < 4 or len(complete[0].params) < 2:
         return {}
-    try:
+    try:  # PED-ANOVA: no extra dependency (fANOVA would need scikit-learn)
         return {k: float(v) for k, v in optuna.importance.get_param_importances(
-            study, evaluator=optuna.importance.FanovaImportanceEvaluator(seed=0),
-            target=lambda t: math.log10(max(t.value, 1e-12))).items()}
+            study, evaluator=optuna.importance.PedAnovaImportanceEvaluator()).items()}
     except Exception:  # too few distinct designs for the evaluator
         return {}
 
@@ -122,6 +120,6 @@ def _markdown(spec: TuneSpec, s: Dict[str, Any]) -> str:
                   f"largest RMS voltage {b['effort_v']:.3g} V).", "", "| parameter | value |", "|---|---|"]
         lines += [f"| {k} | {v:.6g} |" if isinstance(v, float) else f"| {k} | {v} |" for k, v in b["controller"].items()]
     if s["importance"]:
-        lines += ["", "| parameter | importance (fANOVA on log10 score) |", "|---|---|"]
+        lines += ["", "| parameter | importance (PED-ANOVA) |", "|---|---|"]
         lines += [f"| {k} | {v:.2f} |" for k, v in s["importance"].items()]
     return "\n".join(lines) + "\n"
