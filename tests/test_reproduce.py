@@ -70,3 +70,32 @@ def test_an_explanation_is_printed_only_when_its_measurement_holds(peak_u, share
 def test_a_passing_case_prints_no_failure_story():
     text = render_report(_report(row(0.001), row(0.05), GainShares(0.1, (0.01, 0.02), (0.1, 0.2))))
     assert "does not reproduce" not in text and "Why:" not in text
+
+
+@pytest.mark.slow
+def test_the_joint_nn_study_table_on_a_small_grid(fmus, tmp_path):
+    """Two Γw x two σ1 on one setup, through the sweep engine on dask: one row
+    per design, each against the same setup with the NN off."""
+    import csv
+    import io
+    from heli_cosim.reproduce.nn_study import COLUMNS, run_nn_study
+    from heli_cosim.reproduce.render import render_nn_csv
+    text = (SCENARIOS / "paper_case1_corrected.toml").read_text().replace("stop_time = 40.0", "stop_time = 4.0") \
+        .replace("settle_time = 10.0", "settle_time = 2.0")
+    (tmp_path / "paper_case1_corrected.toml").write_text(text)
+    grid = {"controller.Gamma_w": [15.0, 1500.0], "controller.sigma_1": [1e-3, 0.1],
+            "controller.nn_nodes": [8], "controller.nn_width": [2.0]}
+    study = run_nn_study(fmus, tmp_path, {"Ma": 1.29}, tmp_path / "out", grid=grid,
+                         setups=["no_observer_mismatch"], workers=2, log=lambda m: None)
+    assert len(study.rows) == 4
+    assert {(r["Gamma_w"], r["sigma_1"]) for r in study.rows} == {(g, s) for g in (15.0, 1500.0) for s in (1e-3, 0.1)}
+    off = {r["rms_pitch_nn_off_deg"] for r in study.rows}
+    assert len(off) == 1 and next(iter(off)) > 0  # one NN-off run for the setup
+    for r in study.rows:
+        assert r["status"] == "ok" and r["reduction_pitch"] == pytest.approx(1 - r["rms_pitch_deg"] / r["rms_pitch_nn_off_deg"])
+        assert r["rms_nn_pitch"] > 0 and r["peak_u_v"] > 0
+    table = list(csv.DictReader(io.StringIO(render_nn_csv(study.rows))))
+    assert list(table[0]) == list(COLUMNS) and len(table) == 4
+    for needed in ("setup", "Gamma_w", "sigma_1", "nn_nodes", "nn_width", "rms_pitch_deg", "rms_yaw_deg",
+                   "rms_pitch_nn_off_deg", "rms_yaw_nn_off_deg", "peak_u_v", "rms_nn_pitch"):
+        assert needed in COLUMNS

@@ -206,18 +206,8 @@ def _section_nn_joint(rep: Reproduction) -> List[str]:
                         f"{_share(best['reduction_pitch'])} (`{best['setup']}`, Γw = {best['Gamma_w']:g}, "
                         f"σ1 = {best['sigma_1']:g}, {best['nn_nodes']} nodes, width {best['nn_width']:g}); the median "
                         f"over all designs and setups is {_share(sorted(r['reduction_pitch'] for r in ok)[len(ok) // 2])}.")
-        big = [r for r in ok if r["reduction_pitch"] >= 0.1]
-        if big:
-            findings.append(f"A reduction of 10 % or more occurs in {len(big)} of {len(ok)} designs, all with "
-                            f"Γw ≥ {min(r['Gamma_w'] for r in big):g} and σ1 ≤ {max(r['sigma_1'] for r in big):g}, "
-                            f"in the setups {', '.join(sorted({r['setup'] for r in big}))}.")
-        else:
-            findings.append("Nowhere in the searched space does the NN reduce the pitch error by 10 % or more.")
-        obs = [r for r in ok if r["setup"] == "case1_corrected"]
-        if obs:
-            findings.append(f"With the observer on (`case1_corrected`) the reduction lies between "
-                            f"{_share(min(r['reduction_pitch'] for r in obs))} and "
-                            f"{_share(max(r['reduction_pitch'] for r in obs))}: the observer leaves the NN little to do.")
+        for setup in study.setups:
+            findings.append(_region_sentence(setup, [r for r in ok if r["setup"] == setup]))
     bad = [r for r in rows if r["reduction_pitch"] is None]
     if bad:
         findings.append(f"{len(bad)} designs diverged or failed, all with Γw ≥ {min(r['Gamma_w'] for r in bad):g} "
@@ -225,6 +215,28 @@ def _section_nn_joint(rep: Reproduction) -> List[str]:
                         "the explicit-Euler adaptive law at 1 ms does not survive the largest gains.")
     lines += ["Measured, in the searched space only: " + " ".join(findings), ""]
     return lines + _section_nn_costs(rep)
+
+
+def _region_sentence(setup: str, rows) -> str:
+    """Where in Γw × σ1 the NN halves the pitch error, for one setup, and
+    where it makes it worse."""
+    if not rows:
+        return f"`{setup}`: no design finished."
+    half = [r for r in rows if r["reduction_pitch"] >= 0.5]
+    worse = [r for r in rows if r["reduction_pitch"] < -0.1]
+    text = f"`{setup}`: "
+    if half:
+        g, sg = min(r["Gamma_w"] for r in half), max(r["sigma_1"] for r in half)
+        box = [r for r in rows if r["Gamma_w"] >= g and r["sigma_1"] <= sg]
+        text += (f"the NN at least halves the pitch error in {len(half)} of {len(rows)} finished designs, all with "
+                 f"Γw ≥ {g:g} and σ1 ≤ {sg:g} ({len(half)} of the {len(box)} finished designs in that box)")
+    else:
+        best = max(r["reduction_pitch"] for r in rows)
+        text += f"the NN never halves the pitch error (best {_share(best)})"
+    if worse:
+        text += (f"; it makes the error more than 10 % worse in {len(worse)} designs (up to "
+                 f"{1 - min(r['reduction_pitch'] for r in worse):.3g}× the NN-off error)")
+    return text + "."
 
 
 def _section_nn_costs(rep: Reproduction) -> List[str]:
@@ -258,8 +270,9 @@ def _section_nn_costs(rep: Reproduction) -> List[str]:
 def _section_beyond(rep: Reproduction) -> List[str]:
     lines = ["## 5. Scenarios beyond the paper: tuned NN against tuned LQR + integral", "",
              "Four controllers on every scenario: the NN controller with the printed parameters, with the "
-             "smallest change of section 2, and with its defaults (**NN tuned**: the best design of "
-             "`scenarios/tuning/nn_robust.toml`, robust over ±20 % plants); and `HeliLQRI` with its defaults "
+             "smallest change of section 2, and with its defaults (**NN tuned**: the best-scoring design of "
+             "`scenarios/tuning/nn_robust.toml` that holds all 100 plants of the ±20 % robustness sweep); and "
+             "`HeliLQRI` with its defaults "
              "(**LQR+I tuned**: the best design of `scenarios/tuning/lqri_robust.toml`, the same scenarios, "
              "plants, objective and budget). HeliLQRI is LQR with integral action on the angles, designed on the "
              "linearisation at θ = 0 from its nominal parameters, with gravity feed-forward and integrators frozen "

@@ -56,7 +56,16 @@ def _worker_master(fmu_blobs: Mapping[str, bytes], controller: str):
 
 
 def execute_run(fmu_blobs: Mapping[str, bytes], run: Dict[str, Any]) -> Dict[str, Any]:
-    """Run one sweep run on this worker; always returns a result row."""
+    """Run one sweep run on this worker; always returns a result row.  A
+    diverging run's numeric overflow is its status, not a printed warning."""
+    import warnings
+    import numpy as np
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return _execute_run(fmu_blobs, run)
+
+
+def _execute_run(fmu_blobs: Mapping[str, bytes], run: Dict[str, Any]) -> Dict[str, Any]:
     started = time.perf_counter()
     row: Dict[str, Any] = {"key": run["key"], "index": run["index"]}
     try:
