@@ -168,7 +168,6 @@ def cmd_export_ssp(args) -> int:
 def cmd_sweep(args) -> int:
     from .build import ensure_built
     from .fileio import FolderLock, check_folder
-    from .interrupts import exit_code
     from .sweep import expand_with_fmus, load_sweep, run_sweep
     spec = load_sweep(args.sweep)
     out = Path(args.out) if args.out else Path("results") / "sweeps" / spec.name
@@ -179,14 +178,21 @@ def cmd_sweep(args) -> int:
     with FolderLock(out):
         summary = run_sweep(spec, runs, paths, out, workers=args.workers, scheduler=args.scheduler,
                             progress=not args.quiet)
+    return _study_end(args, out, summary, f"{summary['runs']} of {len(runs)} runs are in {out / 'runs.csv'}",
+                      f"table: {out / 'runs.csv'}  ({summary['runs_this_session']} runs this time, "
+                      f"{summary['wall_time_s']:.1f} s)")
+
+
+def _study_end(args, out: Path, summary, kept: str, done: str) -> int:
+    """A sweep's or tune's last words: how to resume after an interruption,
+    else the summary."""
+    from .interrupts import exit_code
     if summary.get("interrupted"):
-        print(f"interrupted: {summary['runs']} of {len(runs)} runs are in {out / 'runs.csv'}; run the "
-              "same command again to resume", file=sys.stderr)
+        print(f"interrupted: {kept}; run the same command again to resume", file=sys.stderr)
         return exit_code(_SIGNALS.received or 2)
     if not args.quiet:
         print((out / "summary.md").read_text())
-        print(f"table: {out / 'runs.csv'}  ({summary['runs_this_session']} runs this time, "
-              f"{summary['wall_time_s']:.1f} s)")
+        print(done)
     return EXIT_OK
 
 
@@ -194,7 +200,6 @@ def cmd_tune(args) -> int:
     from .build import ensure_built
     from .fileio import FolderLock, check_folder
     from .fmuset import FmuSet
-    from .interrupts import exit_code
     from .tune import check_against_fmus, load_tune, plant_overrides, run_tune
     spec = load_tune(args.tunefile)
     if args.trials:
@@ -210,15 +215,9 @@ def cmd_tune(args) -> int:
     with FolderLock(out):
         summary = run_tune(spec, plants, paths, out, workers=args.workers, scheduler=args.scheduler,
                            progress=not args.quiet)
-    if summary.get("interrupted"):
-        print(f"interrupted: {summary['trials']} of {spec.trials} trials are in {out / 'study.journal'}; run the "
-              "same command again to resume", file=sys.stderr)
-        return exit_code(_SIGNALS.received or 2)
-    if not args.quiet:
-        print((out / "summary.md").read_text())
-        print(f"best scenario: {out / 'best.toml'}  ({summary['trials'] - summary['trials_before']} trials this "
-              f"time, {summary['wall_time_s']:.1f} s)")
-    return EXIT_OK
+    return _study_end(args, out, summary, f"{summary['trials']} of {spec.trials} trials are in {out / 'study.journal'}",
+                      f"best scenario: {out / 'best.toml'}  ({summary['trials'] - summary['trials_before']} trials "
+                      f"this time, {summary['wall_time_s']:.1f} s)")
 
 
 def cmd_reproduce(args) -> int:

@@ -85,6 +85,17 @@ def _run_commands(sub) -> None:
     p.set_defaults(command="compare")
 
 
+def _add_cluster_options(p: argparse.ArgumentParser, default_out: str) -> None:
+    """--workers, --scheduler, --out, --quiet, --build-dir of the dask commands."""
+    p.add_argument("--workers", type=positive_int, default=None,
+                   help="local worker processes, >= 1 (default: the number of cores)")
+    p.add_argument("--scheduler", help="address of an existing dask scheduler, e.g. tcp://HOST:8786 "
+                                       "(its workers need heli-cosim installed)")
+    p.add_argument("--out", help=f"output folder (default: {default_out})")
+    p.add_argument("--quiet", action="store_true", help="no progress bar, no summary print")
+    _add_build_dir(p)
+
+
 def _study_commands(sub) -> None:
     """The sub-parsers of sweep, tune, reproduce."""
     from .build import CHECKOUT, REPO_ROOT, SCENARIO_ROOT
@@ -93,13 +104,7 @@ def _study_commands(sub) -> None:
                                    "a local cluster of process workers, or an existing scheduler. Re-running "
                                    "the same sweep skips the runs already in OUT/runs.csv.")
     p.add_argument("sweep", help="sweep TOML file, e.g. scenarios/sweeps/robustness.toml")
-    p.add_argument("--workers", type=positive_int, default=None,
-                   help="local worker processes, >= 1 (default: the number of cores)")
-    p.add_argument("--scheduler", help="address of an existing dask scheduler, e.g. tcp://HOST:8786 "
-                                       "(the workers need heli-cosim installed)")
-    p.add_argument("--out", help="output folder (default: results/sweeps/<sweep name>)")
-    p.add_argument("--quiet", action="store_true", help="no progress bar, no summary print")
-    _add_build_dir(p)
+    _add_cluster_options(p, "results/sweeps/<sweep name>")
     p.set_defaults(command="sweep")
     p = sub.add_parser("tune", help="tune a controller robustly with Optuna on dask",
                        description="Robust parameter tuning (Optuna TPE or CMA-ES): every trial runs the tuning "
@@ -108,12 +113,7 @@ def _study_commands(sub) -> None:
                                    "the same command resumes an interrupted tune.")
     p.add_argument("tunefile", help="tuning TOML file, e.g. scenarios/tuning/nn_robust.toml")
     p.add_argument("--trials", type=positive_int, help="the budget (default: the file's budget.trials)")
-    p.add_argument("--workers", type=positive_int, default=None,
-                   help="local worker processes, >= 1 (default: the number of cores)")
-    p.add_argument("--scheduler", help="address of an existing dask scheduler, e.g. tcp://HOST:8786")
-    p.add_argument("--out", help="output folder (default: results/tuning/<tuning name>)")
-    p.add_argument("--quiet", action="store_true", help="no progress bar, no summary print")
-    _add_build_dir(p)
+    _add_cluster_options(p, "results/tuning/<tuning name>")
     p.set_defaults(command="tune")
     p = sub.add_parser("reproduce", help="measure the paper's claims: report with figures and tables",
                        description="Run the paper's cases, a one-parameter scan, the ablation, the NN study and "

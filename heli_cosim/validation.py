@@ -20,7 +20,7 @@ from typing import Any, Dict, Iterable, List, Optional
 
 from .errors import InputError
 
-__all__ = ["Problems", "read_toml", "name_problem", "check_value", "check_parameters", "is_number",
+__all__ = ["Problems", "read_toml", "open_input", "name_problem", "check_value", "check_parameters", "is_number",
            "ABSURD", "MAX_NAME_LENGTH", "INT32_MIN", "INT32_MAX"]
 
 ABSURD = 1e12  # a time, gain or amplitude beyond this is a typo, not an experiment
@@ -174,6 +174,17 @@ def read_toml(path, what: str) -> Dict[str, Any]:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise InputError([f"{path}: invalid TOML: {exc}"]) from None
+
+
+def open_input(path, what: str, allowed_keys: Iterable[str]):
+    """Read a TOML input file and start its validation: (data, problems, name),
+    the unknown top-level keys and the ``name`` (default: the file name)
+    already checked."""
+    path = Path(path)
+    data = read_toml(path, what)
+    p = Problems(str(path))
+    p.unknown_keys(data, allowed_keys, "")
+    return data, p, p.name(data.get("name", path.stem))
 
 
 def check_value(var, value: Any) -> Optional[str]:

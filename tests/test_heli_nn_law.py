@@ -131,7 +131,8 @@ def test_nn_input_uses_previous_u():
     second = law.step(0.1, 0.2, 0.0, 0.0, 0, 0, 0, 0, 0, 0, H)
     x = np.array([0.1, 0.2, 0, 0, 0, 0, 0, 0, first.u_pitch, first.u_yaw])
     hvec = law.basis(x)
-    assert_allclose([second.nn_pitch, second.nn_yaw], (hvec @ weights) / 15.0, rtol=1e-12)
+    assert_allclose([second.nn_pitch, second.nn_yaw], (hvec @ weights) / np.array([params.F_pitch, params.F_yaw]),
+                    rtol=1e-12)
     x_wrong = x.copy()
     x_wrong[8:] = 0.0
     assert not np.allclose(law.basis(x_wrong) @ weights, hvec @ weights, rtol=1e-6)

@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any, Dict, List, Mapping, Optional
 
 from ..scenario import load_scenario
+from ..sweep.report import number as _num
 
 __all__ = ["GRID", "SETUPS", "run_nn_study", "nn_table", "NnStudy", "COLUMNS"]
 
@@ -78,14 +79,6 @@ def run_nn_study(fmu_paths: Mapping[str, Path], scenario_dir: Path, mismatch: Ma
                                   pending() or 2)
             tables[setup, nn] = read_table(folder / "runs.csv")
     return NnStudy(nn_table(tables, grid, setups), grid, {s: SETUPS[s] for s in setups})
-
-
-def _num(v) -> Optional[float]:
-    try:
-        x = float(v)
-    except (TypeError, ValueError):
-        return None
-    return x if math.isfinite(x) else None
 
 
 def _deg(v) -> Optional[float]:

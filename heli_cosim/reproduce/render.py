@@ -211,8 +211,7 @@ def _section_nn_joint(rep: Reproduction) -> List[str]:
     bad = [r for r in rows if r["reduction_pitch"] is None]
     if bad:
         findings.append(f"{len(bad)} designs diverged or failed, all with Γw ≥ {min(r['Gamma_w'] for r in bad):g} "
-                        f"(σ1 from {min(r['sigma_1'] for r in bad):g} to {max(r['sigma_1'] for r in bad):g}): "
-                        "the explicit-Euler adaptive law at 1 ms does not survive the largest gains.")
+                        f"(σ1 from {min(r['sigma_1'] for r in bad):g} to {max(r['sigma_1'] for r in bad):g}).")
     lines += ["Measured, in the searched space only: " + " ".join(findings), ""]
     return lines + _section_nn_costs(rep)
 

@@ -25,7 +25,7 @@ import numpy as np
 from ..errors import InputError
 from ..names import CONTROLLER_FMUS, DEFAULT_CONTROLLER, PLANT_FMU
 from ..scenario import check_overrides, parse_scenario
-from ..validation import Problems, is_number, read_toml
+from ..validation import Problems, is_number, open_input, read_toml
 from . import keypaths
 
 __all__ = ["SweepSpec", "Distribution", "Run", "load_sweep", "expand", "expand_with_fmus",
@@ -167,10 +167,7 @@ def load_sweep(path) -> SweepSpec:
     """Read and validate a sweep file; :class:`~heli_cosim.errors.InputError`
     listing every problem."""
     path = Path(path)
-    data = read_toml(path, "sweep")
-    p = Problems(str(path))
-    p.unknown_keys(data, _TOP_KEYS, "")
-    name = p.name(data.get("name", path.stem))
+    data, p, name = open_input(path, "sweep", _TOP_KEYS)
     base, base_dir = _base(p, data, path.parent)
     bound = data.get("divergence_bound", DEFAULT_DIVERGENCE_BOUND)
     if not is_number(bound) or not math.isfinite(bound) or not 0 < bound <= 1e6:

@@ -14,7 +14,7 @@ import numpy as np
 from ..errors import InputError
 from ..names import CONTROLLER_FMUS, DEFAULT_CONTROLLER
 from ..scenario import parse_scenario
-from ..validation import Problems, read_toml
+from ..validation import Problems, open_input, read_toml
 
 __all__ = ["TuneSpec", "Parameter", "load_tune", "check_against_fmus", "plant_overrides", "SAMPLERS",
            "PLANT_PARAMETERS"]
@@ -153,10 +153,7 @@ def load_tune(path) -> TuneSpec:
     """Read and validate a tuning file; one :class:`~heli_cosim.errors.InputError`
     lists every problem."""
     path = Path(path)
-    data = read_toml(path, "tuning")
-    p = Problems(str(path))
-    p.unknown_keys(data, _TOP_KEYS, "")
-    name = p.name(data.get("name", path.stem))
+    data, p, name = open_input(path, "tuning", _TOP_KEYS)
     controller = p.choice(data, "controller_fmu", "", CONTROLLER_FMUS, default=DEFAULT_CONTROLLER)
     stop_time = p.number(data, "stop_time", "", positive=True)
     settle_time = p.number(data, "settle_time", "", nonnegative=True)
