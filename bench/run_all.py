@@ -103,8 +103,9 @@ def bench_tune(paths, tmp, n_trials):
     (Path(tmp) / "refs.toml").write_text((ROOT / "scenarios" / "paper_references.toml").read_text())
     (Path(tmp) / "tune.toml").write_text(
         'name = "bench"\nscenarios = ["refs.toml"]\nstop_time = 20.0\nsettle_time = 10.0\n'
-        '[plants]\nsamples = 1\nseed = 1\n[parameters]\ngamma = { low = 0.001, high = 0.05, log = true }\n'
-        'k1 = { low = 10.0, high = 40.0, keys = ["k1_pitch", "k1_yaw"] }\n'
+        # a neighbourhood of the defaults in which every design finishes: trials of full length
+        '[plants]\nsamples = 1\nseed = 1\n[parameters]\ngamma = { low = 0.0015, high = 0.0025, log = true }\n'
+        'F = { low = 45.0, high = 60.0, keys = ["F_pitch", "F_yaw"] }\n'
         f'[budget]\ntrials = {n_trials}\nseed = 1\n')
     spec = load_tune(Path(tmp) / "tune.toml")
     with FmuSet(paths) as fmus:
@@ -117,7 +118,8 @@ def bench_tune(paths, tmp, n_trials):
         inside = sum(float(r["seconds"]) for r in table if r["seconds"])
         wall = summary["execution_wall_time_s"]
         out.setdefault(workers, []).append({"trials_per_s": len(table) / wall,
-                                            "machinery": 1 - inside / (wall * workers)})
+                                            "machinery": 1 - inside / (wall * workers),
+                                            "ok": sum(r["status"] == "ok" for r in table) / len(table)})
     return {w: {k: statistics.median(x[k] for x in v) for k in v[0]} for w, v in out.items()}
 
 
@@ -194,7 +196,8 @@ def main(argv=None):
         for w in (1, 2):
             rows.append((f"tune, {args.tune_trials} trials of 2 plants x 20 s, {w} worker{'s' * (w > 1)} (median of 2)",
                          f"{tu[w]['trials_per_s']:.3f} trials/s",
-                         f"machinery {100 * tu[w]['machinery']:.1f} % of the workers' time", "≤ 10 %"))
+                         f"machinery {100 * tu[w]['machinery']:.1f} % of the workers' time; "
+                         f"{100 * tu[w]['ok']:.0f} % of the trials ran to the end", "≤ 10 %"))
         rows.append(("tune speed-up 2 workers / 1 worker", f"{tu[2]['trials_per_s'] / tu[1]['trials_per_s']:.2f}",
                      "", "≥ 1.7"))
     total = time.perf_counter() - started

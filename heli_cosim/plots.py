@@ -193,8 +193,7 @@ def plot_nn_heatmap(rows, grid, path) -> Path:
     shapes = list(dict.fromkeys((r["nn_nodes"], r["nn_width"]) for r in rows))
     fig, axs = plt.subplots(len(shapes), len(setups), figsize=(4.2 * len(setups), 3.4 * len(shapes)),
                             constrained_layout=True, squeeze=False)
-    values = [100 * r["reduction_pitch"] for r in rows if r["reduction_pitch"] is not None]
-    vmax = max([abs(v) for v in values] + [1.0])
+    vmax = 100.0  # colours clipped at +-100 %: a 90-fold worsening would wash out the rest; numbers are exact
     image = None
     for i, shape in enumerate(shapes):
         for j, setup in enumerate(setups):
@@ -216,6 +215,7 @@ def plot_nn_heatmap(rows, grid, path) -> Path:
             ax.set_xlabel("Γw")
             ax.set_ylabel("σ1")
             ax.set_title(f"{setup}: {shape[0]} nodes, width {shape[1]:g}", loc="left", fontsize=9)
-    fig.colorbar(image, ax=axs, shrink=0.6, label="pitch error reduction by the NN [%] (x: diverged)")
+    fig.colorbar(image, ax=axs, shrink=0.6, extend="min",
+                 label="pitch error reduction by the NN [%] (colour clipped at -100 %; x: diverged)")
     fig.suptitle("The NN's effect on the steady pitch RMS error: 1 - (NN on) / (NN off)", fontsize=11)
     return save_figure(fig, path)
