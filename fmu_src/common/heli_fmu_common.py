@@ -125,7 +125,7 @@ def add_units_and_bounds(root: Element, real_parameters, integer_bounds) -> Elem
 
 
 # -- the life cycle every controller adapter shares ------------------------------
-MAX_INPUT = 1e6  # |input| beyond this [rad, rad/s, rad/s2] is refused: no rig measures it
+MAX_INPUT = 1e6  # the ten inputs' Euclidean norm beyond this [rad, rad/s, rad/s2] is refused: no rig measures it
 MAX_STEP = 1.0  # [s] longest communication step: a sampled-data controller of milliseconds
 _INPUT_VALUES = attrgetter(*(name for name, _, _ in INPUTS))
 
@@ -256,8 +256,8 @@ class ControllerSlave(Fmi2Slave):
         """Log which input is not finite or beyond +-MAX_INPUT."""
         bad = [name for (name, _, _), v in zip(INPUTS, values)
                if not isinstance(v, (int, float)) or not abs(v) <= MAX_INPUT]
-        self.log(f"input {', '.join(bad) or '(sum overflows)'} at t = {t:.6g} s is not finite or beyond "
-                 f"+-{MAX_INPUT:g}; step refused, state unchanged", Fmi2Status.error)
+        self.log(f"input {', '.join(bad) or '(their norm)'} at t = {t:.6g} s is not finite or beyond "
+                 f"{MAX_INPUT:g}; step refused, state unchanged", Fmi2Status.error)
 
     def do_step(self, current_time, step_size):
         # The checks of every step, cheapest first: they run at 1 kHz.
@@ -268,10 +268,9 @@ class ControllerSlave(Fmi2Slave):
             self.log(self._refusal(current_time, step_size) + "; state unchanged", Fmi2Status.error)
             return False
         values = _INPUT_VALUES(self)
-        try:
-            total = math.fsum(values)
-            ok = total - total == 0.0 and max(values) <= MAX_INPUT and min(values) >= -MAX_INPUT
-        except (OverflowError, TypeError):
+        try:  # one C call: the norm bounds every input, and is inf or NaN when one is
+            ok = math.hypot(*values) <= MAX_INPUT
+        except TypeError:
             ok = False
         if not ok:
             self._refused_inputs(current_time, values)
