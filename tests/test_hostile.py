@@ -153,6 +153,7 @@ def test_integers_beyond_32_bits_are_refused_before_any_fmu_call(tmp_path, build
     (lambda t: t.replace('"start_time" = 0.0', '"start_time" = -5.0').replace('"settle_time" = 1.0\n', ''),
      None),  # a negative start with the default settle time keeps its metrics
 ], ids=["int beyond float", "300-char name", "dotdot name", "BOM", "control char", "negative start"])
+@pytest.mark.slow
 def test_scenario_values_that_once_broke(tmp_path, build, edit, expect):
     path = scenario_file(tmp_path)
     text = path.read_text()
@@ -207,6 +208,7 @@ def test_table_files_are_numeric_csv_and_never_echoed(tmp_path, build):
 ], ids=["out /dev/null", "out file", "out under file", "run /dev/zero", "run folder", "ssp out folder",
         "plot out", "build dir", "workers -1", "workers 0", "closed port", "bad address", "sweep ..",
         "huge grid", "bound 1e300"])
+@pytest.mark.slow
 def test_bad_paths_and_options_are_messages_before_any_run(tmp_path, build, paper_run_folder, args, expect):
     s = scenario_file(tmp_path)
     (tmp_path / "file.txt").write_text("x")
