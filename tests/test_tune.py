@@ -115,3 +115,33 @@ def test_the_shipped_tuning_files_are_valid(fmus):
     # tuned against tuned: the same scenarios, plants, objective and budget
     assert [d for _, d, _ in nn.scenarios] == [d for _, d, _ in lqri.scenarios] and nn.plants == lqri.plants
     assert (nn.trials, nn.effort_weight, nn.failed_score) == (lqri.trials, lqri.effort_weight, lqri.failed_score)
+
+
+@pytest.mark.slow
+def test_an_interrupted_tune_resumes(tune_file, tmp_path, fmus):
+    """SIGINT mid-study: exit 130, the journal keeps the finished trials, and
+    the same command completes the budget from there."""
+    import signal
+    import subprocess
+    import sys
+    from conftest import ROOT
+    from test_reliability import wait_for
+    build = next(iter(fmus.values())).parent
+    out = tmp_path / "out"
+    path = tune_file()
+    path.write_text(path.read_text().replace("trials = 6", "trials = 40"))
+    proc = subprocess.Popen([sys.executable, "-m", "heli_cosim.cli", "tune", str(path), "--workers", "2", "--out",
+                             str(out), "--quiet", "--build-dir", str(build)], cwd=ROOT, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    journal = out / "study.journal"
+    assert wait_for(lambda: journal.is_file() and journal.read_text().count('"state":1') >= 3, proc, timeout=120)
+    import os
+    os.killpg(proc.pid, signal.SIGINT)
+    _, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 130 and "run the same command again to resume" in stderr, stderr
+    done = len(rows(out / "trials.csv"))
+    assert 0 < done < 40
+    proc = cli("tune", path, "--workers", "2", "--out", out, "--quiet", "--build-dir", build)
+    assert proc.returncode == 0, proc.stderr
+    assert len(rows(out / "trials.csv")) >= 40
+    assert json.loads((out / "summary.json").read_text())["trials_before"] >= done
