@@ -9,7 +9,6 @@ every instance and removes every extracted folder.
 
 from __future__ import annotations
 
-import hashlib
 import tempfile
 from pathlib import Path
 from typing import Dict, Mapping, Optional
@@ -40,13 +39,6 @@ class FmuSet:
             paths[name] = folder / f"{name}.fmu"
             paths[name].write_bytes(blob)
         return cls(paths)
-
-    def digest(self, *names: str) -> str:
-        """A hash of the named FMU files' content (a cache key)."""
-        h = hashlib.sha256()
-        for name in names:
-            h.update(self.paths[name].read_bytes())
-        return h.hexdigest()
 
     def file(self, name: str) -> FmuFile:
         """The opened FMU of model ``name`` (:class:`~heli_cosim.errors.FmuLoadError`

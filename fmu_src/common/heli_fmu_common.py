@@ -265,7 +265,8 @@ class ControllerSlave(Fmi2Slave):
         if (self._law is None or not 0.0 < step_size <= MAX_STEP
                 or not abs(current_time - now) <= 1e-9 * (abs(now) if abs(now) > 1.0 else 1.0)
                 or (self._stop_time is not None and self._refusal(current_time, step_size))):
-            self.log(self._refusal(current_time, step_size) + "; state unchanged", Fmi2Status.error)
+            reason = self._refusal(current_time, step_size) or "step refused"  # _refusal states the same checks
+            self.log(reason + "; state unchanged", Fmi2Status.error)
             return False
         values = _INPUT_VALUES(self)
         try:  # one C call: the norm bounds every input, and is inf or NaN when one is

@@ -40,8 +40,17 @@ def evaluate(spec_payload: Dict[str, Any], fmu_blobs: Mapping[str, bytes], contr
 
 
 def _evaluate(spec_payload, master, controller) -> Dict[str, Any]:
-    worst, effort, status, reason, runs = 0.0, 0.0, "ok", "", 0
     started = time.perf_counter()
+    runs, worst, effort = 0, 0.0, 0.0
+
+    def outcome(status: str, reason: str = "", score: Optional[float] = None) -> Dict[str, Any]:
+        ok = status == "ok" and score is not None and math.isfinite(score)
+        if status == "ok" and not ok:
+            status, reason = "failed", "the score is not finite"
+        return {"score": score if ok else spec_payload["failed_score"], "status": status, "reason": reason[:300],
+                "runs": runs, "worst_rms_deg": worst if ok else None, "effort_v": effort if ok else None,
+                "seconds": time.perf_counter() - started}
+
     for label, data, folder in spec_payload["scenarios"]:
         for k, plant in enumerate(spec_payload["plants"]):
             d = copy.deepcopy(data)
@@ -53,21 +62,14 @@ def _evaluate(spec_payload, master, controller) -> Dict[str, Any]:
                 scenario = parse_scenario(d, f"{label} (plant {k})", Path(folder), label)
                 result = master.run(scenario)
             except Exception as exc:  # a refused design is a data point
-                return {"score": spec_payload["failed_score"], "status": "failed",
-                        "reason": f"{label}, plant {k}: {type(exc).__name__}: {exc}"[:300], "runs": runs,
-                        "worst_rms_deg": None, "effort_v": None, "seconds": time.perf_counter() - started}
+                return outcome("failed", f"{label}, plant {k}: {type(exc).__name__}: {exc}")
             runs += 1
             m = compute_metrics(result.data, scenario.settle_time)
             if not result.complete or m["pitch"]["rms_error"] is None:
-                return {"score": spec_payload["failed_score"], "status": result.status.value,
-                        "reason": f"{label}, plant {k}: {result.error}"[:300], "runs": runs,
-                        "worst_rms_deg": None, "effort_v": None, "seconds": time.perf_counter() - started}
+                return outcome(result.status.value, f"{label}, plant {k}: {result.error}")
             worst = max(worst, math.degrees(max(m["pitch"]["rms_error"], m["yaw"]["rms_error"])))
             effort = max(effort, m["pitch"]["rms_voltage"], m["yaw"]["rms_voltage"])
-    score = worst + spec_payload["effort_weight"] * effort
-    return {"score": score if math.isfinite(score) else spec_payload["failed_score"], "status": status,
-            "reason": reason, "runs": runs, "worst_rms_deg": worst, "effort_v": effort,
-            "seconds": time.perf_counter() - started}
+    return outcome("ok", score=worst + spec_payload["effort_weight"] * effort)
 
 
 class Objective:
