@@ -297,5 +297,28 @@ def main(argv: Optional[List[str]] = None) -> int:
     return code
 
 
+def entry_point() -> None:  # pragma: no cover - what `heli-cosim` and `python -m heli_cosim.cli` run
+    """Run :func:`main` and end the process with its exit code, without the
+    interpreter's exit-time teardown.
+
+    pythonfmu 0.7's export library releases its static interpreter state twice
+    at process exit (upstream PythonFMU #228, #229); in a Python host that has
+    loaded a pythonfmu FMU the heap is then corrupt, and the process
+    sometimes aborts after its work is done ("corrupted double-linked list",
+    SIGABRT).  Every file is closed and every FMU freed when main returns, so
+    the process flushes its streams and ends with os._exit instead."""
+    import os
+    code = main()
+    try:
+        sys.stdout.flush()
+    except (OSError, ValueError):  # a closed pipe: the reader has gone
+        pass
+    try:
+        sys.stderr.flush()
+    except (OSError, ValueError):
+        pass
+    os._exit(code)
+
+
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    entry_point()

@@ -312,13 +312,15 @@ def shipped_scenarios_dir() -> Path:
     return SCENARIO_ROOT
 
 
-def resolve_scenario_path(name_or_path) -> Path:
-    """A scenario file: the path itself when it exists or names a folder or
-    file explicitly, else a shipped scenario of that name (``paper_case1``)."""
+def resolve_scenario_path(name_or_path, folder: str = "") -> Path:
+    """An input file: the path itself when it exists or names a folder or file
+    explicitly, else the shipped file of that name in the shipped scenarios'
+    ``folder`` (``paper_case1``; ``robustness`` in ``sweeps``; ``nn_robust``
+    in ``tuning``)."""
     path = Path(name_or_path)
     if path.exists() or path.suffix or len(path.parts) > 1:
         return path
-    shipped = shipped_scenarios_dir() / f"{path.name}.toml"
+    shipped = shipped_scenarios_dir() / folder / f"{path.name}.toml"
     return shipped if shipped.is_file() else path
 
 

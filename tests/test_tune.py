@@ -145,3 +145,14 @@ def test_an_interrupted_tune_resumes(tune_file, tmp_path, fmus):
     assert proc.returncode == 0, proc.stderr
     assert len(rows(out / "trials.csv")) >= 40
     assert json.loads((out / "summary.json").read_text())["trials_before"] >= done
+
+
+def test_shipped_sweep_and_tuning_files_resolve_by_name(tmp_path, monkeypatch):
+    from heli_cosim.sweep import load_sweep
+    from heli_cosim.tune import load_tune
+    monkeypatch.chdir(tmp_path)  # an empty folder: nothing of that name here
+    assert load_sweep("robustness_defaults").name == "robustness_defaults"
+    assert load_tune("lqri_robust").controller_fmu == "HeliLQRI"
+    from heli_cosim.errors import InputError
+    with pytest.raises(InputError, match="no such tuning file"):
+        load_tune("no_such_tuning")

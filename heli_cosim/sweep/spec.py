@@ -24,7 +24,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..names import CONTROLLER_FMUS, DEFAULT_CONTROLLER, PLANT_FMU
-from ..scenario import check_overrides, parse_scenario
+from ..scenario import check_overrides, parse_scenario, resolve_scenario_path
 from ..validation import Problems, is_number, open_input, read_toml
 from . import keypaths
 
@@ -166,7 +166,7 @@ def _monte_carlo(p: Problems, data: Dict[str, Any], grid: Dict[str, List[Any]]):
 def load_sweep(path) -> SweepSpec:
     """Read and validate a sweep file; :class:`~heli_cosim.errors.InputError`
     listing every problem."""
-    path = Path(path)
+    path = resolve_scenario_path(path, "sweeps")
     data, p, name = open_input(path, "sweep", _TOP_KEYS)
     base, base_dir = _base(p, data, path.parent)
     bound = data.get("divergence_bound", DEFAULT_DIVERGENCE_BOUND)

@@ -13,7 +13,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..names import CONTROLLER_FMUS, DEFAULT_CONTROLLER
-from ..scenario import parse_scenario
+from ..scenario import parse_scenario, resolve_scenario_path
 from ..validation import Problems, open_input, read_toml
 
 __all__ = ["TuneSpec", "Parameter", "load_tune", "check_against_fmus", "plant_overrides", "SAMPLERS",
@@ -152,7 +152,7 @@ def _parameter(p: Problems, name: str, spec: Any) -> Optional[Parameter]:
 def load_tune(path) -> TuneSpec:
     """Read and validate a tuning file; one :class:`~heli_cosim.errors.InputError`
     lists every problem."""
-    path = Path(path)
+    path = resolve_scenario_path(path, "tuning")
     data, p, name = open_input(path, "tuning", _TOP_KEYS)
     controller = p.choice(data, "controller_fmu", "", CONTROLLER_FMUS, default=DEFAULT_CONTROLLER)
     stop_time = p.number(data, "stop_time", "", positive=True)
