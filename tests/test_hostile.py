@@ -61,7 +61,12 @@ def probe(fmus, code):
                 return "ok"
             except FMICallException as exc:
                 return {{2: "discard", 3: "error", 4: "fatal"}}.get(exc.status, str(exc.status))
-    """) + textwrap.dedent(code)
+    """) + textwrap.dedent(code) + textwrap.dedent("""
+        # end as heli-cosim does: pythonfmu 0.7 may corrupt the heap at interpreter exit (README)
+        import os, sys
+        sys.stdout.flush()
+        os._exit(0)
+    """)
     proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, cwd=ROOT, timeout=300)
     assert proc.returncode == 0, f"the FMU probe died (exit {proc.returncode}): {proc.stderr[-2000:]}"
     return json.loads(proc.stdout.strip().splitlines()[-1])
