@@ -8,23 +8,18 @@ printed as one line per problem, without a traceback.
 
 from __future__ import annotations
 
+import signal
 import sys
 from pathlib import Path
 from typing import List, Optional
 
 from .cli_parser import create_parser
-from .errors import HeliCosimError, InputError
+from .errors import HeliCosimError, InputError, Interrupted
 
 __all__ = ["main", "create_parser"]
 
 
-EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
-
-
-def _fmu_info(file) -> dict:
-    md = file.model_description
-    return {"path": str(file.path), "guid": md.guid, "generationTool": md.generationTool,
-            "generationDateAndTime": md.generationDateAndTime}
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
 
 def _require(problems: List[str]) -> None:
@@ -41,6 +36,13 @@ def _build_dir(args) -> Path:
     return path
 
 
+def _stopped(what: str) -> Interrupted:
+    """The error of a command that a termination signal stopped."""
+    from .interrupts import pending
+    signum = pending() or signal.SIGINT
+    return Interrupted(what, signum)
+
+
 def cmd_build(args) -> int:
     from .build import build_all
     paths = build_all(_build_dir(args), quiet=not args.verbose)
@@ -52,75 +54,47 @@ def cmd_build(args) -> int:
 def cmd_run(args) -> int:
     from .build import ensure_built
     from .fileio import check_folder
+    from .fmuset import FmuSet
+    from .progress import Progress
+    from .results import run_to_folder
     from .scenario import load_scenario
 
     scenario = load_scenario(args.scenario)  # bad input stops here, before any build or write
     out = Path(args.out) if args.out else Path("results") / scenario.name
     _require(check_folder(out, "--out"))
-    paths = ensure_built(_build_dir(args))
-    result, written, metrics, s_max = _run_into(args, scenario, paths, out)
+    progress = Progress(not args.quiet)
+    with FmuSet(ensure_built(_build_dir(args))) as fmus:
+        record = run_to_folder(fmus, scenario, out, plot=not args.no_plot, progress=progress)
+    progress.close()
+    result = record.result
     if not args.quiet:
         from .metrics import format_table
         sim = result.steps_done * scenario.step_size
         print(f"{scenario.name}: {result.steps_done} steps, {sim:g} s simulated in "
               f"{result.wall_time:.2f} s wall (x{sim / max(result.wall_time, 1e-9):.0f} real time)")
-        print(format_table({scenario.name: metrics}))
-        for kind, path in written.items():
+        print(format_table({scenario.name: record.metrics}))
+        for kind, path in record.written.items():
             print(f"{kind}: {path}")
     if not args.quiet or not result.complete:
-        from .verdict import verdict
-        print(verdict(result, metrics, s_max).text)
+        print(record.verdict.text)
     if not result.complete:
-        print(f"{'interrupted' if result.interrupted else 'error'}: {result.error}; results up to that "
-              f"point are in {out} (marked incomplete in summary.json)", file=sys.stderr)
+        print(f"{record.verdict.text}; results up to that point are in {out} (marked incomplete in summary.json)",
+              file=sys.stderr)
         if result.interrupted:
             from .interrupts import exit_code
-            return exit_code(_SIGNALS.received or 2)
+            return exit_code(result.signal or signal.SIGINT)
         return EXIT_FAILED
     return EXIT_OK
-
-
-def _run_into(args, scenario, paths, out: Path):
-    """Run ``scenario`` streaming into ``out`` and write the run folder;
-    (result, paths written, metrics, S_max [V])."""
-    from .fileio import FolderLock
-    from .fmuset import FmuSet
-    from .names import PLANT_FMU
-    from .progress import Progress
-    from .results import CSV_NAME, CsvSink, write_run
-    from .scenario import check_overrides
-    progress = Progress(not args.quiet)
-    with FmuSet(paths) as fmus:
-        master = fmus.master(scenario.controller_fmu)
-        cfile, pfile = master.controller_file, master.plant_file
-        check_overrides(scenario, {"plant": pfile, "controller": cfile})  # before the folder exists
-        out.mkdir(parents=True, exist_ok=True)
-        # Rows stream to disk as they are recorded: memory stays flat on long runs.
-        sink = CsvSink(out / CSV_NAME, -(-scenario.n_steps // scenario.record_every),
-                       scenario.settle_time, scenario.output_interval)
-        with FolderLock(out):  # one writer per run folder
-            try:
-                result = master.run(scenario, progress, sink=sink)
-                progress.close()
-                s_max = scenario.controller.get("S_max", cfile.variables["S_max"].start)
-                metrics = sink.metrics.result()
-                written = write_run(result, out, metrics, {scenario.controller_fmu: _fmu_info(cfile),
-                                                           PLANT_FMU: _fmu_info(pfile)},
-                                    plot=not args.no_plot, s_max=float(s_max), sink=sink)
-            finally:
-                sink.discard()  # nothing left when it was committed
-    return result, written, metrics, float(s_max)
 
 
 def cmd_plot(args) -> int:
     from .fileio import check_file_target
     from .plots import plot_run
-    from .results import PLOT_NAME, load_run
+    from .results import PLOT_NAME, load_run, summary_s_max
     data, summary = load_run(args.run)
     out = Path(args.out) if args.out else Path(args.run) / PLOT_NAME
     _require(check_file_target(out, "--out"))
-    s_max = (summary.get("controller_overrides") or {}).get("S_max", 24.0)
-    plot_run(data, out, str(summary.get("scenario", Path(args.run).name)), s_max=s_max)
+    plot_run(data, out, str(summary.get("scenario", Path(args.run).name)), s_max=summary_s_max(summary))
     print(out)
     return EXIT_OK
 
@@ -129,7 +103,7 @@ def cmd_compare(args) -> int:
     from .fileio import check_file_target
     from .metrics import format_table
     from .plots import plot_compare
-    from .results import load_run
+    from .results import load_run, summary_s_max
     runs = []
     problems: List[str] = []
     for run in (args.run_a, args.run_b):
@@ -144,9 +118,8 @@ def cmd_compare(args) -> int:
     out = Path(args.out) if args.out else Path(args.run_a) / "compare.png"
     _require(check_file_target(out, "--out"))
     print(format_table({label: summary["metrics"] for label, (_, _, summary) in zip(labels, runs)}))
-    s_max = (runs[0][2].get("controller_overrides") or {}).get("S_max", 24.0)
     plot_compare([(label, data) for label, (_, data, _) in zip(labels, runs)], out,
-                 f"{labels[0]} (solid) vs {labels[1]} (dashed)", s_max=s_max)
+                 f"{labels[0]} (solid) vs {labels[1]} (dashed)", s_max=summary_s_max(runs[0][2]))
     print(f"plot: {out}")
     return EXIT_OK
 
@@ -167,38 +140,37 @@ def cmd_export_ssp(args) -> int:
 
 def cmd_sweep(args) -> int:
     from .build import ensure_built
-    from .fileio import FolderLock, check_folder
+    from .fileio import check_folder
     from .sweep import expand_with_fmus, load_sweep, run_sweep
     spec = load_sweep(args.sweep)
     out = Path(args.out) if args.out else Path("results") / "sweeps" / spec.name
     _require(check_folder(out, "--out"))
     paths = ensure_built(_build_dir(args))
     runs = expand_with_fmus(spec, paths)
-    out.mkdir(parents=True, exist_ok=True)
-    with FolderLock(out):
-        summary = run_sweep(spec, runs, paths, out, workers=args.workers, scheduler=args.scheduler,
-                            progress=not args.quiet)
-    return _study_end(args, out, summary, f"{summary['runs']} of {len(runs)} runs are in {out / 'runs.csv'}",
-                      f"table: {out / 'runs.csv'}  ({summary['runs_this_session']} runs this time, "
-                      f"{summary['wall_time_s']:.1f} s)")
-
-
-def _study_end(args, out: Path, summary, kept: str, done: str) -> int:
-    """A sweep's or tune's last words: how to resume after an interruption,
-    else the summary."""
-    from .interrupts import exit_code
+    summary = run_sweep(spec, runs, paths, out, workers=args.workers, scheduler=args.scheduler,
+                        progress=not args.quiet, notice=_notice)
     if summary.get("interrupted"):
-        print(f"interrupted: {kept}; run the same command again to resume", file=sys.stderr)
-        return exit_code(_SIGNALS.received or 2)
-    if not args.quiet:
-        print((out / "summary.md").read_text())
-        print(done)
+        raise _stopped(f"{summary['runs']} of {len(runs)} runs are in {out / 'runs.csv'}; run the same command "
+                       "again to resume")
+    _summary(args, out, f"table: {out / 'runs.csv'}  ({summary['runs_this_session']} runs this time, "
+                        f"{summary['wall_time_s']:.1f} s)")
     return EXIT_OK
+
+
+def _notice(text: str) -> None:
+    print(text, file=sys.stderr)
+
+
+def _summary(args, out: Path, done: str) -> None:
+    """A finished sweep's or tune's last words."""
+    if not args.quiet:
+        print((out / "summary.md").read_text(encoding="utf-8"))
+        print(done)
 
 
 def cmd_tune(args) -> int:
     from .build import ensure_built
-    from .fileio import FolderLock, check_folder
+    from .fileio import check_folder
     from .fmuset import FmuSet
     from .tune import check_against_fmus, load_tune, plant_overrides, run_tune
     spec = load_tune(args.tunefile)
@@ -211,13 +183,14 @@ def cmd_tune(args) -> int:
         files = fmus.sections(spec.controller_fmu)
         check_against_fmus(spec, files)
         plants = plant_overrides(spec, files["plant"])
-    out.mkdir(parents=True, exist_ok=True)
-    with FolderLock(out):
-        summary = run_tune(spec, plants, paths, out, workers=args.workers, scheduler=args.scheduler,
-                           progress=not args.quiet)
-    return _study_end(args, out, summary, f"{summary['trials']} of {spec.trials} trials are in {out / 'study.journal'}",
-                      f"best scenario: {out / 'best.toml'}  ({summary['trials'] - summary['trials_before']} trials "
-                      f"this time, {summary['wall_time_s']:.1f} s)")
+    summary = run_tune(spec, plants, paths, out, workers=args.workers, scheduler=args.scheduler,
+                       progress=not args.quiet, notice=_notice)
+    if summary.get("interrupted"):
+        raise _stopped(f"{summary['trials']} of {spec.trials} trials are in {out / 'study.journal'}; run the same "
+                       "command again to resume")
+    _summary(args, out, f"best scenario: {out / 'best.toml'}  ({summary['trials'] - summary['trials_before']} "
+                        f"trials this time, {summary['wall_time_s']:.1f} s)")
+    return EXIT_OK
 
 
 def cmd_reproduce(args) -> int:
@@ -254,13 +227,11 @@ def cmd_info(args) -> int:
     return EXIT_OK
 
 
-_SIGNALS = None  # the termination signals received while the command runs
 COMMANDS = {"build": cmd_build, "run": cmd_run, "plot": cmd_plot, "compare": cmd_compare, "info": cmd_info,
             "export-ssp": cmd_export_ssp, "sweep": cmd_sweep, "tune": cmd_tune, "reproduce": cmd_reproduce}
 
 
 def main(argv: Optional[List[str]] = None) -> int:
-    global _SIGNALS
     from .interrupts import deferred_signals, exit_code, raising_signals, signal_name
     parser = create_parser()
     args = parser.parse_args(argv)
@@ -269,13 +240,15 @@ def main(argv: Optional[List[str]] = None) -> int:
     # Every other command defers them to safe points (see heli_cosim.interrupts).
     guard = raising_signals() if args.func in (cmd_sweep, cmd_tune) else deferred_signals()
     with guard as signals:
-        _SIGNALS = signals
         try:
             code = args.func(args)
         except InputError as exc:
             for problem in exc.problems:
                 print(f"error: {problem}", file=sys.stderr)
             code = EXIT_BAD_INPUT
+        except Interrupted as exc:
+            print(f"interrupted by {signal_name(exc.signum)}: {exc}", file=sys.stderr)
+            code = exc.exit_code
         except HeliCosimError as exc:
             print(f"error: {exc}", file=sys.stderr)
             code = exc.exit_code
@@ -289,7 +262,7 @@ def main(argv: Optional[List[str]] = None) -> int:
             code = EXIT_FAILED
         except KeyboardInterrupt:
             print("interrupted: nothing half-written was left behind", file=sys.stderr)
-            code = exit_code(signals.received or 2)
+            code = exit_code(signals.received or signal.SIGINT)
         if signals and code in (EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT):
             name = signal_name(signals.received)
             print(f"interrupted by {name}: what was finished is complete on disk", file=sys.stderr)

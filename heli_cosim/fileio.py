@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import IO, Iterator
 
 __all__ = ["atomic_write", "atomic_copy", "write_text", "temp_path", "StagedFiles", "check_folder", "check_file_target",
-           "FolderLock", "TEMP_SUFFIX"]
+           "FolderLock", "claim_folder", "OWNER_FILE", "TEMP_SUFFIX"]
 
 TEMP_SUFFIX = ".part"
 
@@ -38,6 +38,8 @@ def atomic_write(path, mode: str = "w", newline: str | None = "") -> Iterator[IO
             fh = os.fdopen(fd, mode, encoding="utf-8", newline=newline)
         with fh:
             yield fh
+            fh.flush()
+            os.fsync(fh.fileno())  # on disk before the rename: a power loss leaves the old file or the new one
         os.chmod(tmp, 0o644)
         os.replace(tmp, path)
     except BaseException:
@@ -201,3 +203,41 @@ class FolderLock:
     def __exit__(self, *exc) -> bool:
         self.release()
         return False
+
+
+OWNER_FILE = ".heli-cosim.json"  # which command's output a folder is, and of which experiment
+
+
+def claim_folder(folder, kind: str, name: str, fingerprint: str = "") -> None:
+    """Make ``folder`` the output of one ``kind`` of command (``run``,
+    ``sweep``, ``tune``) and, for a study, of one experiment (its
+    ``fingerprint``), recorded in the folder's :data:`OWNER_FILE`.
+
+    A folder that already belongs to another kind, or to another experiment
+    of the same kind, is refused with :class:`~heli_cosim.errors.InputError`
+    and left untouched: a second, different sweep into an old sweep's folder
+    would otherwise merge two experiments into one table.  A folder that has
+    no owner file yet is claimed.  Call it holding the folder's
+    :class:`FolderLock`.
+    """
+    import json
+    from .errors import InputError
+    folder = Path(folder)
+    path = folder / OWNER_FILE
+    mine = {"kind": kind, "name": name, "fingerprint": fingerprint}
+    if path.is_file():
+        try:
+            theirs = json.loads(path.read_text(encoding="utf-8"))
+            if not isinstance(theirs, dict):
+                raise ValueError("not a table")
+        except (OSError, UnicodeDecodeError, ValueError) as exc:
+            raise InputError([f"{path}: unreadable ({type(exc).__name__}); this folder's owner is unknown: "
+                              "choose another --out, or remove the file to claim the folder"]) from None
+        if theirs.get("kind") != kind:
+            raise InputError([f"{folder}: holds the output of heli-cosim {theirs.get('kind')!s} "
+                              f"{theirs.get('name')!r}, not of a {kind}; choose another --out"])
+        if kind != "run" and theirs.get("fingerprint") != fingerprint:
+            raise InputError([f"{folder}: holds another {kind} ({theirs.get('name')!r}, a different experiment "
+                              f"than {name!r}); choose another --out, or remove the folder to start afresh"])
+        return
+    write_text(path, json.dumps(mine, indent=2) + "\n")

@@ -8,6 +8,7 @@ messages the FMU logged, raised in one place (:meth:`FmuInstance.call`).
 
 from __future__ import annotations
 
+import functools
 import itertools
 import re
 import shutil
@@ -15,7 +16,7 @@ import tempfile
 from ctypes import byref
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Dict, List, Optional, Sequence
+from typing import Any, Callable, Dict, List, NamedTuple, Optional, Sequence
 
 import fmpy
 from fmpy import read_model_description
@@ -25,7 +26,24 @@ from fmpy.fmi2 import fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE
 
 from .errors import CosimError, FmuLoadError
 
-__all__ = ["FmuFile", "FmuInstance", "Variable"]
+__all__ = ["FmuFile", "FmuInstance", "Variable", "FastCalls"]
+
+
+class FastCalls(NamedTuple):
+    """The three FMI functions of a master's hot loop, bound to one instance,
+    with one signature whatever the FMI version.  Each returns the FMI status
+    (0 OK, 1 warning, > 1 a failure the caller raises on); ``names`` are the
+    FMI functions behind them, for that message.
+
+    * ``set_reals(vrs, n, values)``: set ``n`` Real / Float64 inputs from ctypes arrays;
+    * ``do_step(t, h, no_set_prior)``: one communication step from ``t`` [s] over ``h`` [s];
+    * ``get_reals(vrs, n, values)``: read ``n`` Real / Float64 outputs into a ctypes array.
+    """
+
+    set_reals: Callable[..., int]
+    do_step: Callable[..., int]
+    get_reals: Callable[..., int]
+    names: tuple
 
 
 @dataclass(frozen=True)
@@ -196,6 +214,14 @@ class FmuInstance:
 
     def get_real(self, names: Sequence[str]) -> List[float]:
         return self.call("getReal", self.file.vr(names))
+
+    def fast_calls(self) -> FastCalls:
+        """The hot loop's calls: fmpy's ctypes functions bound to this
+        instance, without fmpy's Python wrappers (two frames and a status
+        check each; the master checks the status itself)."""
+        raw, component = self.fmu._functions, self.fmu.component
+        names = ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal")
+        return FastCalls(*(functools.partial(raw[n], component) for n in names), names=names)
 
     def free(self) -> None:
         if not self._freed:

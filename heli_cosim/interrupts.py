@@ -45,7 +45,8 @@ class Deferred:
         return bool(self.signals)
 
 
-_active: List[Deferred] = []
+_active: List[Deferred] = []  # deferrals in force, innermost last
+_raising: List[Deferred] = []  # records of raising_signals in force
 
 
 @contextlib.contextmanager
@@ -75,8 +76,12 @@ def deferred_signals() -> Iterator[Deferred]:
 
 
 def pending() -> Optional[int]:
-    """The first signal recorded by the innermost active deferral, if any."""
-    return _active[-1].received if _active else None
+    """The first signal recorded by the innermost active deferral (or by
+    :func:`raising_signals` in force), if any."""
+    for records in (_active, _raising):
+        if records and records[-1].received:
+            return records[-1].received
+    return None
 
 
 @contextlib.contextmanager
@@ -107,8 +112,10 @@ def raising_signals() -> Iterator[Deferred]:
         record.signals.append(signum)
         raise KeyboardInterrupt
     previous = {sig: signal.signal(sig, handler) for sig in HANDLED}
+    _raising.append(record)
     try:
         yield record
     finally:
+        _raising.remove(record)
         for sig, old in previous.items():
             signal.signal(sig, old)

@@ -21,9 +21,14 @@ the control the controller computed from them; rows are taken every
 ``output_interval`` from t_0 up to the last communication point before the
 stop time.
 
-The hot loop calls the fmpy FMI functions with preallocated ctypes arrays;
-the plant writes its outputs straight into the controller's input buffer and
-vice versa, so nothing is allocated per step.
+The divergence guard checks |theta| and |phi| after every step (not only on
+recorded rows), so the time it reports is that of the first state beyond
+``angle_limit``, whatever the output interval.
+
+The hot loop calls fmpy's ctypes FMI functions with preallocated ctypes
+arrays whose layout is derived from :mod:`heli_cosim.names` (and asserted
+once, at import): the plant writes its outputs straight into the
+controller's input buffer and vice versa, so nothing is allocated per step.
 """
 
 from __future__ import annotations
@@ -32,33 +37,47 @@ import enum
 import time as _time
 from ctypes import c_double, c_uint
 from dataclasses import dataclass
-from typing import Callable, List, Optional, Protocol
+from typing import Any, Callable, List, Optional, Protocol
 
 import numpy as np
 from fmpy.fmi1 import FMICallException
 
 from .fmu import FmuFile, FmuInstance
 from .interrupts import Deferred, deferred_signals, signal_name
-from .names import CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, PLANT_INPUTS, PLANT_OUTPUTS
+from .names import (COLUMNS, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, DISTURBANCE_INPUTS, PLANT_INPUTS, PLANT_OUTPUTS,
+                    REFERENCE_SIGNALS, S_MAX, VOLTAGES, reference_channel)
 from .scenario import Scenario, check_overrides
 from .signals import stack
 
 __all__ = ["RunResult", "RunStatus", "Master", "Sink", "MemorySink", "COLUMNS", "CONTROLLER_INPUTS",
            "CONTROLLER_OUTPUTS", "PLANT_INPUTS", "PLANT_OUTPUTS"]
 
-COLUMNS = ("time",) + CONTROLLER_INPUTS + ("d_pitch", "d_yaw") + CONTROLLER_OUTPUTS
-
 _CHUNK = 8192  # steps of signals evaluated at once (bounded memory on long runs)
 _CHUNK_ROWS = 4096  # recorded rows handed to the sink at once
 
 
 class RunStatus(str, enum.Enum):
-    """How a run ended (the value is what ``summary.json`` and sweep tables hold)."""
+    """How a run ended: the one vocabulary of ``summary.json``, a sweep's run
+    table, a tune's trials and the verdict.  The value is what files hold."""
 
     OK = "ok"  # ran to the stop time
     DIVERGED = "diverged"  # |theta| or |phi| passed simulation.angle_limit
     FMI_ERROR = "fmi_error"  # an FMU returned an error status
     INTERRUPTED = "interrupted"  # stopped by SIGINT, SIGTERM or SIGHUP between two steps
+    FAILED = "failed"  # could not run: a scenario or design the FMUs refuse, an error outside the FMUs
+    CRASHED = "crashed"  # the process running it died (a sweep or tune worker)
+    PRUNED = "pruned"  # a tune stopped the trial early: its intermediate score was hopeless
+
+    @property
+    def redo(self) -> bool:
+        """Whether the outcome says nothing about the scenario itself (the
+        run was cut off from outside), so that a resumed study runs it again."""
+        return self in (RunStatus.INTERRUPTED, RunStatus.CRASHED)
+
+    @classmethod
+    def read(cls, text: str) -> "RunStatus":
+        """The status a file holds (``ValueError`` for an unknown one)."""
+        return cls(text)
 
 
 @dataclass
@@ -69,7 +88,7 @@ class RunResult:
     (SI units); ``status`` says how the run ended.  When it stopped early
     ``complete`` is False, ``error`` says why in words (naming the FMU, the
     FMI function, the time and the FMU's log) and ``data`` holds the rows up
-    to that point.
+    to that point.  ``signal`` is the signal number that interrupted it.
     """
 
     scenario: Scenario
@@ -78,6 +97,7 @@ class RunResult:
     error: Optional[str]
     wall_time: float  # [s]
     steps_done: int
+    signal: Optional[int] = None
 
     @property
     def complete(self) -> bool:
@@ -101,6 +121,34 @@ class Sink(Protocol):
 ProgressCallback = Callable[[int, int], None]
 
 
+def _block(columns, names) -> slice:
+    """The slice of ``columns`` that holds ``names``, in that order (the layout
+    the loop's buffer copies rely on); ``AssertionError`` otherwise."""
+    first = columns.index(names[0])
+    block = slice(first, first + len(names))
+    assert tuple(columns[block]) == tuple(names), f"{names} are not one block of {columns}"
+    return block
+
+
+# The buffer layout, derived from the names once.  The plant writes its outputs
+# straight into the first slots of the controller's input buffer, and the
+# controller's voltages are the plant's first inputs.
+_X_IN_CONTROLLER = _block(CONTROLLER_INPUTS, PLANT_OUTPUTS)
+_REFS_IN_CONTROLLER = _block(CONTROLLER_INPUTS, REFERENCE_SIGNALS)
+_U_IN_CONTROLLER = _block(CONTROLLER_OUTPUTS, VOLTAGES)
+_U_IN_PLANT = _block(PLANT_INPUTS, VOLTAGES)
+_D_IN_PLANT = _block(PLANT_INPUTS, DISTURBANCE_INPUTS)
+assert _X_IN_CONTROLLER.start == 0 and _U_IN_CONTROLLER.start == 0 and _U_IN_PLANT.start == 0
+_ROW_TIME = COLUMNS.index("time")
+_ROW_INPUTS = _block(COLUMNS, CONTROLLER_INPUTS)
+_ROW_DISTURBANCES = _block(COLUMNS, DISTURBANCE_INPUTS)
+_ROW_OUTPUTS = _block(COLUMNS, CONTROLLER_OUTPUTS)
+# Reference signals evaluate per axis as [value, rate, acceleration]: where each input's channel is.
+_REF_ORDER = [3 * axis + order for axis, order in map(reference_channel, REFERENCE_SIGNALS)]
+_ANGLES = (PLANT_OUTPUTS.index("theta"), PLANT_OUTPUTS.index("phi"))  # the divergence guard's
+_FMI_OK_OR_WARNING = 1  # a status above this is a failure (fmi2Warning = fmi3Warning = 1)
+
+
 class Master:
     """Runs scenarios on one controller FMU and one plant FMU.
 
@@ -109,13 +157,24 @@ class Master:
     """
 
     def __init__(self, controller: FmuFile, plant: FmuFile):
-        controller.require(CONTROLLER_INPUTS + CONTROLLER_OUTPUTS + ("S_max",))
+        controller.require(CONTROLLER_INPUTS + CONTROLLER_OUTPUTS + (S_MAX,))
         plant.require(PLANT_INPUTS + PLANT_OUTPUTS)
         self.controller_file = controller
         self.plant_file = plant
         self.controller: Optional[FmuInstance] = None
         self.plant: Optional[FmuInstance] = None
         self._used = False
+
+    def controller_parameter(self, scenario: Scenario, name: str) -> Any:
+        """The value ``name`` takes in a run of ``scenario``: its override,
+        else the controller FMU's declared start value."""
+        if name in scenario.controller:
+            return scenario.controller[name]
+        return self.controller_file.variables[name].start
+
+    def s_max(self, scenario: Scenario) -> float:
+        """The saturation bound S_max [V] of a run of ``scenario``."""
+        return float(self.controller_parameter(scenario, S_MAX))
 
     # -- setup ----------------------------------------------------------------
     def _instances(self):
@@ -152,7 +211,7 @@ class Master:
 
     # -- run -------------------------------------------------------------------
     def run(self, scenario: Scenario, progress: Optional[ProgressCallback] = None,
-            sink: Optional[Sink] = None) -> RunResult:
+            sink: Optional[Sink] = None, checked: bool = False) -> RunResult:
         """Run ``scenario``; see the module docstring for the coupling.
 
         Recorded rows go, in chunks of structured arrays, to ``sink.write``;
@@ -161,11 +220,13 @@ class Master:
         long run's memory flat; ``RunResult.data`` is ``sink.data()``.
 
         Bad parameter overrides raise :class:`~heli_cosim.errors.InputError`
-        before any FMU call; a failure during initialisation raises
-        :class:`CosimError`; a failure during stepping returns an incomplete
-        :class:`RunResult`.
+        before any FMU call (``checked``: the caller has just checked them
+        with :func:`~heli_cosim.scenario.check_overrides`); a failure during
+        initialisation raises :class:`CosimError`; a failure during stepping
+        returns an incomplete :class:`RunResult`.
         """
-        check_overrides(scenario, {"plant": self.plant_file, "controller": self.controller_file})
+        if not checked:
+            check_overrides(scenario, {"plant": self.plant_file, "controller": self.controller_file})
         # SIGINT / SIGTERM / SIGHUP must not land inside an FMU: a pythonfmu FMU
         # runs in this very interpreter, and an exception raised in its code is
         # fmi2Fatal.  They are recorded; the loop stops between two steps.
@@ -176,7 +237,8 @@ class Master:
             status, error = loop.run(progress)
         loop.flush()
         wall = _time.perf_counter() - started
-        return RunResult(scenario, loop.sink.data(), status, error, wall, loop.n)
+        return RunResult(scenario, loop.sink.data(), status, error, wall, loop.n,
+                         signals.received if status is RunStatus.INTERRUPTED else None)
 
     def _initialise(self, scenario: Scenario):
         """Instances set up, parameterised and initialised for ``scenario``."""
@@ -196,7 +258,7 @@ class _Loop:
     """One run's stepping loop and its preallocated ctypes buffers.
 
     The plant writes its outputs straight into the controller's input buffer
-    and the controller its Vp, Vy into the plant's, so nothing is allocated
+    and the controller its voltages into the plant's, so nothing is allocated
     per step.  ``n`` is the number of steps done; ``who`` the FMU of the call
     in progress (named in an FMI error).
     """
@@ -205,18 +267,17 @@ class _Loop:
                  signals: Deferred):
         self.ctrl, self.plant, self.scenario, self.sink = ctrl, plant, scenario, sink
         cfile, pfile = ctrl.file, plant.file
-        # Controller inputs: [plant outputs (4), references (6)].
-        self.c_in_vr = (c_uint * 10)(*cfile.vr(CONTROLLER_INPUTS))
-        self.c_in = (c_double * 10)()
-        self.x_view = (c_double * 4).from_buffer(self.c_in)  # plant outputs land here
-        self.c_u_vr = (c_uint * 2)(*cfile.vr(("Vp", "Vy")))
-        self.c_out_vr = (c_uint * 10)(*cfile.vr(CONTROLLER_OUTPUTS))
-        self.c_out = (c_double * 10)()
-        self.p_in_vr = (c_uint * 4)(*pfile.vr(PLANT_INPUTS))
-        self.p_in = (c_double * 4)()
-        self.u_view = (c_double * 2).from_buffer(self.p_in)  # controller's Vp, Vy land here
-        self.p_out_vr = (c_uint * 4)(*pfile.vr(PLANT_OUTPUTS))
-        self.u_next = (c_double * 2)()  # Jacobi: u_n, applied one step later
+
+        def vrs(file, names):
+            return (c_uint * len(names))(*file.vr(names))
+        self.c_in_vr, self.c_in = vrs(cfile, CONTROLLER_INPUTS), (c_double * len(CONTROLLER_INPUTS))()
+        self.x_view = (c_double * len(PLANT_OUTPUTS)).from_buffer(self.c_in)  # plant outputs land here
+        self.c_u_vr = vrs(cfile, VOLTAGES)
+        self.c_out_vr, self.c_out = vrs(cfile, CONTROLLER_OUTPUTS), (c_double * len(CONTROLLER_OUTPUTS))()
+        self.p_in_vr, self.p_in = vrs(pfile, PLANT_INPUTS), (c_double * len(PLANT_INPUTS))()
+        self.u_view = (c_double * len(VOLTAGES)).from_buffer(self.p_in)  # the controller's voltages land here
+        self.p_out_vr = vrs(pfile, PLANT_OUTPUTS)
+        self.u_next = (c_double * len(VOLTAGES))()  # Jacobi: u_n, applied one step later
         self.buf = np.empty((_CHUNK_ROWS, len(COLUMNS)))
         self.row = 0
         self.n = 0
@@ -239,7 +300,7 @@ class _Loop:
         except FMICallException as exc:
             return RunStatus.FMI_ERROR, str(self.who.error(exc, t0 + self.n * h))
         except _Diverged as exc:
-            return RunStatus.DIVERGED, (f"diverged: |theta| or |phi| exceeded angle_limit = {limit:g} rad at "
+            return RunStatus.DIVERGED, (f"|theta| or |phi| exceeded angle_limit = {limit:g} rad at "
                                         f"t = {exc.time:.6g} s")
         except _Interrupted:
             # A termination signal: stop between steps, keep what was
@@ -249,64 +310,90 @@ class _Loop:
         return RunStatus.OK, None
 
     def _steps(self, progress: Optional[ProgressCallback]) -> None:
-        # The hot loop: everything it touches is a local.
+        # The hot loop: everything it touches is a local, and the FMI calls are
+        # fmpy's ctypes functions (FmuInstance.fast_calls) with the status checked here.
         sc = self.scenario
-        t0, h, n_steps, every, limit = sc.start_time, sc.step_size, sc.n_steps, sc.record_every, sc.angle_limit
+        t0, h, n_steps, every = sc.start_time, sc.step_size, sc.n_steps, sc.record_every
+        limit = float("inf") if sc.angle_limit is None else sc.angle_limit
         ctrl, plant = self.ctrl, self.plant
-        cf, pf = ctrl.fmu, plant.fmu
-        cc, pc = cf.component, pf.component
-        c_set, c_step, c_get = cf.fmi2SetReal, cf.fmi2DoStep, cf.fmi2GetReal
-        p_set, p_step, p_get = pf.fmi2SetReal, pf.fmi2DoStep, pf.fmi2GetReal
+        c_set, c_step, c_get, c_names = ctrl.fast_calls()
+        p_set, p_step, p_get, p_names = plant.fast_calls()
         c_in, c_in_vr, c_out, c_out_vr, c_u_vr = self.c_in, self.c_in_vr, self.c_out, self.c_out_vr, self.c_u_vr
         p_in, p_in_vr, p_out_vr, x_view, u_view = self.p_in, self.p_in_vr, self.p_out_vr, self.x_view, self.u_view
+        n_c_in, n_c_out, n_p_in, n_x, n_u = len(c_in), len(c_out), len(p_in), len(x_view), len(u_view)
         c_in_np, c_out_np, p_in_np = (np.ctypeslib.as_array(b) for b in (c_in, c_out, p_in))
+        refs_at, d_at = _REFS_IN_CONTROLLER, _D_IN_PLANT
+        row_t, row_in, row_d, row_out = _ROW_TIME, _ROW_INPUTS, _ROW_DISTURBANCES, _ROW_OUTPUTS
+        a_th, a_ph = _ANGLES
+        bad = _FMI_OK_OR_WARNING
         jacobi = sc.coupling == "jacobi"
         u_next = self.u_next
         u_dest = u_next if jacobi else u_view
         buf, sink, chunk_rows, stop_request = self.buf, self.sink, _CHUNK_ROWS, self.stop_request
         signals = [sc.references["theta"], sc.references["phi"]]
         dist_signals = [sc.disturbances["pitch"], sc.disturbances["yaw"]]
-        ref_order = [0, 3, 1, 4, 2, 5]  # [th, th', th'', ph, ph', ph''] -> FMU input order
         n, row, who = 0, 0, plant
+
+        def failed(names, k, status):  # what fmpy's own wrappers raise
+            raise FMICallException(function=names[k], status=status)
         try:
             if stop_request:  # a signal during initialisation
                 raise _Interrupted
-            p_get(pc, p_out_vr, 4, x_view)  # initial state x(t_0)
+            st = p_get(p_out_vr, n_x, x_view)  # initial state x(t_0)
+            if st > bad:
+                failed(p_names, 2, st)
+            if not (-limit <= x_view[a_th] <= limit and -limit <= x_view[a_ph] <= limit):
+                raise _Diverged(t0)
             while n < n_steps:
                 stop = min(n + _CHUNK, n_steps)
                 times = t0 + np.arange(n, stop) * h
-                refs = stack(signals, times)[:, ref_order]
-                dists = stack(dist_signals, times)[:, [0, 3]]
+                refs = stack(signals, times)[:, _REF_ORDER]
+                dists = stack(dist_signals, times)[:, 0::3]  # the values, not their derivatives
                 for i in range(stop - n):
                     t = times[i]
                     who = ctrl
-                    c_in_np[4:] = refs[i]
-                    c_set(cc, c_in_vr, 10, c_in)
-                    c_step(cc, t, h, 1)
+                    c_in_np[refs_at] = refs[i]
+                    st = c_set(c_in_vr, n_c_in, c_in)
+                    if st > bad:
+                        failed(c_names, 0, st)
+                    st = c_step(t, h, 1)
+                    if st > bad:
+                        failed(c_names, 1, st)
                     if n % every == 0:
-                        c_get(cc, c_out_vr, 10, c_out)
+                        st = c_get(c_out_vr, n_c_out, c_out)
+                        if st > bad:
+                            failed(c_names, 2, st)
                         u_dest[0], u_dest[1] = c_out[0], c_out[1]
                         r = buf[row]
-                        r[0] = t
-                        r[1:11] = c_in_np
-                        r[11:13] = dists[i]
-                        r[13:] = c_out_np
+                        r[row_t] = t
+                        r[row_in] = c_in_np
+                        r[row_d] = dists[i]
+                        r[row_out] = c_out_np
                         row += 1
                         if row == chunk_rows:
                             sink.write(_structured(buf))
                             row = 0
-                        if limit is not None and (abs(r[1]) > limit or abs(r[2]) > limit):
-                            raise _Diverged(t)
                     else:
-                        c_get(cc, c_u_vr, 2, u_dest)
+                        st = c_get(c_u_vr, n_u, u_dest)
+                        if st > bad:
+                            failed(c_names, 2, st)
                     who = plant
-                    p_in_np[2:] = dists[i]
-                    p_set(pc, p_in_vr, 4, p_in)
-                    p_step(pc, t, h, 1)
-                    p_get(pc, p_out_vr, 4, x_view)
+                    p_in_np[d_at] = dists[i]
+                    st = p_set(p_in_vr, n_p_in, p_in)
+                    if st > bad:
+                        failed(p_names, 0, st)
+                    st = p_step(t, h, 1)
+                    if st > bad:
+                        failed(p_names, 1, st)
+                    st = p_get(p_out_vr, n_x, x_view)
+                    if st > bad:
+                        failed(p_names, 2, st)
                     if jacobi:  # u_n reaches the plant one step later
                         u_view[0], u_view[1] = u_next[0], u_next[1]
                     n += 1
+                    # The guard on every step (a NaN angle fails it too), at the time of the state.
+                    if not (-limit <= x_view[a_th] <= limit and -limit <= x_view[a_ph] <= limit):
+                        raise _Diverged(t0 + n * h)
                     if stop_request:
                         raise _Interrupted
                 if progress is not None:

@@ -12,7 +12,15 @@ uses the samples with ``time >= settle_time`` only:
 * ``rms_nn`` [rad/s2]: RMS of the NN compensation term F^-1 W^T H;
 * ``windup_fraction`` [-]: share of samples whose u before saturation is
   more than ten times the applied sat(u) (the controller asks for an order
-  of magnitude more than the actuator gives: it has wound up).
+  of magnitude more than the actuator gives: it has wound up);
+* ``chatter`` [V]: RMS of the change of the applied voltage sat(u) from one
+  recorded sample to the next (pairs of consecutive samples after the settle
+  time).  A smooth tracking voltage changes by a few hundredths of a volt
+  per 10 ms sample; a voltage switching between the bounds changes by up to
+  2 S_max.  It is measured at the recording interval: a run recorded every
+  step sees chatter at the control rate, one recorded every 10 ms sees it
+  sampled (switching faster than the recording still shows as large jumps,
+  but a sub-sample oscillation that returns to the same value does not).
 
 The recorded samples are every ``output_interval``, so metrics are computed
 at that resolution.
@@ -29,7 +37,8 @@ __all__ = ["AXES", "compute_metrics", "MetricsAccumulator", "METRIC_UNITS"]
 
 AXES = {"pitch": ("e_pitch", "Vp", "u_pitch", "nn_pitch"), "yaw": ("e_yaw", "Vy", "u_yaw", "nn_yaw")}
 METRIC_UNITS = {"rms_error": "rad", "max_abs_error": "rad", "iae": "rad.s",
-                "rms_voltage": "V", "saturated_fraction": "1", "peak_abs_u": "V", "windup_fraction": "1", "rms_nn": "rad/s2"}
+                "rms_voltage": "V", "saturated_fraction": "1", "peak_abs_u": "V", "windup_fraction": "1", "rms_nn": "rad/s2",
+                "chatter": "V"}
 WINDUP_RATIO = 10.0  # |u| / |sat(u)| beyond which a sample counts as wound up
 
 
@@ -51,7 +60,8 @@ class MetricsAccumulator:
         self.dt = dt
         self.samples = 0
         self._last_time = None
-        self._acc = {axis: dict(e2=0.0, emax=0.0, eabs=0.0, v2=0.0, sat=0, umax=0.0, wound=0, nn2=0.0) for axis in AXES}
+        self._acc = {axis: dict(e2=0.0, emax=0.0, eabs=0.0, v2=0.0, sat=0, umax=0.0, wound=0, nn2=0.0, dv2=0.0,
+                                pairs=0, last_v=None) for axis in AXES}
 
     def update(self, data: np.ndarray) -> "MetricsAccumulator":
         t = data["time"]
@@ -78,6 +88,12 @@ class MetricsAccumulator:
             a["umax"] = max(a["umax"], float(np.max(np.abs(u))))
             a["wound"] += int(np.count_nonzero(np.abs(u) > WINDUP_RATIO * np.abs(v)))
             a["nn2"] += float(np.dot(nn, nn))
+            # Consecutive steady samples: the steady part of a chunk is one tail of it (time grows),
+            # and its first sample pairs with the previous chunk's last steady one.
+            dv = np.diff(v) if a["last_v"] is None else np.diff(v, prepend=a["last_v"])
+            a["dv2"] += float(np.dot(dv, dv))
+            a["pairs"] += len(dv)
+            a["last_v"] = float(v[-1])
         return self
 
     def result(self) -> Dict[str, object]:
@@ -94,6 +110,7 @@ class MetricsAccumulator:
                 "peak_abs_u": a["umax"],
                 "windup_fraction": a["wound"] / n,
                 "rms_nn": math.sqrt(a["nn2"] / n),
+                "chatter": math.sqrt(a["dv2"] / a["pairs"]) if a["pairs"] else 0.0,
             }
         return out
 
@@ -113,7 +130,8 @@ def format_table(metrics_by_run: Dict[str, Dict[str, object]]) -> str:
             ("iae", "IAE [deg s]", np.degrees), ("rms_voltage", "RMS sat(u) [V]", float),
             ("saturated_fraction", "time saturated [%]", lambda x: 100.0 * x),
             ("peak_abs_u", "peak |u| [V]", float),
-            ("windup_fraction", "wound up [%]", lambda x: 100.0 * x)]
+            ("windup_fraction", "wound up [%]", lambda x: 100.0 * x),
+            ("chatter", "chatter [V]", float)]
     names = list(metrics_by_run)
     header = ["metric (t >= %g s)" % next(iter(metrics_by_run.values()))["settle_time"]]
     for name in names:

@@ -7,8 +7,10 @@ export and the sweep workers all read these tuples.
 
 from __future__ import annotations
 
-__all__ = ["PLANT_FMU", "SIGNALS_FMU", "CONTROLLER_FMUS", "DEFAULT_CONTROLLER", "FMU_NAMES",
-           "PLANT_INPUTS", "PLANT_OUTPUTS", "REFERENCE_SIGNALS", "CONTROLLER_INPUTS", "CONTROLLER_OUTPUTS"]
+__all__ = ["PLANT_FMU", "SIGNALS_FMU", "CONTROLLER_FMUS", "DEFAULT_CONTROLLER", "FMU_NAMES", "AXES",
+           "PLANT_INPUTS", "PLANT_OUTPUTS", "VOLTAGES", "DISTURBANCE_INPUTS", "REFERENCE_SIGNALS",
+           "CONTROLLER_INPUTS", "CONTROLLER_OUTPUTS", "COLUMNS", "PHYSICAL_PARAMETERS", "TABLE1_PARAMETERS",
+           "SHARED_CONTROLLER_PARAMETERS", "S_MAX", "reference_channel"]
 
 PLANT_FMU = "HeliPlant"
 SIGNALS_FMU = "HeliSignals"
@@ -16,10 +18,33 @@ CONTROLLER_FMUS = ("HeliController", "HeliLQRI")  # interchangeable: the same in
 DEFAULT_CONTROLLER = CONTROLLER_FMUS[0]
 FMU_NAMES = (PLANT_FMU, "HeliController", SIGNALS_FMU, "HeliLQRI")  # build order
 
-PLANT_INPUTS = ("Vp", "Vy", "d_pitch", "d_yaw")  # [V, V, rad/s2, rad/s2]
+AXES = ("pitch", "yaw")  # the helicopter's two degrees of freedom; angle theta is pitch, phi is yaw
+
+VOLTAGES = ("Vp", "Vy")  # [V] the applied motor voltages: the controller's first outputs, the plant's first inputs
+DISTURBANCE_INPUTS = ("d_pitch", "d_yaw")  # [rad/s2] the external disturbance d(t) of (4)
+PLANT_INPUTS = VOLTAGES + DISTURBANCE_INPUTS
 PLANT_OUTPUTS = ("theta", "phi", "theta_dot", "phi_dot")  # [rad, rad, rad/s, rad/s]
 REFERENCE_SIGNALS = ("theta_ref", "phi_ref", "theta_ref_dot", "phi_ref_dot",
                      "theta_ref_ddot", "phi_ref_ddot")  # [rad, rad, rad/s, rad/s, rad/s2, rad/s2]
 CONTROLLER_INPUTS = PLANT_OUTPUTS + REFERENCE_SIGNALS
 CONTROLLER_OUTPUTS = ("Vp", "Vy", "u_pitch", "u_yaw", "e_pitch", "e_yaw",
                       "xi_hat_pitch", "xi_hat_yaw", "nn_pitch", "nn_yaw")
+
+# A recorded row of a run: time, what the controller was given, the disturbance, what it answered.
+COLUMNS = ("time",) + CONTROLLER_INPUTS + DISTURBANCE_INPUTS + CONTROLLER_OUTPUTS
+
+# Paper Table 1's physical parameters, as the plant FMU and the controllers' nominal models
+# (``<name>_nom``) name them; with g, the nominal model of fmu_src/common/heli_nominal.py
+# (a test holds the two equal: the FMUs cannot import this package).
+PHYSICAL_PARAMETERS = ("Jp", "Jy", "Ma", "Dp", "Dy", "la", "Kpp", "Kpy", "Kyp", "Kyy")
+TABLE1_PARAMETERS = PHYSICAL_PARAMETERS + ("g",)
+S_MAX = "S_max"  # the controllers' saturation bound [V]; its value is the FMU's declaration, never written here
+# Controller parameters that every controller FMU declares, so they carry over when a
+# scenario is derived for another controller.
+SHARED_CONTROLLER_PARAMETERS = (S_MAX,) + tuple(f"{n}_nom" for n in TABLE1_PARAMETERS)
+
+
+def reference_channel(name: str):
+    """``(axis index, derivative order)`` of a reference input: ``phi_ref_dot`` -> (1, 1)."""
+    angle, _, order = name.partition("_ref")
+    return ("theta", "phi").index(angle), {"": 0, "_dot": 1, "_ddot": 2}[order]

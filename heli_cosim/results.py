@@ -9,8 +9,9 @@ import json
 import os
 import platform
 import tempfile
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Dict, Optional, Tuple
+from typing import Any, Callable, Dict, Optional, Tuple
 
 import numpy as np
 
@@ -18,7 +19,8 @@ from .errors import InputError
 from .fileio import TEMP_SUFFIX, StagedFiles, atomic_write, temp_path
 from .master import COLUMNS, RunResult
 
-__all__ = ["write_run", "load_run", "CsvSink", "UNITS", "CSV_NAME", "SUMMARY_NAME", "PLOT_NAME"]
+__all__ = ["run_to_folder", "RunRecord", "write_run", "load_run", "summary_s_max", "CsvSink", "UNITS", "CSV_NAME",
+           "SUMMARY_NAME", "PLOT_NAME"]
 
 CSV_NAME, SUMMARY_NAME, PLOT_NAME = "results.csv", "summary.json", "tracking.png"
 
@@ -127,8 +129,7 @@ def _versions() -> Dict[str, str]:
     return out
 
 
-def summary_dict(result: RunResult, metrics: Dict[str, Any], fmus: Dict[str, Any],
-                 s_max: Optional[float] = None) -> Dict[str, Any]:
+def summary_dict(result: RunResult, metrics: Dict[str, Any], fmus: Dict[str, Any], s_max: float) -> Dict[str, Any]:
     from .verdict import verdict
     sc = result.scenario
     simulated = result.steps_done * sc.step_size
@@ -147,6 +148,7 @@ def summary_dict(result: RunResult, metrics: Dict[str, Any], fmus: Dict[str, Any
         "wall_time_s": result.wall_time,
         "real_time_factor": simulated / result.wall_time if result.wall_time > 0 else None,
         "coupling": COUPLING_TEXT[sc.coupling],
+        "s_max": s_max,
         "metrics": metrics,
         "plant_overrides": sc.plant,
         "controller_overrides": sc.controller,
@@ -156,9 +158,8 @@ def summary_dict(result: RunResult, metrics: Dict[str, Any], fmus: Dict[str, Any
     }
 
 
-def write_run(result: RunResult, out_dir, metrics: Dict[str, Any], fmus: Dict[str, Any],
-              plot: bool = True, s_max: Optional[float] = None,
-              sink: Optional[CsvSink] = None) -> Dict[str, Path]:
+def write_run(result: RunResult, out_dir, metrics: Dict[str, Any], fmus: Dict[str, Any], s_max: float,
+              plot: bool = True, sink: Optional[CsvSink] = None) -> Dict[str, Path]:
     """Write the run folder; returns the paths written.  With a ``sink`` the
     CSV was streamed during the run and is only put in place here.
 
@@ -197,6 +198,76 @@ def _json_safe(obj):
     if isinstance(obj, (list, tuple)):
         return [_json_safe(v) for v in obj]
     return obj
+
+
+@dataclass
+class RunRecord:
+    """What :func:`run_to_folder` ran and wrote: the result, its metrics and
+    verdict, the saturation bound S_max [V] of the run, and the files."""
+
+    result: RunResult
+    metrics: Dict[str, Any]
+    verdict: Any  # heli_cosim.verdict.Verdict
+    s_max: float
+    written: Dict[str, Path]
+
+
+def _fmu_info(file) -> Dict[str, Any]:
+    md = file.model_description
+    return {"path": str(file.path), "guid": md.guid, "fmiVersion": md.fmiVersion,
+            "generationTool": md.generationTool, "generationDateAndTime": md.generationDateAndTime}
+
+
+def run_to_folder(fmus, scenario, out_dir, *, plot: bool = True,
+                  progress: Optional[Callable[[int, int], None]] = None) -> RunRecord:
+    """Run ``scenario`` on the :class:`~heli_cosim.fmuset.FmuSet` ``fmus`` into
+    the run folder ``out_dir``, with the guarantees of ``heli-cosim run``:
+
+    * the parameters are checked against the FMUs before the folder is made;
+    * the folder has one writer at a time (:class:`~heli_cosim.fileio.FolderLock`)
+      and holds runs only (not a sweep's or tune's output);
+    * rows stream to ``results.csv`` as they are recorded (memory stays flat);
+    * ``results.csv``, ``summary.json`` (metrics, verdict, status, S_max,
+      parameters, FMU identities, versions) and ``tracking.png`` appear as
+      one set, replacing the previous run's; on a failure nothing of the
+      previous set is touched and no temporary file is left.
+
+    A run that stops early (divergence, an FMI error, a signal) is written
+    too, marked incomplete; :attr:`RunRecord.result` says how it ended.
+    """
+    from .fileio import FolderLock, claim_folder
+    from .names import PLANT_FMU
+    from .scenario import check_overrides
+    from .verdict import verdict
+    out = Path(out_dir)
+    master = fmus.master(scenario.controller_fmu)
+    cfile, pfile = master.controller_file, master.plant_file
+    check_overrides(scenario, {"plant": pfile, "controller": cfile})  # before the folder exists
+    out.mkdir(parents=True, exist_ok=True)
+    with FolderLock(out):  # one writer per run folder
+        claim_folder(out, "run", scenario.name)
+        sink = CsvSink(out / CSV_NAME, -(-scenario.n_steps // scenario.record_every), scenario.settle_time,
+                       scenario.output_interval)
+        try:
+            result = master.run(scenario, progress, sink=sink, checked=True)
+            s_max = master.s_max(scenario)
+            metrics = sink.metrics.result()
+            written = write_run(result, out, metrics, {scenario.controller_fmu: _fmu_info(cfile),
+                                                       PLANT_FMU: _fmu_info(pfile)},
+                                s_max, plot=plot, sink=sink)
+        finally:
+            sink.discard()  # nothing left when it was committed
+    return RunRecord(result, metrics, verdict(result, metrics, s_max), s_max, written)
+
+
+def summary_s_max(summary: Dict[str, Any]) -> Optional[float]:
+    """The saturation bound S_max [V] of a run folder's summary; None for a
+    summary written before it was recorded there that does not override it."""
+    value = summary.get("s_max", (summary.get("controller_overrides") or {}).get("S_max"))
+    try:
+        return None if value is None else float(value)
+    except (TypeError, ValueError):
+        return None
 
 
 def load_run(run_dir) -> Tuple[np.ndarray, Dict[str, Any]]:

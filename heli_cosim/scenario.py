@@ -10,18 +10,20 @@ instantiated.
 
 from __future__ import annotations
 
+import copy
 import csv
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Dict, List, Optional
+from typing import Any, Dict, List, Mapping, Optional, Union
 
 from .errors import InputError
-from .names import CONTROLLER_FMUS, DEFAULT_CONTROLLER
+from . import keypaths
+from .names import CONTROLLER_FMUS, DEFAULT_CONTROLLER, SHARED_CONTROLLER_PARAMETERS
 from .signals import Constant, FilteredStep, Signal, Sine, SmoothStep, Table, Zero
 from .validation import Problems, check_parameters, read_toml
 
-__all__ = ["Scenario", "load_scenario", "parse_scenario", "check_overrides", "resolve_scenario_path",
+__all__ = ["Scenario", "load_scenario", "parse_scenario", "derive", "check_overrides", "resolve_scenario_path",
            "COUPLINGS"]
 
 REFERENCE_AXES = ("theta", "phi")
@@ -64,6 +66,12 @@ class Scenario:
     controller_fmu: str = DEFAULT_CONTROLLER  # which controller FMU: HeliController or HeliLQRI
     coupling: str = "gauss-seidel"  # or "jacobi" (see heli_cosim.master)
     data: Dict[str, Any] = field(default_factory=dict)  # the file's content, for the summary
+    where: str = ""  # what messages about it name: the file, and the run of a study
+
+    @property
+    def location(self) -> str:
+        """The scenario's place in messages (``FILE`` or ``FILE (run 3)``)."""
+        return self.where or (str(self.source) if self.source else "<scenario>")
 
     @property
     def n_steps(self) -> int:
@@ -302,7 +310,73 @@ def parse_scenario(data: Dict[str, Any], where: str = "<scenario>", base_dir: Pa
     p.raise_if_any()
     return Scenario(name=name, source=None, references=references, disturbances=disturbances, plant=plant,
                     controller=controller, description=description, controller_fmu=controller_fmu, data=data,
-                    **sim)
+                    where=where, **sim)
+
+
+def derive(base: Union[Scenario, Mapping[str, Any]], *, name: Optional[str] = None,
+           controller_fmu: Optional[str] = None, controller: Optional[Mapping[str, Any]] = None,
+           plant: Optional[Mapping[str, Any]] = None, simulation: Optional[Mapping[str, Any]] = None,
+           assign: Optional[Mapping[str, Any]] = None, angle_limit: Optional[float] = None,
+           where: Optional[str] = None, base_dir: Optional[Path] = None,
+           default_name: Optional[str] = None) -> Scenario:
+    """A scenario derived from ``base`` (a :class:`Scenario`, or a scenario's
+    parsed TOML with ``where`` and ``base_dir``), validated like a file.
+
+    The one rule for every derivation (reproduce, sweep and tune all derive
+    their runs here):
+
+    * ``base`` is deep-copied and never changed;
+    * ``controller_fmu`` selects the controller; when it is another controller
+      than the base's, the base's ``[controller]`` values are kept only for the
+      parameters every controller declares (``S_max`` and the nominal model
+      ``*_nom``): the others belong to the other controller's design;
+    * ``simulation``, ``plant`` and ``controller`` are ``key = value`` overlays
+      on the base's tables (the overlay wins);
+    * ``assign`` sets ``"key.path" = value`` pairs last (a sweep's grid and
+      samples), creating missing tables;
+    * ``angle_limit`` is a study's divergence guard [rad]: it applies when
+      neither the base nor the overlays set ``simulation.angle_limit``
+      (a scenario's own guard is kept);
+    * ``name`` renames the result; ``default_name`` names it only when the
+      base has no name.
+
+    Raises :class:`~heli_cosim.errors.InputError` listing every problem;
+    a key path that cannot be set is one of them.
+    """
+    if isinstance(base, Scenario):
+        data = copy.deepcopy(base.data)
+        where = where or (str(base.source) if base.source else "<scenario>")
+        base_dir = base_dir or (base.source.parent if base.source else Path("."))
+        default_name = default_name or base.name
+    else:
+        data = copy.deepcopy(dict(base))
+        where, base_dir = where or "<scenario>", base_dir or Path(".")
+        default_name = default_name or "scenario"
+    if name is not None:
+        data["name"] = name
+    if controller_fmu is not None and controller_fmu != data.get("controller_fmu", DEFAULT_CONTROLLER):
+        data["controller_fmu"] = controller_fmu
+        kept = data.get("controller", {})
+        if isinstance(kept, dict):
+            data["controller"] = {k: v for k, v in kept.items() if k in SHARED_CONTROLLER_PARAMETERS}
+    for section, overlay in (("simulation", simulation), ("plant", plant), ("controller", controller)):
+        if overlay:
+            table = data.get(section, {})
+            data[section] = {**(table if isinstance(table, dict) else {}), **overlay}
+    for key, value in (assign or {}).items():
+        try:
+            keypaths.assign(data, key, value)
+        except (KeyError, IndexError, TypeError, ValueError) as exc:
+            raise InputError([f"{where}: {key}: cannot be set in this scenario ({type(exc).__name__}: {exc})"]) \
+                from None
+    if angle_limit is not None:
+        sim = data.get("simulation")
+        if isinstance(sim, dict) and "angle_limit" not in sim:
+            data["simulation"] = {**sim, "angle_limit": angle_limit}
+    scenario = parse_scenario(data, where, Path(base_dir), default_name)
+    if isinstance(base, Scenario):
+        scenario.source = base.source
+    return scenario
 
 
 def shipped_scenarios_dir() -> Path:
@@ -330,7 +404,7 @@ def load_scenario(path) -> Scenario:
     path = resolve_scenario_path(path)
     data = read_toml(path, "scenario")
     scenario = parse_scenario(data, str(path), path.parent, default_name=path.stem)
-    scenario.source = path
+    scenario.source, scenario.where = path, ""
     return scenario
 
 
@@ -341,7 +415,7 @@ def check_overrides(scenario: Scenario, files: Dict[str, Any]) -> None:
     Raises one :class:`~heli_cosim.errors.InputError` listing every unknown
     name, wrong type and out-of-range value.
     """
-    p = Problems(str(scenario.source) if scenario.source else "<scenario>")
+    p = Problems(scenario.location)
     for section in ("plant", "controller"):
         check_parameters(p, section, getattr(scenario, section), files[section])
     p.raise_if_any()

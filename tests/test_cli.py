@@ -38,7 +38,7 @@ def test_run_writes_results_and_prints_metrics(short_case2):
     proc, out = short_case2
     assert proc.returncode == 0, proc.stderr
     assert "RMS error [deg]" in proc.stdout and "paper_case2 pitch" in proc.stdout
-    assert {p.name for p in out.iterdir()} == {"results.csv", "summary.json", "tracking.png"}
+    assert {p.name for p in out.iterdir() if not p.name.startswith(".")} == {"results.csv", "summary.json", "tracking.png"}
     data = read_csv(str(out / "results.csv"))  # the fmpy.util CSV format
     assert len(data) == 1200 and data["time"][-1] == pytest.approx(11.99)
     summary = json.loads((out / "summary.json").read_text())

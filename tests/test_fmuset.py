@@ -36,11 +36,11 @@ def test_lazy_opening_cached_masters_and_wrong_models(fmus, tmp_path):
 def test_summary_records_the_coupling_and_status_actually_used(fmus, coupling, text):
     result = simulate(short(SCENARIOS / "paper_case2.toml", coupling=coupling), fmus)
     assert result.status is RunStatus.OK and result.complete and not result.interrupted
-    summary = json.loads(json.dumps(summary_dict(result, {}, {})))
+    summary = json.loads(json.dumps(summary_dict(result, {}, {}, 24.0)))
     assert summary["coupling"].startswith(text) and summary["status"] == "ok"
 
 
 def test_a_diverging_run_has_a_typed_status(fmus):
     scenario = short(SCENARIOS / "paper_case2.toml", angle_limit=1e-4)
     result = simulate(scenario, fmus)
-    assert result.status is RunStatus.DIVERGED and not result.complete and result.error.startswith("diverged")
+    assert result.status is RunStatus.DIVERGED and not result.complete and "exceeded angle_limit" in result.error

@@ -291,7 +291,8 @@ def test_a_rerun_without_plot_leaves_no_stale_figure(tmp_path, build):
     assert cli("run", s, "--out", tmp_path / "out", "--quiet", "--build-dir", build).returncode == 0
     assert (tmp_path / "out" / "tracking.png").is_file()
     assert cli("run", s, "--out", tmp_path / "out", "--quiet", "--no-plot", "--build-dir", build).returncode == 0
-    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["results.csv", "summary.json"]
+    assert sorted(p.name for p in (tmp_path / "out").iterdir() if not p.name.startswith(".")) == \
+        ["results.csv", "summary.json"]
 
 
 def test_export_ssp_refuses_control_characters(tmp_path, build):

@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from heli_cosim.master import COLUMNS, Master
+from heli_cosim.master import COLUMNS, Master, RunStatus
 from heli_cosim.metrics import compute_metrics
 from heli_cosim.scenario import load_scenario, parse_scenario
 
@@ -92,9 +92,13 @@ def test_failure_mid_run_returns_partial_results(controller_file, plant_file):
     with Master(controller_file, plant_file) as m:
         r = m.run(parse_scenario(data))
         assert not r.complete
-        assert "diverged" in r.error and "angle_limit = 3 rad" in r.error
+        assert r.status is RunStatus.DIVERGED and "angle_limit = 3 rad" in r.error
         assert 0 < r.steps_done < 20000 and len(r.data) >= 1
-        assert np.abs(r.data["phi"][:-1]).max() <= 3.0 < abs(r.data["phi"][-1])
+        # The guard checks every step: every recorded row is within the limit, and the
+        # reported time is that of the first state beyond it, after the last row.
+        t_div = float(r.error.rsplit("t = ", 1)[1].split(" s")[0])
+        assert np.abs(r.data["phi"]).max() <= 3.0 and r.data["time"][-1] < t_div
+        assert r.steps_done == round(t_div / 0.001)
         # The same master recovers for the next run.
         ok = m.run(parse_scenario({"simulation": {"stop_time": 0.1, "step_size": 0.001}}))
         assert ok.complete
@@ -113,3 +117,22 @@ def test_fmi_error_names_the_fmu_function_and_time(controller_file, plant_file, 
     assert not r.complete and r.steps_done == 0 and len(r.data) == 0
     assert r.error.startswith("controller: fmi2DoStep failed with status 2 (discard) at t = 0 s")
     assert "nn_nodes" in r.error
+
+
+def test_the_divergence_time_does_not_depend_on_the_output_interval(controller_file, plant_file):
+    """The printed design with a tight guard: the same step ends the run whatever is recorded
+    (the guard used to look at recorded rows only: 10 ms and 1 s gave different times)."""
+    ends = set()
+    with Master(controller_file, plant_file) as m:
+        for interval in (0.001, 0.01, 0.5):
+            data = {"simulation": {"stop_time": 20.0, "step_size": 0.001, "output_interval": interval,
+                                   "angle_limit": 1.0},
+                    "reference": {"theta": {"kind": "sine", "amplitude": 0.17453292519943295, "omega": 1.0},
+                                  "phi": {"kind": "sine", "amplitude": 0.43633231299858238, "omega": 1.0}},
+                    "disturbance": {"pitch": {"kind": "sine", "amplitude": -0.2, "omega": 1.0}},
+                    "controller": {"k1_pitch": 15.0, "k1_yaw": 15.0, "k2_pitch": 20.0, "k2_yaw": 20.0,
+                                   "Gamma_w": 15.0, "sigma_1": 0.1, "gamma": 0.1, "F_pitch": 15.0, "F_yaw": 15.0}}
+            r = m.run(parse_scenario(data))
+            assert r.status is RunStatus.DIVERGED, interval
+            ends.add((r.steps_done, r.error))
+    assert len(ends) == 1 and next(iter(ends))[0] % 500 != 0  # not a recorded step of the coarsest interval

@@ -22,16 +22,16 @@ def row(e, v=10.0, complete=True, u=None):
     data["u_pitch"] = v if u is None else u
     status = RunStatus.OK if complete else RunStatus.DIVERGED
     result = RunResult(None, data, status, None if complete else "diverged: ...", 1.0, 40000)
-    return Row("r: x", "s", "HeliController", "", result, compute_metrics(data, 10.0))
+    return Row("r: x", "s", "HeliController", "", result, compute_metrics(data, 10.0), 24.0)
 
 
 def test_claims_logic():
-    c = claims(row(0.005), row(0.05), 24.0)
+    c = claims(row(0.005), row(0.05))
     assert (c.steady, c.bounded, c.better, c.complete, c.all) == (True, True, True, True, True)
-    assert not claims(row(0.02), row(1.0), 24.0).steady
-    assert not claims(row(0.005), row(0.02), 24.0).better  # only 4x better
-    assert not claims(row(0.005, v=30.0), row(0.05), 24.0).bounded
-    diverged = claims(row(0.001, complete=False), row(0.05), 24.0)
+    assert not claims(row(0.02), row(1.0)).steady
+    assert not claims(row(0.005), row(0.02)).better  # only 4x better
+    assert not claims(row(0.005, v=30.0), row(0.05)).bounded
+    diverged = claims(row(0.001, complete=False), row(0.05))
     assert not diverged.steady and not diverged.complete and not diverged.all
 
 
@@ -48,7 +48,7 @@ def test_nominal_and_mismatch_come_from_the_fmu_and_the_scenario_file(fmus):
 
 
 def _report(case1, case2, shares):
-    cases = PaperCases(case1, case2, claims(case1, case2, 24.0))
+    cases = PaperCases(case1, case2, claims(case1, case2))
     return Reproduction(cases=cases, scan=Scan([], None, {}), ablation=[], nn=[NnEntry("default", None, case2, case2)],
                         nn_evidence=None, beyond=[], shares_printed=shares, shares_changed=None,
                         mismatch={"Ma": 1.29}, nominal={"Ma": 1.075}, s_max=24.0, rows=[case1, case2],

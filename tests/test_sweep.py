@@ -91,9 +91,12 @@ def test_sweep_with_failures_resume_and_summary(sweep_file, fmus, tmp_path):
         assert (out / name).is_file()
     assert not list(out.glob("*.part"))
 
-    # Re-running skips every run already in the table...
+    # Re-running skips every run already in the table, but redoes the crashed one (its
+    # outcome says nothing about the run itself)...
     again = run_sweep(spec, runs, fmus, out, workers=2, progress=False)
-    assert again["runs_this_session"] == 0 and read(out / "runs.csv") == rows
+    assert again["runs_this_session"] == 1
+    rows = read(out / "runs.csv")
+    assert rows[5]["status"] == "diverged" and again["statuses"] == {"diverged": 4, "ok": 4}
     # ... and an interrupted table resumes with exactly the missing runs.
     with open(out / "runs.csv", "w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=list(rows[0]))

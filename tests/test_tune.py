@@ -54,7 +54,7 @@ def test_a_small_study_on_two_workers_then_a_resume(tune_file, tmp_path, fmus):
     proc = cli("tune", tune_file(), "--workers", "2", "--out", out, "--quiet", "--build-dir", build)
     assert proc.returncode == 0, proc.stderr
     table = rows(out / "trials.csv")
-    assert len(table) >= 6 and {r["status"] for r in table} <= {"ok", "diverged", "failed"}
+    assert len(table) >= 6 and {r["status"] for r in table} <= {"ok", "diverged", "failed", "pruned"}
     ok = [r for r in table if r["status"] == "ok"]
     assert ok and all(0.005 <= float(r["gamma"]) <= 0.1 and 5 <= float(r["k1"]) <= 30 for r in ok)
     summary = json.loads((out / "summary.json").read_text())
@@ -113,7 +113,7 @@ def test_the_shipped_tuning_files_are_valid(fmus):
             check_against_fmus(spec, s.sections(spec.controller_fmu))
     nn, lqri = specs
     # tuned against tuned: the same scenarios, plants, objective and budget
-    assert [d for _, d, _ in nn.scenarios] == [d for _, d, _ in lqri.scenarios] and nn.plants == lqri.plants
+    assert [d for _, d, _ in nn.scenarios] == [d for _, d, _ in lqri.scenarios] and nn.plant_spec == lqri.plant_spec
     assert (nn.trials, nn.effort_weight, nn.failed_score) == (lqri.trials, lqri.effort_weight, lqri.failed_score)
 
 

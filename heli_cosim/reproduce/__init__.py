@@ -52,28 +52,28 @@ def run_studies(fmus: FmuSet, scenario_dir: Path, log: Callable[[str], None] = p
         costs = studies.nn_costs(runner, joint, mismatch)
     log("scenarios beyond the paper, four controllers")
     beyond = studies.beyond(runner, scan.changed, studies.tuned_design(fmus, scenario_dir))
-    printed_gamma = float(cases.case1.result.scenario.controller.get("gamma", studies.PRINTED["gamma"]))
+    printed_gamma = float(cases.case1.result.scenario.controller["gamma"])  # paper_case1.toml sets every printed value
     return Reproduction(
         cases=cases, scan=scan, ablation=ablation, nn=nn, nn_evidence=studies.nn_evidence(nn[0].on),
         nn_joint=joint, nn_costs=costs,
         beyond=beyond, shares_printed=studies.gain_shares(nominal, printed_gamma),
         shares_changed=studies.gain_shares(nominal, scan.changed["gamma"]) if "gamma" in scan.changed else None,
-        mismatch=mismatch, nominal=nominal, s_max=runner.s_max, rows=runner.rows,
+        mismatch=mismatch, nominal=nominal, s_max=cases.case1.s_max, rows=runner.rows,
         seconds=time.perf_counter() - started)
 
 
 def _figures(rep: Reproduction, out: Path) -> Dict[str, str]:
     """Draw the report's figures into ``out``; returns {role: file name}."""
     from ..plots import plot_compare, plot_run, plot_signals
-    s_max, figs = rep.s_max, {}
+    figs: Dict[str, str] = {}
 
     def fig2(row: Row, name: str, title: str, role: str) -> None:
-        plot_run(row.result.data, out / name, title, s_max=s_max)
+        plot_run(row.result.data, out / name, title, s_max=row.s_max)
         figs[role] = name
     fig2(rep.cases.case1, "fig2_case1_printed.png", "Case 1 (observer on), printed parameters", "fig2")
     fig2(rep.cases.case2, "fig3_case2_printed.png", "Case 2 (observer off), printed parameters", "fig3")
     plot_signals(rep.cases.case1.result.data, out / "case1_printed_signals.png",
-                 f"Why {rep.cases.case1.label} fails: the signals", s_max=s_max)
+                 f"Why {rep.cases.case1.label} fails: the signals", s_max=rep.cases.case1.s_max)
     figs["evidence"] = "case1_printed_signals.png"
     best = rep.scan.best
     if best is not None:
@@ -87,7 +87,7 @@ def _figures(rep: Reproduction, out: Path) -> Dict[str, str]:
         rows = [r for r in (e.tuned, e.lqri) if r is not None]
         labels = [r.label.split(": ")[-1] for r in rows]
         plot_compare([(label, r.result.data) for label, r in zip(labels, rows)], out / f"beyond_{e.scenario}.png",
-                     f"{e.scenario}: {' (solid) vs '.join(labels)} (dashed)", s_max=s_max)
+                     f"{e.scenario}: {' (solid) vs '.join(labels)} (dashed)", s_max=rows[0].s_max)
         figs[f"beyond_{e.scenario}"] = f"beyond_{e.scenario}.png"
     return figs
 

@@ -9,13 +9,12 @@ columns of ``docs/reproduction/nn_study.csv``).  Nothing here formats text.
 
 from __future__ import annotations
 
-import copy
 import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Dict, List, Mapping, Optional
 
-from ..scenario import load_scenario
+from ..scenario import derive, load_scenario
 from ..sweep.report import number as _num
 
 __all__ = ["GRID", "SETUPS", "run_nn_study", "nn_table", "NnStudy", "COLUMNS"]
@@ -40,14 +39,11 @@ class NnStudy:
     setups: Dict[str, Any]
 
 
-def _setup_data(scenario_dir: Path, setup: str, mismatch: Mapping[str, float]) -> Dict[str, Any]:
+def _setup(scenario_dir: Path, setup: str, mismatch: Mapping[str, float], nn: bool):
+    """The base scenario of one setup, with the NN on or off."""
     file, controller, mismatched = SETUPS[setup]
-    data = copy.deepcopy(load_scenario(Path(scenario_dir) / f"{file}.toml").data)
-    data["name"] = f"nn_study_{setup}"
-    data.setdefault("controller", {}).update(controller)
-    if mismatched:
-        data.setdefault("plant", {}).update(mismatch)
-    return data
+    return derive(load_scenario(Path(scenario_dir) / f"{file}.toml"), name=f"nn_study_{setup}",
+                  controller={**controller, "use_nn": nn}, plant=mismatch if mismatched else None)
 
 
 def run_nn_study(fmu_paths: Mapping[str, Path], scenario_dir: Path, mismatch: Mapping[str, float], out: Path,
@@ -61,12 +57,10 @@ def run_nn_study(fmu_paths: Mapping[str, Path], scenario_dir: Path, mismatch: Ma
     setups = list(setups or SETUPS)
     tables = {}
     for setup in setups:
-        base = _setup_data(scenario_dir, setup, mismatch)
         for nn in (True, False):
-            data = copy.deepcopy(base)
-            data["controller"]["use_nn"] = nn
+            base = _setup(scenario_dir, setup, mismatch, nn)
             spec = SweepSpec(name=f"{setup}_{'on' if nn else 'off'}", source=Path(scenario_dir) / "nn_study",
-                             base=data, base_dir=Path(scenario_dir), divergence_bound=2 * math.pi,
+                             base=base.data, base_dir=Path(scenario_dir), divergence_bound=2 * math.pi,
                              grid=grid if nn else {}, samples=1, seed=0, distributions=[])
             runs = expand_with_fmus(spec, fmu_paths)
             folder = Path(out) / spec.name

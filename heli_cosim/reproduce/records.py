@@ -31,6 +31,7 @@ class Row:
     changes: str
     result: RunResult
     metrics: Dict[str, Any]
+    s_max: float = float("nan")  # [V] the run's saturation bound
 
     def rms_deg(self, axis: str) -> Optional[float]:
         v = self.metrics[axis]["rms_error"]
@@ -177,7 +178,7 @@ class Reproduction:
     shares_changed: Optional[GainShares] = None
     mismatch: Dict[str, float] = field(default_factory=dict)  # plant overrides of the mismatched plant
     nominal: Dict[str, float] = field(default_factory=dict)  # the controller's nominal model (Table 1), from the FMU
-    s_max: float = 24.0  # [V]
+    s_max: float = float("nan")  # [V] the paper cases' saturation bound
     rows: List[Row] = field(default_factory=list)  # every run, in order
     seconds: float = 0.0
     figures: Dict[str, str] = field(default_factory=dict)

@@ -4,7 +4,6 @@ writes a file or formats text."""
 
 from __future__ import annotations
 
-import copy
 import math
 import time
 from pathlib import Path
@@ -14,14 +13,14 @@ import numpy as np
 
 from ..fmuset import FmuSet
 from ..metrics import compute_metrics
-from ..names import DEFAULT_CONTROLLER
-from ..scenario import load_scenario, parse_scenario
+from ..names import DEFAULT_CONTROLLER, TABLE1_PARAMETERS
+from ..scenario import derive, load_scenario
 from .records import (AXES, CLAIM_RATIO, CLAIM_RMS_DEG, AblationEntry, BeyondEntry, Claims, GainShares, NnEntry,
                       NnEvidence, PaperCases, Row, Scan, ScanEntry)
 
 __all__ = ["Runner", "claims", "paper_cases", "parameter_scan", "ablation", "nn_study", "beyond", "nn_costs",
            "tuned_design",
-           "gain_shares", "nn_evidence", "nominal_model", "mismatch_plant", "SCAN", "PRINTED", "NN_STUDY",
+           "gain_shares", "nn_evidence", "nominal_model", "mismatch_plant", "SCAN", "printed", "NN_STUDY",
            "BEYOND"]
 
 # One parameter at a time: (label, controller keys it sets, candidate values).
@@ -33,11 +32,10 @@ SCAN = (
     ("Gamma_w", ("Gamma_w",), (1.5, 150.0)),
     ("sigma_1", ("sigma_1",), (0.01, 1.0)),
 )
-PRINTED = {"gamma": 0.1, "F": 15.0, "k1": 15.0, "k2": 20.0, "Gamma_w": 15.0, "sigma_1": 0.1}
 NN_STUDY = (("Gamma_w", (150.0, 1500.0)), ("nn_nodes", (8, 128)), ("nn_width", (1.0, 4.0)),
             ("nn_scale_angle", (0.1,)), ("sigma_1", (0.01,)))
 BEYOND = ("paper_case1", "plant_mismatch", "step_setpoints", "sensor_realism", "gust", "rig_realism")
-_NOMINAL_NAMES = ("Jp", "Jy", "Ma", "Dp", "Dy", "la", "Kpp", "Kpy", "Kyp", "Kyy", "g")
+
 
 
 class Runner:
@@ -48,25 +46,15 @@ class Runner:
         self.dir = Path(scenario_dir)
         self.log = log
         self.rows: List[Row] = []
-        self.s_max = float(fmus.file(DEFAULT_CONTROLLER).variables["S_max"].start)
 
     def run(self, label: str, scenario: str, controller: Optional[Mapping[str, Any]] = None,
             plant: Optional[Mapping[str, Any]] = None, lqri: bool = False,
             simulation: Optional[Mapping[str, Any]] = None) -> Row:
-        path = self.dir / f"{scenario}.toml"
-        data = copy.deepcopy(load_scenario(path).data)
-        data["simulation"] = {**data.get("simulation", {}), **(simulation or {})}
         changes = [f"{k} = {v:g}" for k, v in (simulation or {}).items()]
-        if lqri:
-            data["controller_fmu"] = "HeliLQRI"
-            data["controller"] = {"S_max": data.get("controller", {}).get("S_max", self.s_max)}
-        for k, v in (controller or {}).items():
-            data.setdefault("controller", {})[k] = v
-            changes.append(f"{k} = {v:g}" if isinstance(v, float) else f"{k} = {v}")
-        for k, v in (plant or {}).items():
-            data.setdefault("plant", {})[k] = v
-            changes.append(f"plant {k} = {v:g}")
-        sc = parse_scenario(data, str(path), path.parent, scenario)
+        changes += [f"{k} = {v:g}" if isinstance(v, float) else f"{k} = {v}" for k, v in (controller or {}).items()]
+        changes += [f"plant {k} = {v:g}" for k, v in (plant or {}).items()]
+        sc = derive(load_scenario(self.dir / f"{scenario}.toml"), controller_fmu="HeliLQRI" if lqri else None,
+                    simulation=simulation, controller=controller, plant=plant)
         started = time.perf_counter()
         result = self.fmus.master(sc.controller_fmu).run(sc)
         if result.interrupted:  # a signal: stop the whole study, write no report
@@ -74,7 +62,7 @@ class Runner:
             from ..interrupts import pending
             raise Interrupted(f"{result.error}; no report was written", pending() or 2)
         row = Row(label, scenario, sc.controller_fmu, ", ".join(changes) or "printed",
-                  result, compute_metrics(result.data, sc.settle_time))
+                  result, compute_metrics(result.data, sc.settle_time), self.fmus.master(sc.controller_fmu).s_max(sc))
         self.rows.append(row)
         status = "" if result.complete else f" ({result.error})"
         self.log(f"  {label}: pitch {_fmt(row.rms_deg('pitch'))} deg, yaw {_fmt(row.rms_deg('yaw'))} deg RMS"
@@ -86,10 +74,10 @@ def _fmt(v) -> str:
     return "-" if v is None else f"{v:.3g}"
 
 
-def claims(case1: Row, case2: Row, s_max: float) -> Claims:
+def claims(case1: Row, case2: Row) -> Claims:
     """The paper's qualitative claims on a (case 1, case 2) pair."""
     return Claims(steady=all(case1.steady(a) <= CLAIM_RMS_DEG for a in AXES),
-                  bounded=case1.max_sat <= s_max + 1e-12 and case2.max_sat <= s_max + 1e-12,
+                  bounded=all(r.max_sat <= r.s_max + 1e-12 for r in (case1, case2)),
                   better=all(case1.steady(a) * CLAIM_RATIO <= case2.steady(a) for a in AXES),
                   complete=case1.result.complete)
 
@@ -97,14 +85,14 @@ def claims(case1: Row, case2: Row, s_max: float) -> Claims:
 def nominal_model(fmus: FmuSet) -> Dict[str, float]:
     """Table 1 as the built controller FMU declares it (its ``*_nom`` start values)."""
     variables = fmus.file(DEFAULT_CONTROLLER).variables
-    return {n: float(variables[f"{n}_nom"].start) for n in _NOMINAL_NAMES}
+    return {n: float(variables[f"{n}_nom"].start) for n in TABLE1_PARAMETERS}
 
 
 def mismatch_plant(scenario_dir: Path) -> Dict[str, float]:
     """The mismatched plant of ``plant_mismatch.toml``: its [plant] values that
     change a physical parameter (initial states left out)."""
     plant = load_scenario(Path(scenario_dir) / "plant_mismatch.toml").plant
-    return {k: v for k, v in plant.items() if k in _NOMINAL_NAMES}
+    return {k: v for k, v in plant.items() if k in TABLE1_PARAMETERS}
 
 
 def gain_shares(nominal: Mapping[str, float], gamma: float) -> GainShares:
@@ -117,21 +105,28 @@ def gain_shares(nominal: Mapping[str, float], gamma: float) -> GainShares:
     return GainShares(gamma, (float(lam[0]), float(lam[1])), (float(share[0]), float(share[1])))
 
 
+def printed(runner: Runner) -> Dict[str, float]:
+    """The paper's printed design by scan label (``gamma``, ``F``, ...), as
+    ``paper_case1.toml`` (the printed design's one place outside the FMU) states it."""
+    controller = load_scenario(runner.dir / "paper_case1.toml").controller
+    return {label: float(controller[keys[0]]) for label, keys, _ in SCAN}
+
+
 def paper_cases(runner: Runner) -> PaperCases:
     c1 = runner.run("case 1 (printed)", "paper_case1")
     c2 = runner.run("case 2 (printed)", "paper_case2")
-    return PaperCases(c1, c2, claims(c1, c2, runner.s_max))
+    return PaperCases(c1, c2, claims(c1, c2))
 
 
 def parameter_scan(runner: Runner) -> Scan:
     """Each design parameter changed alone, on both cases; the smallest change passing every claim."""
-    entries = []
+    entries, design = [], printed(runner)
     for label, keys, values in SCAN:
         for value in values:
             changes = {k: value for k in keys}
             a = runner.run(f"case 1, {label} = {value:g}", "paper_case1", changes)
             b = runner.run(f"case 2, {label} = {value:g}", "paper_case2", changes)
-            entries.append(ScanEntry(label, value, PRINTED[label], a, b, claims(a, b, runner.s_max)))
+            entries.append(ScanEntry(label, value, design[label], a, b, claims(a, b)))
     passing = [e for e in entries if e.claims.all]
     best = min(passing, key=lambda e: abs(math.log10(e.value / e.printed))) if passing else None
     keys = {label: ks for label, ks, _ in SCAN}

@@ -11,7 +11,6 @@ here.
 
 from __future__ import annotations
 
-import copy
 import hashlib
 import itertools
 import json
@@ -24,9 +23,9 @@ import numpy as np
 
 from ..errors import InputError
 from ..names import CONTROLLER_FMUS, DEFAULT_CONTROLLER, PLANT_FMU
-from ..scenario import check_overrides, parse_scenario, resolve_scenario_path
+from ..scenario import check_overrides, derive, resolve_scenario_path
 from ..validation import Problems, is_number, open_input, read_toml
-from . import keypaths
+from .. import keypaths
 
 __all__ = ["SweepSpec", "Distribution", "Run", "load_sweep", "expand", "expand_with_fmus",
            "DEFAULT_DIVERGENCE_BOUND", "MAX_RUNS"]
@@ -65,6 +64,14 @@ class SweepSpec:
     description: str = ""
 
     @property
+    def fingerprint(self) -> str:
+        """A hash of what makes the experiment (base, grid, sampling, bound):
+        the identity of the folder its results go to."""
+        return _key({"base": self.base, "grid": self.grid, "samples": self.samples, "seed": self.seed,
+                     "distributions": [d.__dict__ for d in self.distributions],
+                     "divergence_bound": self.divergence_bound})
+
+    @property
     def value_columns(self) -> List[str]:
         """The key paths a run table has a column for: grid keys, then sampled keys."""
         return list(self.grid) + [d.path for d in self.distributions]
@@ -79,6 +86,7 @@ class Run:
     values: Dict[str, Any]  # the grid and sampled values of this run, by key path
     scenario: Dict[str, Any]  # resolved scenario data (TOML structure)
     base_dir: str
+    where: str = ""  # the run in messages: FILE (run N)
 
 
 # -- loading ----------------------------------------------------------------
@@ -266,24 +274,16 @@ def expand(spec: SweepSpec, files: Optional[Mapping[str, Any]] = None) -> List[R
 
 
 def _resolve(spec: SweepSpec, files, index: int, values: Dict[str, Any], p: Problems) -> Optional[Run]:
-    """The run with ``values`` set in the base scenario, validated; None (and
-    the problems recorded) when it is not a valid scenario."""
-    data = copy.deepcopy(spec.base)
-    data.setdefault("simulation", {})
-    data["simulation"].setdefault("angle_limit", spec.divergence_bound)
-    for key, value in values.items():
-        try:
-            keypaths.assign(data, key, value)
-        except (KeyError, IndexError, TypeError) as exc:
-            p.add(f"run {index}", f"cannot set {key!r} in the base scenario ({exc})")
-            return None
+    """The run with ``values`` set in the base scenario (:func:`~heli_cosim.scenario.derive`),
+    validated; None (and the problems recorded) when it is not a valid scenario."""
     where = f"{spec.source} (run {index})"
     try:
-        scenario = parse_scenario(data, where, spec.base_dir, spec.name)
+        scenario = derive(spec.base, assign=values, angle_limit=spec.divergence_bound, where=where,
+                          base_dir=spec.base_dir, default_name=spec.name)
         if files is not None:
             check_overrides(scenario, {s: _section_file(files, s, scenario.controller_fmu)
                                        for s in ("plant", "controller")})
     except InputError as exc:
         p.extend(exc.problems)
         return None
-    return Run(index, _key(data), values, data, str(spec.base_dir))
+    return Run(index, _key(scenario.data), values, scenario.data, str(spec.base_dir), where)

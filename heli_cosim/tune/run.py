@@ -4,81 +4,115 @@ One Optuna optimiser runs on each worker; all share one study through
 optuna-integration's ``DaskStorage`` over a journal file in the output
 folder, so an interrupted tune resumes from that file.  A trial runs every
 scenario of the tuning file on every plant sample (in its worker, on the
-worker's cached FMU instances) and scores the worst steady RMS tracking
-error [deg] over them, plus ``effort_weight`` times the largest RMS applied
-voltage [V]; a run that diverges or fails scores ``failed_score`` and is
-recorded with its reason: a data point, never the end of the study.
+worker's cached FMU instances) and is scored by the file's
+:class:`~heli_cosim.tune.spec.Objective`: the worst steady RMS tracking
+error [deg] plus weighted penalties for effort, saturation, chatter and
+peak demand, each at its worst over the runs.  A run that diverges or fails
+scores ``failed_score`` and is recorded with its reason: a data point,
+never the end of the study.
+
+Pruning: after each run the trial reports its score so far (a running worst
+case, so it can only grow) at the step "runs done".  A trial is pruned when
+that score can no longer beat the best finished trial (``hopeless``), and,
+with the ``median`` pruner, also when it is worse than the median of the
+other trials at the same step (Optuna's ``MedianPruner``).
 """
 
 from __future__ import annotations
 
-import copy
 import math
 import time
 from pathlib import Path
-from typing import Any, Dict, List, Mapping, Optional
+from typing import Any, Callable, Dict, List, Mapping, Optional
 
 import warnings
 
+from ..cluster import connect, fmu_blobs, worker_master
+from ..errors import InputError
+from ..master import RunStatus
 from ..metrics import compute_metrics
-from ..scenario import parse_scenario
-from .spec import TuneSpec
+from ..scenario import derive
+from .spec import WORST_KEYS, Objective as Scoring, TuneSpec
 
-__all__ = ["Objective", "run_tune", "STUDY_FILE", "evaluate"]
+__all__ = ["Objective", "run_tune", "STUDY_FILE", "evaluate", "repair_journal"]
 
 STUDY_FILE = "study.journal"
 
 
-def evaluate(spec_payload: Dict[str, Any], fmu_blobs: Mapping[str, bytes], controller: Dict[str, Any]) -> Dict[str, Any]:
-    """Score one controller design on this worker: every scenario on every plant."""
+def evaluate(spec_payload: Dict[str, Any], blobs: Mapping[str, bytes], controller: Dict[str, Any],
+             after_run: Optional[Callable[[int, float], bool]] = None) -> Dict[str, Any]:
+    """Score one controller design on this worker: every scenario on every
+    plant.  ``after_run(runs done, score so far)`` may return True to stop
+    (the trial is pruned)."""
     import numpy as np
-    from ..sweep.execution import _worker_master
-    master = _worker_master(fmu_blobs, spec_payload["controller_fmu"])
+    master = worker_master(blobs, spec_payload["controller_fmu"])
     with np.errstate(all="ignore"), warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # a diverging design's overflow is a score, not a warning
-        return _evaluate(spec_payload, master, controller)
+        return _evaluate(spec_payload, master, controller, after_run)
 
 
-def _evaluate(spec_payload, master, controller) -> Dict[str, Any]:
+def _evaluate(spec_payload, master, controller, after_run) -> Dict[str, Any]:
     started = time.perf_counter()
-    runs, worst, effort = 0, 0.0, 0.0
+    scoring = Scoring(**spec_payload["objective"])
+    runs = 0
+    worst = dict.fromkeys(WORST_KEYS, 0.0)
+    worst_run, by_scenario = "", {}
 
-    def outcome(status: str, reason: str = "", score: Optional[float] = None) -> Dict[str, Any]:
-        ok = status == "ok" and score is not None and math.isfinite(score)
-        if status == "ok" and not ok:
-            status, reason = "failed", "the score is not finite"
-        return {"score": score if ok else spec_payload["failed_score"], "status": status, "reason": reason[:300],
-                "runs": runs, "worst_rms_deg": worst if ok else None, "effort_v": effort if ok else None,
-                "seconds": time.perf_counter() - started}
+    def outcome(status: RunStatus, reason: str = "") -> Dict[str, Any]:
+        score = scoring.score(worst) if status in (RunStatus.OK, RunStatus.PRUNED) else None
+        if status is RunStatus.OK and not (score is not None and math.isfinite(score)):
+            status, reason, score = RunStatus.FAILED, "the score is not finite", None
+        return {"score": scoring.failed_score if score is None else score, "status": status.value,
+                "reason": reason[:300], "runs": runs, "seconds": time.perf_counter() - started,
+                "worst_run": worst_run, "rms_deg_by_scenario": by_scenario,
+                **{k: (v if score is not None else None) for k, v in worst.items()},
+                "worst_rms_deg": worst["rms_deg"] if score is not None else None,
+                "saturated_pct": 100.0 * worst["saturated"] if score is not None else None}
 
     for label, data, folder in spec_payload["scenarios"]:
         for k, plant in enumerate(spec_payload["plants"]):
-            d = copy.deepcopy(data)
-            d["controller_fmu"] = spec_payload["controller_fmu"]
-            d["controller"] = {**d.get("controller", {}), **controller}
-            d["plant"] = {**d.get("plant", {}), **plant}
-            d.setdefault("simulation", {})["angle_limit"] = spec_payload["angle_limit"]
+            where = f"{label}, plant {k}"
             try:
-                scenario = parse_scenario(d, f"{label} (plant {k})", Path(folder), label)
+                scenario = derive(data, controller_fmu=spec_payload["controller_fmu"], controller=controller,
+                                  plant=plant, angle_limit=spec_payload["angle_limit"], where=where,
+                                  base_dir=Path(folder), default_name=label)
                 result = master.run(scenario)
             except Exception as exc:  # a refused design is a data point
-                return outcome("failed", f"{label}, plant {k}: {type(exc).__name__}: {exc}")
+                return outcome(RunStatus.FAILED, f"{where}: {type(exc).__name__}: {exc}")
             runs += 1
             m = compute_metrics(result.data, scenario.settle_time)
             if not result.complete or m["pitch"]["rms_error"] is None:
-                return outcome(result.status.value, f"{label}, plant {k}: {result.error}")
-            worst = max(worst, math.degrees(max(m["pitch"]["rms_error"], m["yaw"]["rms_error"])))
-            effort = max(effort, m["pitch"]["rms_voltage"], m["yaw"]["rms_voltage"])
-    return outcome("ok", score=worst + spec_payload["effort_weight"] * effort)
+                return outcome(result.status if not result.complete else RunStatus.FAILED,
+                               f"{where}: {result.error or 'no sample after the settle time'}")
+            s_max = master.s_max(scenario)
+            rms = math.degrees(max(m["pitch"]["rms_error"], m["yaw"]["rms_error"]))
+            axes = (m["pitch"], m["yaw"])
+            figures = {"rms_deg": rms, "effort_v": max(a["rms_voltage"] for a in axes),
+                       "saturated": max(a["saturated_fraction"] for a in axes),
+                       "chatter_v": max(a["chatter"] for a in axes),
+                       "peak_excess_v": max(0.0, max(a["peak_abs_u"] for a in axes) - s_max)}
+            if rms >= worst["rms_deg"]:
+                worst_run = where
+            for key, value in figures.items():
+                worst[key] = max(worst[key], value)
+            by_scenario[label] = max(by_scenario.get(label, 0.0), rms)
+            if after_run is not None and after_run(runs, scoring.score(worst)):
+                return outcome(RunStatus.PRUNED, f"pruned after {runs} of "
+                                                 f"{len(spec_payload['scenarios']) * len(spec_payload['plants'])} runs")
+    return outcome(RunStatus.OK)
 
 
 class Objective:
-    """The Optuna objective: suggest the design, evaluate it, keep the details
-    as user attributes of the trial."""
+    """The Optuna objective: suggest the design, evaluate it with pruning,
+    keep the details as user attributes of the trial (what optuna-dashboard
+    shows: per-scenario errors, saturation, chatter, the worst plant)."""
 
-    def __init__(self, spec_payload: Dict[str, Any], fmu_blobs):
+    ATTRIBUTES = ("status", "reason", "runs", "seconds", "worst_rms_deg", "effort_v", "saturated_pct", "chatter_v",
+                  "peak_excess_v", "worst_run")
+
+    def __init__(self, spec_payload: Dict[str, Any], blobs):
         self.spec = spec_payload
-        self.blobs = fmu_blobs
+        self.blobs = blobs
 
     def design(self, trial) -> Dict[str, Any]:
         controller = {}
@@ -93,17 +127,37 @@ class Objective:
         return controller
 
     def __call__(self, trial) -> float:
-        out = evaluate(self.spec, self.blobs, self.design(trial))
-        for key in ("status", "reason", "runs", "worst_rms_deg", "effort_v", "seconds"):
+        import optuna
+        pruner = self.spec["pruner"]
+
+        def after_run(step: int, score: float) -> bool:
+            if pruner == "none":
+                return False
+            trial.report(score, step)
+            if pruner == "median" and trial.should_prune():
+                return True
+            try:  # the score only grows with more runs: past the best finished trial it cannot win
+                return score >= trial.study.best_value
+            except ValueError:  # no finished trial yet
+                return False
+        out = evaluate(self.spec, self.blobs, self.design(trial), after_run)
+        for key in self.ATTRIBUTES:
             trial.set_user_attr(key, out[key])
+        for label, rms in out["rms_deg_by_scenario"].items():
+            trial.set_user_attr(f"rms_deg {label}", rms)
+        if out["worst_run"]:
+            k = int(out["worst_run"].rsplit(" ", 1)[-1])
+            trial.set_user_attr("worst_plant", self.spec["plants"][k] or "the scenarios' own plant")
+        if out["status"] == RunStatus.PRUNED.value:
+            raise optuna.TrialPruned(out["reason"])
         return out["score"]
 
 
-def payload(spec: TuneSpec, plants: List[Dict[str, float]], angle_limit: float) -> Dict[str, Any]:
+def payload(spec: TuneSpec, plants: List[Dict[str, Any]], angle_limit: float) -> Dict[str, Any]:
     """What a worker needs of the spec (plain data, picklable)."""
     return {"controller_fmu": spec.controller_fmu, "angle_limit": angle_limit,
             "scenarios": [(label, data, str(folder)) for label, data, folder in spec.scenarios],
-            "plants": plants, "effort_weight": spec.effort_weight, "failed_score": spec.failed_score,
+            "plants": plants, "objective": dict(spec.objective.__dict__), "pruner": spec.pruner,
             "parameters": [x.__dict__ for x in spec.parameters]}
 
 
@@ -121,28 +175,109 @@ def _quiet_optuna() -> None:
     warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
 
 
+_FINISHED = ("COMPLETE", "FAIL", "PRUNED")  # trial states that count towards the budget
+
+
+def _finished(study) -> int:
+    from optuna.trial import TrialState
+    return len(study.get_trials(deepcopy=False, states=tuple(TrialState[s] for s in _FINISHED)))
+
+
+def _pruner(spec: TuneSpec):
+    import optuna
+    if spec.pruner == "median":
+        # Not before 5 trials have finished: the median of fewer says little.
+        return optuna.pruners.MedianPruner(n_startup_trials=5, n_warmup_steps=0)
+    return optuna.pruners.NopPruner()  # "hopeless" is decided in the objective; "none" never prunes
+
+
 def _optimize(study_name: str, storage, spec: TuneSpec, objective: Objective, worker: int) -> int:
     """One optimiser on a worker; runs until the study holds ``spec.trials`` finished trials."""
     import optuna
-    _quiet_optuna()
     from optuna.study import MaxTrialsCallback
     from optuna.trial import TrialState
-    optuna.logging.set_verbosity(optuna.logging.WARNING)
-    study = optuna.load_study(study_name=study_name, storage=storage, sampler=_sampler(spec, worker))
-    stop = MaxTrialsCallback(spec.trials, states=(TrialState.COMPLETE, TrialState.FAIL))
-    if len(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE, TrialState.FAIL))) >= spec.trials:
+    _quiet_optuna()
+    study = optuna.load_study(study_name=study_name, storage=storage, sampler=_sampler(spec, worker),
+                              pruner=_pruner(spec))
+    stop = MaxTrialsCallback(spec.trials, states=tuple(TrialState[s] for s in _FINISHED))
+    if _finished(study) >= spec.trials:
         return 0
     study.optimize(objective, n_trials=spec.trials, callbacks=[stop], catch=(Exception,), gc_after_trial=False)
     return 1
 
 
-def run_tune(spec: TuneSpec, plants: List[Dict[str, float]], fmu_paths: Mapping[str, Path], out_dir,
+def repair_journal(path: Path, notice: Callable[[str], None] = lambda text: None) -> None:
+    """Make a study journal whole again after a crash or a power loss.
+
+    Optuna's journal is one JSON record per line, appended.  A last record
+    cut off before its newline (a torn tail) is removed, with a ``notice``
+    (the trial it belonged to is then found RUNNING and marked failed); new
+    records would otherwise be appended onto the broken line and corrupt the
+    study.  Any other damage (a line that is not a JSON record) is an
+    :class:`~heli_cosim.errors.InputError` naming the file and the line."""
+    import json
+    import os
+    if not path.is_file():
+        return
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise InputError([f"{path}: cannot read ({exc.strerror or exc})"]) from None
+    cut = data.rfind(b"\n") + 1
+    lines = data[:cut].split(b"\n")[:-1]
+    for number, line in enumerate(lines, start=1):
+        try:
+            record = json.loads(line)
+            if not isinstance(record, dict) or "op_code" not in record:
+                raise ValueError("not a journal record")
+        except (ValueError, UnicodeDecodeError):
+            raise InputError([f"{path}: line {number}: not an Optuna journal record; the study cannot be "
+                              "resumed from this file (move it away to start afresh)"]) from None
+    if cut < len(data):
+        with open(path, "r+b") as fh:
+            fh.truncate(cut)
+            fh.flush()
+            os.fsync(fh.fileno())
+        notice(f"notice: {path}: its last record was cut off (line {len(lines) + 1}); it was removed and the "
+               "trial it belonged to is marked failed")
+
+
+def run_tune(spec: TuneSpec, plants: List[Dict[str, Any]], fmu_paths: Mapping[str, Path], out_dir,
              workers: Optional[int] = None, scheduler: Optional[str] = None, angle_limit: float = 2 * math.pi,
-             progress: bool = True) -> Dict[str, Any]:
+             progress: bool = True, notice: Callable[[str], None] = lambda text: None) -> Dict[str, Any]:
     """Run (or resume) the study in ``out_dir``; write its table, best.toml,
-    figures and summary; return the summary."""
-    import dask
-    import distributed  # noqa: F401  (registers its configuration before dask.config.set below)
+    figures and summary; return the summary.
+
+    The folder belongs to this study (:func:`heli_cosim.fileio.claim_folder`):
+    another process writing it, or another study's journal in it, is an
+    :class:`~heli_cosim.errors.InputError` and nothing is touched."""
+    from ..fileio import FolderLock, claim_folder
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    with FolderLock(out):
+        if not (out / ".heli-cosim.json").exists() and (out / STUDY_FILE).exists():
+            _adopt(spec, out / STUDY_FILE)
+        claim_folder(out, "tune", spec.name, spec.fingerprint)
+        repair_journal(out / STUDY_FILE, notice)
+        return _run_tune(spec, plants, fmu_paths, out, workers, scheduler, angle_limit, progress)
+
+
+def _adopt(spec: TuneSpec, journal: Path) -> None:
+    """A journal from before folders had owners is this study's when it holds
+    a study of this name."""
+    import json
+    with open(journal, "rb") as fh:
+        first = fh.readline()
+    try:
+        record = json.loads(first)
+        names = {record.get("study_name")}
+    except ValueError:
+        names = set()
+    if spec.name not in names:
+        raise InputError([f"{journal.parent}: holds another study's journal ({journal.name}); choose another --out"])
+
+
+def _run_tune(spec, plants, fmu_paths, out: Path, workers, scheduler, angle_limit, progress) -> Dict[str, Any]:
     import optuna
     from optuna.storages import JournalStorage
     from optuna.storages.journal import JournalFileBackend
@@ -150,46 +285,36 @@ def run_tune(spec: TuneSpec, plants: List[Dict[str, float]], fmu_paths: Mapping[
     from optuna_integration import DaskStorage
 
     from ..progress import Progress
-    from ..sweep.execution import _client, _fmu_blobs
     from .report import write_report
 
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     _quiet_optuna()
     journal = JournalStorage(JournalFileBackend(str(out / STUDY_FILE)))
     study = optuna.create_study(study_name=spec.name, storage=journal, direction="minimize", load_if_exists=True)
     for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):  # cut off by an interruption
         journal.set_trial_state_values(t._trial_id, TrialState.FAIL)
-    done_before = len(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE, TrialState.FAIL)))
+    done_before = _finished(study)
     started = time.perf_counter()
     interrupted, execution = False, 0.0
     if done_before < spec.trials:
-        with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
-            client, cluster = _client(workers, scheduler)
+        with connect(workers, scheduler, {"distributed.scheduler.allowed-failures": 0}) as client:
+            client.run(_quiet_optuna)
+            storage = DaskStorage(storage=journal, client=client)
+            objective = Objective(payload(spec, plants, angle_limit), fmu_blobs(fmu_paths))
+            n = max(1, sum(client.nthreads().values()))
+            exec_started = time.perf_counter()
+            futures = [client.submit(_optimize, spec.name, storage, spec, objective, i, pure=False)
+                       for i in range(n)]
+            shared = optuna.load_study(study_name=spec.name, storage=storage)
+            bar = Progress(progress, delay=0.0)
             try:
-                client.run(_quiet_optuna)
-                storage = DaskStorage(storage=journal, client=client)
-                blobs = _fmu_blobs(fmu_paths)
-                objective = Objective(payload(spec, plants, angle_limit), blobs)
-                n = max(1, sum(client.nthreads().values()))
-                exec_started = time.perf_counter()
-                futures = [client.submit(_optimize, spec.name, storage, spec, objective, i, pure=False)
-                           for i in range(n)]
-                shared = optuna.load_study(study_name=spec.name, storage=storage)
-                bar = Progress(progress, delay=0.0)
-                try:
-                    _wait(futures, shared, spec, bar)
-                except KeyboardInterrupt:
-                    interrupted = True
-                    for f in futures:
-                        f.cancel()
-                bar.close()
-                execution = time.perf_counter() - exec_started
-                summary = write_report(spec, shared, plants, out)
-            finally:
-                client.close()
-                if cluster is not None:
-                    cluster.close()
+                _wait(futures, shared, spec, bar)
+            except KeyboardInterrupt:
+                interrupted = True
+                for f in futures:
+                    f.cancel()
+            bar.close()
+            execution = time.perf_counter() - exec_started
+            summary = write_report(spec, shared, plants, out)
     else:
         summary = write_report(spec, study, plants, out)
     summary.update(interrupted=interrupted, trials_before=done_before, wall_time_s=time.perf_counter() - started,
@@ -203,15 +328,13 @@ def run_tune(spec: TuneSpec, plants: List[Dict[str, float]], fmu_paths: Mapping[
 def _wait(futures, study, spec: TuneSpec, bar) -> None:
     """Block until every optimiser ends, redrawing the progress line."""
     from distributed import wait
-    from optuna.trial import TrialState
     while True:
         try:
             wait(futures, timeout=1.0, return_when="ALL_COMPLETED")
             finished = True
         except TimeoutError:  # the tick of the progress line
             finished = False
-        n = len(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE, TrialState.FAIL)))
-        bar.update(min(n, spec.trials), spec.trials, "trials")
+        bar.update(min(_finished(study), spec.trials), spec.trials, "trials")
         if finished:
             for f in futures:
                 f.result()  # an optimiser's own failure surfaces here

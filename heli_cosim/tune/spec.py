@@ -9,18 +9,18 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Dict, List, Optional, Tuple
 
-import numpy as np
-
 from ..errors import InputError
-from ..names import CONTROLLER_FMUS, DEFAULT_CONTROLLER
-from ..scenario import parse_scenario, resolve_scenario_path
+from ..names import CONTROLLER_FMUS, DEFAULT_CONTROLLER, PHYSICAL_PARAMETERS
+from ..plants import PlantSpec, parse_plants
+from ..scenario import derive, resolve_scenario_path
 from ..validation import Problems, open_input, read_toml
 
-__all__ = ["TuneSpec", "Parameter", "load_tune", "check_against_fmus", "plant_overrides", "SAMPLERS",
-           "PLANT_PARAMETERS"]
+__all__ = ["TuneSpec", "Parameter", "Objective", "load_tune", "check_against_fmus", "plant_overrides", "SAMPLERS",
+           "PRUNERS", "PLANT_PARAMETERS"]
 
 SAMPLERS = ("tpe", "cmaes")
-PLANT_PARAMETERS = ("Jp", "Jy", "Ma", "Dp", "Dy", "la", "Kpp", "Kpy", "Kyp", "Kyy")
+PRUNERS = ("median", "hopeless", "none")
+PLANT_PARAMETERS = PHYSICAL_PARAMETERS
 _TOP_KEYS = {"name", "description", "controller_fmu", "scenarios", "stop_time", "settle_time", "plants",
              "parameters", "objective", "budget"}
 MAX_TRIALS = 100_000
@@ -40,26 +40,68 @@ class Parameter:
     choices: Tuple[Any, ...] = ()
 
 
+@dataclass(frozen=True)
+class Objective:
+    """How a trial is scored: the worst steady RMS tracking error [deg] over
+    every run and axis, plus a weighted penalty for each thing that breaks a
+    rig, each at its worst over the runs (scenarios/tuning/README.md)."""
+
+    effort_weight: float = 0.0  # [deg/V] x the largest RMS applied voltage
+    saturation_weight: float = 0.0  # [deg] x the largest saturated fraction (0..1) of the steady samples
+    chatter_weight: float = 0.0  # [deg/V] x the largest chatter (metrics: RMS sample-to-sample change of sat(u))
+    peak_weight: float = 0.0  # [deg/V] x the largest excess of peak |u| over S_max
+    failed_score: float = 1000.0  # [deg]: a trial with a run that diverged or failed
+
+    def score(self, worst: Dict[str, float]) -> float:
+        """The score of a trial's worst figures (keys as :data:`WORST_KEYS`)."""
+        return (worst["rms_deg"] + self.effort_weight * worst["effort_v"]
+                + self.saturation_weight * worst["saturated"] + self.chatter_weight * worst["chatter_v"]
+                + self.peak_weight * worst["peak_excess_v"])
+
+
+WORST_KEYS = ("rms_deg", "effort_v", "saturated", "chatter_v", "peak_excess_v")
+
+
 @dataclass
 class TuneSpec:
     name: str
     source: Path
     controller_fmu: str
-    scenarios: List[Tuple[str, Dict[str, Any], Path]]  # (label, parsed TOML, folder)
-    plants: List[Dict[str, float]]  # each sample's factors on the nominal plant parameters; {} is the nominal plant
+    scenarios: List[Tuple[str, Dict[str, Any], Path]]  # (label, scenario data as tuned, folder)
+    plant_spec: PlantSpec
     parameters: List[Parameter]
-    effort_weight: float  # [deg / V] on the largest RMS applied voltage
-    failed_score: float  # [deg] the score of a trial with a run that did not finish
+    objective: Objective
     trials: int
     sampler: str
     seed: int
+    pruner: str = "median"
     description: str = ""
     stop_time: Optional[float] = None
     settle_time: Optional[float] = None
-    runs_per_trial: int = field(init=False)
 
-    def __post_init__(self):
-        self.runs_per_trial = len(self.scenarios) * len(self.plants)
+    @property
+    def runs_per_trial(self) -> int:
+        return len(self.scenarios) * self.plant_spec.count
+
+    @property
+    def effort_weight(self) -> float:
+        return self.objective.effort_weight
+
+    @property
+    def failed_score(self) -> float:
+        return self.objective.failed_score
+
+    @property
+    def fingerprint(self) -> str:
+        """A hash of what makes the study (everything but the trial budget):
+        the identity of the folder and journal it lives in."""
+        import hashlib
+        import json
+        text = json.dumps({"controller_fmu": self.controller_fmu, "scenarios": [d for _, d, _ in self.scenarios],
+                           "plants": self.plant_spec.__dict__, "parameters": [x.__dict__ for x in self.parameters],
+                           "objective": self.objective.__dict__, "sampler": self.sampler, "seed": self.seed,
+                           "pruner": self.pruner}, sort_keys=True, default=list)
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 def _scenarios(p: Problems, data, folder: Path, stop_time, settle_time):
@@ -68,6 +110,7 @@ def _scenarios(p: Problems, data, folder: Path, stop_time, settle_time):
         p.add("scenarios", "must be a non-empty array of scenario file names (relative to the tuning file)")
         return []
     out = []
+    overlay = {k: v for k, v in (("stop_time", stop_time), ("settle_time", settle_time)) if v is not None}
     for i, name in enumerate(raw):
         path = folder / name
         try:
@@ -75,43 +118,20 @@ def _scenarios(p: Problems, data, folder: Path, stop_time, settle_time):
         except InputError as exc:
             p.add(f"scenarios[{i}]", exc.problems[0].split(": ", 1)[-1] + f" ({path})")
             continue
-        data_i = dict(scenario)
-        sim = dict(data_i.get("simulation", {}))
-        if stop_time is not None:
-            sim["stop_time"] = stop_time
-        if settle_time is not None:
-            sim["settle_time"] = settle_time
-        data_i["simulation"] = sim
         try:
-            parse_scenario(data_i, f"{path} (as tuned)", path.parent, path.stem)
+            tuned = derive(scenario, simulation=overlay, where=f"{path} (as tuned)", base_dir=path.parent,
+                           default_name=path.stem)
         except InputError as exc:
             p.extend(exc.problems)
             continue
-        out.append((path.stem, data_i, path.parent))
+        out.append((path.stem, tuned.data, path.parent))
+    plants = [d.get("plant", {}) for _, d, _ in out]
+    for i, plant in enumerate(plants[1:], start=1):
+        differs = [n for n in PHYSICAL_PARAMETERS if plant.get(n) != plants[0].get(n)]
+        if differs:
+            p.add(f"scenarios[{i}]", f"sets plant {', '.join(differs)} differently from scenarios[0]: the plant "
+                                     "samples of a tuning are drawn around one nominal plant")
     return out
-
-
-def _plants(p: Problems, data) -> List[Dict[str, float]]:
-    """The nominal plant, then ``samples`` plants with each listed parameter
-    drawn uniformly within +-spread of the FMU's value (applied as a factor)."""
-    t = p.table(data, "plants", "", default={}) or {}
-    p.unknown_keys(t, ("samples", "seed", "spread", "parameters"), "plants")
-    samples = p.integer(t, "samples", "plants", default=0, minimum=0, maximum=1000)
-    seed = p.integer(t, "seed", "plants", default=0, minimum=0, maximum=2 ** 63 - 1)
-    spread = p.number(t, "spread", "plants", default=0.2, positive=True)
-    if spread is not None and spread >= 1.0:
-        p.add("plants.spread", f"must be below 1 (a relative half-width), got {spread!r}")
-        spread = None
-    names = t.get("parameters", list(PLANT_PARAMETERS))
-    if not isinstance(names, list) or not names or any(n not in PLANT_PARAMETERS for n in names):
-        p.add("plants.parameters", f"must be a non-empty array of plant parameters from {', '.join(PLANT_PARAMETERS)}")
-        names = []
-    if samples is None or seed is None or spread is None or not names:
-        return [{}]
-    rng = np.random.default_rng(seed)
-    factors = rng.uniform(1 - spread, 1 + spread, (samples, len(names)))
-    # factors of the nominal values, which the plant FMU declares (see plant_overrides)
-    return [{}] + [{n: float(f) for n, f in zip(names, row)} for row in factors]
 
 
 def _parameter(p: Problems, name: str, spec: Any) -> Optional[Parameter]:
@@ -158,7 +178,7 @@ def load_tune(path) -> TuneSpec:
     stop_time = p.number(data, "stop_time", "", positive=True)
     settle_time = p.number(data, "settle_time", "", nonnegative=True)
     scenarios = _scenarios(p, data, path.parent, stop_time, settle_time)
-    plants = _plants(p, data)
+    plant_spec = parse_plants(p, data) or PlantSpec()
     params_table = p.table(data, "parameters", "", default=None) or {}
     if not params_table:
         p.add("parameters", "missing (required: at least one tuned parameter)")
@@ -166,30 +186,48 @@ def load_tune(path) -> TuneSpec:
     keys = [k for x in parameters for k in x.keys]
     if len(keys) != len(set(keys)):
         p.add("parameters", "a controller key is set by more than one tuned parameter")
-    objective = p.table(data, "objective", "", default={}) or {}
-    p.unknown_keys(objective, ("effort_weight", "failed_score"), "objective")
-    effort = p.number(objective, "effort_weight", "objective", default=0.0, nonnegative=True)
-    failed = p.number(objective, "failed_score", "objective", default=1000.0, positive=True)
+    objective = _objective(p, data)
     budget = p.table(data, "budget", "", default={}) or {}
-    p.unknown_keys(budget, ("trials", "sampler", "seed"), "budget")
+    p.unknown_keys(budget, ("trials", "sampler", "seed", "pruner"), "budget")
     trials = p.integer(budget, "trials", "budget", default=100, minimum=1, maximum=MAX_TRIALS)
     sampler = p.choice(budget, "sampler", "budget", SAMPLERS, default="tpe")
     seed = p.integer(budget, "seed", "budget", default=0, minimum=0, maximum=2 ** 32 - 1)
+    pruner = p.choice(budget, "pruner", "budget", PRUNERS, default="median")
     p.raise_if_any()
-    return TuneSpec(name=name, source=path, controller_fmu=controller, scenarios=scenarios, plants=plants,
-                    parameters=parameters, effort_weight=effort, failed_score=failed, trials=trials,
-                    sampler=sampler, seed=seed, description=str(data.get("description", "")),
-                    stop_time=stop_time, settle_time=settle_time)
+    return TuneSpec(name=name, source=path, controller_fmu=controller, scenarios=scenarios, plant_spec=plant_spec,
+                    parameters=parameters, objective=objective, trials=trials, sampler=sampler, seed=seed,
+                    pruner=pruner, description=str(data.get("description", "")), stop_time=stop_time,
+                    settle_time=settle_time)
 
 
-def plant_overrides(spec: TuneSpec, plant_file) -> List[Dict[str, float]]:
-    """The ``[plant]`` values of each plant sample: factor x the FMU's declared value."""
-    return [{k: float(plant_file.variables[k].start) * f for k, f in factors.items()} for factors in spec.plants]
+def _objective(p: Problems, data) -> Objective:
+    t = p.table(data, "objective", "", default={}) or {}
+    weights = ("effort_weight", "saturation_weight", "chatter_weight", "peak_weight")
+    p.unknown_keys(t, weights + ("failed_score",), "objective")
+    values = {k: p.number(t, k, "objective", default=0.0, nonnegative=True) for k in weights}
+    failed = p.number(t, "failed_score", "objective", default=1000.0, positive=True)
+    if failed is None or any(v is None for v in values.values()):
+        return Objective()
+    return Objective(failed_score=failed, **values)
+
+
+def nominal_plant(spec: TuneSpec, plant_file) -> Dict[str, float]:
+    """The nominal value of each spread parameter: the scenarios' ``[plant]``
+    value, else the plant FMU's declared start value."""
+    base = spec.scenarios[0][1].get("plant", {}) if spec.scenarios else {}
+    return {n: float(base.get(n, plant_file.variables[n].start)) for n in spec.plant_spec.parameters}
+
+
+def plant_overrides(spec: TuneSpec, plant_file) -> List[Dict[str, Any]]:
+    """The ``[plant]`` overlay of each plant sample (``{}``: the scenarios' own plant)."""
+    integers = tuple(n for n, v in plant_file.variables.items() if v.type == "Integer")
+    return spec.plant_spec.draw(nominal_plant(spec, plant_file), integers)
 
 
 def check_against_fmus(spec: TuneSpec, files) -> None:
     """Every tuned key is a parameter of the controller FMU, every range within
-    its declared bounds (``files``: {"plant": FmuFile, "controller": FmuFile})."""
+    its declared bounds, every plant sample's value within the plant FMU's
+    (``files``: {"plant": FmuFile, "controller": FmuFile})."""
     from ..validation import check_value
     p = Problems(str(spec.source))
     ctrl = files["controller"]
@@ -205,4 +243,5 @@ def check_against_fmus(spec: TuneSpec, files) -> None:
                 message = check_value(params[key], v)
                 if message:
                     p.add(f"parameters.{x.name}", f"{key}: {message}")
+    spec.plant_spec.check(p, files["plant"])
     p.raise_if_any()

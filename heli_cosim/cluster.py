@@ -1,0 +1,94 @@
+"""The dask side that sweeps and tunes share: a client of a local cluster or
+of an existing scheduler, the FMUs sent to the workers once, and each
+worker's cached FMUs and masters.
+
+What runs on a worker is plain functions of plain data (FMU blobs, scenario
+dicts); nothing here knows what a sweep or a tune is.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import os
+from pathlib import Path
+from typing import Any, Dict, Iterator, Mapping, Optional
+
+from .errors import InputError
+from .names import CONTROLLER_FMUS, PLANT_FMU
+
+__all__ = ["connect", "fmu_blobs", "worker_master", "SCHEDULER_TIMEOUT"]
+
+SCHEDULER_TIMEOUT = 10.0  # [s] to reach an existing scheduler
+
+
+def fmu_blobs(paths: Mapping[str, Path]) -> Dict[str, bytes]:
+    """The contents of the plant and controller FMUs among ``paths`` ({model name: path})."""
+    return {name: Path(paths[name]).read_bytes() for name in (*CONTROLLER_FMUS, PLANT_FMU) if name in paths}
+
+
+# -- on a worker ----------------------------------------------------------------
+_WORKER_FMUS: Dict[str, Any] = {}  # FmuSet per FMU content, created once per worker process
+
+
+def worker_master(blobs: Mapping[str, bytes], controller: str):
+    """This worker process's :class:`~heli_cosim.master.Master` for
+    ``controller`` and the plant, created once per FMU content and reused
+    across runs (its instances are reset, not re-created)."""
+    from .fmuset import FmuSet
+    digest = hashlib.sha256(blobs[controller] + blobs[PLANT_FMU]).hexdigest()
+    fmus = _WORKER_FMUS.get(digest)
+    if fmus is None:
+        fmus = _WORKER_FMUS[digest] = FmuSet.from_blobs({n: blobs[n] for n in (controller, PLANT_FMU)})
+    return fmus.master(controller)
+
+
+# -- the client -------------------------------------------------------------------
+def _local_cluster(n_workers: int, log_level: int):
+    """A LocalCluster of single-threaded process workers that ignore SIGINT:
+    a Ctrl-C on the terminal reaches the whole process group, and inside a
+    worker it would land in FMU code (fmi2Fatal) and turn a good run into a
+    failed one.  The client's process handles the interrupt.  No dashboard:
+    nobody watches a cluster that lives for one command."""
+    import signal
+    import threading
+    from dask.distributed import LocalCluster
+    ignore = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if ignore else None
+    try:
+        return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
+                            dashboard_address=None, silence_logs=log_level)
+    finally:
+        if ignore:
+            signal.signal(signal.SIGINT, previous)
+
+
+@contextlib.contextmanager
+def connect(workers: Optional[int] = None, scheduler: Optional[str] = None,
+            config: Optional[Dict[str, Any]] = None) -> Iterator[Any]:
+    """A dask client for the duration: of ``scheduler`` (an address) when
+    given, else of a new local cluster of ``workers`` processes (default: the
+    number of cores), closed afterwards.  ``config`` is dask configuration set
+    for the duration.  An unreachable scheduler is an
+    :class:`~heli_cosim.errors.InputError` within :data:`SCHEDULER_TIMEOUT`."""
+    import logging
+    import dask
+    import distributed  # noqa: F401  (registers its configuration before dask.config.set below)
+    from dask.distributed import Client
+    with dask.config.set(config or {}):
+        cluster = None
+        if scheduler:
+            try:
+                client = Client(scheduler, timeout=SCHEDULER_TIMEOUT)
+            except (OSError, TimeoutError, ValueError, TypeError) as exc:
+                raise InputError([f"--scheduler {scheduler}: cannot reach a dask scheduler there within "
+                                  f"{SCHEDULER_TIMEOUT:g} s ({type(exc).__name__}: {exc})"]) from None
+        else:
+            cluster = _local_cluster(workers or os.cpu_count() or 1, logging.CRITICAL)
+            client = Client(cluster)
+        try:
+            yield client
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
