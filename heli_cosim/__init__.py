@@ -2,15 +2,16 @@
 the plant it controls, and the fmpy co-simulation master that runs them.
 
 Layers, each importing only those before it: ``names``, ``validation``,
-``scenario`` / ``signals`` (pure data) -> ``fmu`` (loading FMUs with fmpy)
--> ``master`` (the co-simulation loop) -> ``fmuset`` -> ``metrics``,
-``verdict`` -> ``plots`` / ``results`` -> ``ssp``, ``sweep``, ``tune``,
-``reproduce`` -> ``cli``.  ``build`` and ``c_model`` make the FMUs.
+``keypaths``, ``plants``, ``scenario`` / ``signals`` (pure data) -> ``fmu``
+(loading FMUs with fmpy) -> ``master`` (the co-simulation loop) -> ``fmuset``
+-> ``metrics``, ``verdict`` -> ``plots`` / ``results`` (run folders) ->
+``cluster`` (dask) -> ``ssp``, ``sweep``, ``tune``, ``reproduce`` -> ``cli``.
+``build`` and ``c_model`` make the FMUs.
 """
 
-from .errors import BuildError, CosimError, FmuLoadError, HeliCosimError, InputError, Interrupted, ScenarioError
+from .errors import BuildError, CosimError, FmuLoadError, HeliCosimError, InputError, Interrupted
 
 __version__ = "0.1.0"
 
 __all__ = ["BuildError", "CosimError", "FmuLoadError", "HeliCosimError", "InputError", "Interrupted",
-           "ScenarioError", "__version__"]
+           "__version__"]

@@ -1,7 +1,6 @@
 """The package's exception hierarchy; the CLI maps it to exit codes.
 
-* :class:`InputError` (a ``ValueError``; ``ScenarioError`` is the same class):
-  bad input of any kind (scenario, sweep or run folder, parameters) -> exit code 2.
+* :class:`InputError` (a ``ValueError``): bad input of any kind (scenario, sweep or run folder, parameters) -> exit code 2.
 * :class:`BuildError`: the FMUs could not be built -> exit code 1.
 * :class:`CosimError` (a ``RuntimeError``): a simulation failed -> exit code 1.
 """
@@ -10,8 +9,7 @@ from __future__ import annotations
 
 from typing import Iterable, List
 
-__all__ = ["HeliCosimError", "InputError", "ScenarioError", "BuildError", "CosimError", "FmuLoadError",
-           "Interrupted"]
+__all__ = ["HeliCosimError", "InputError", "BuildError", "CosimError", "FmuLoadError", "Interrupted"]
 
 
 class HeliCosimError(Exception):
@@ -29,9 +27,6 @@ class InputError(HeliCosimError, ValueError):
     def __init__(self, problems: Iterable[str]):
         self.problems: List[str] = list(problems)
         super().__init__("\n".join(self.problems))
-
-
-ScenarioError = InputError  # the name the first releases used
 
 
 class FmuLoadError(HeliCosimError, ValueError):

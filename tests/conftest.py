@@ -2,16 +2,13 @@
 temporary folder with the project's own build code."""
 
 import sys
-from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parent.parent
-SCENARIOS = ROOT / "scenarios"
-# The law module is a plain module inside fmu_src/ (it ships inside the FMU).
-sys.path.insert(0, str(ROOT / "fmu_src" / "controller"))
-sys.path.insert(0, str(ROOT / "fmu_src" / "lqri"))
-sys.path.insert(0, str(ROOT / "fmu_src" / "common"))
+from helpers import LAW_PATHS, SCENARIOS
+
+for _path in LAW_PATHS:  # the laws' modules, importable by the tests as the FMUs import them
+    sys.path.insert(0, str(_path))
 
 
 @pytest.fixture(scope="session")

@@ -8,7 +8,7 @@ import sys
 import pytest
 from fmpy.util import read_csv
 
-from conftest import ROOT, SCENARIOS
+from helpers import ROOT, SCENARIOS
 
 
 def cli(*args, cwd=None):

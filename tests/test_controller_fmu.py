@@ -56,7 +56,7 @@ def test_fmu_is_the_law_bit_for_bit(controller_file, params):
 
 def test_defaults_are_the_tuned_design_and_the_paper_case_is_explicit(controller_file):
     import tomllib
-    from conftest import SCENARIOS
+    from helpers import SCENARIOS
     from heli_nn_law import PRINTED
     from heli_cosim.tune import load_tune
     v = controller_file.variables

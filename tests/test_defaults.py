@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from conftest import SCENARIOS
+from helpers import SCENARIOS
 from heli_cosim.fmuset import FmuSet
 from heli_cosim.metrics import compute_metrics
 from heli_cosim.scenario import load_scenario, parse_scenario

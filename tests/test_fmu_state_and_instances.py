@@ -8,7 +8,7 @@ from heli_cosim.master import CONTROLLER_INPUTS, CONTROLLER_OUTPUTS
 from heli_cosim.scenario import load_scenario
 from heli_cosim.signals import stack
 
-from conftest import SCENARIOS
+from helpers import SCENARIOS
 
 H = 1e-3
 

@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from conftest import SCENARIOS
+from helpers import SCENARIOS
 from heli_cosim.errors import FmuLoadError
 from heli_cosim.fmuset import FmuSet, simulate
 from heli_cosim.master import RunStatus

@@ -18,8 +18,8 @@ import zipfile
 import numpy as np
 import pytest
 
-from conftest import ROOT, SCENARIOS
-from test_reliability import BASE, cli, toml_text, wait_for
+from helpers import ROOT, SCENARIOS
+from helpers import BASE, cli, toml_text, wait_for
 
 
 def scenario_file(tmp_path, name="s", **changes):
@@ -150,12 +150,12 @@ def test_integers_beyond_32_bits_are_refused_before_any_fmu_call(tmp_path, build
 
 
 @pytest.mark.parametrize("edit,expect", [
-    (lambda t: t.replace('"stop_time" = 2.0', '"stop_time" = 1' + "0" * 400), "simulation.stop_time: magnitude"),
-    (lambda t: t.replace('"name" = "paper_case2"', '"name" = "' + "x" * 300 + '"'), "name: must be a non-empty string"),
-    (lambda t: t.replace('"name" = "paper_case2"', '"name" = ".."'), "name: must be a non-empty string"),
+    (lambda t: t.replace('stop_time = 2.0', 'stop_time = 1' + "0" * 400), "simulation.stop_time: magnitude"),
+    (lambda t: t.replace('name = "paper_case2"', 'name = "' + "x" * 300 + '"'), "name: must be a non-empty string"),
+    (lambda t: t.replace('name = "paper_case2"', 'name = ".."'), "name: must be a non-empty string"),
     (lambda t: "\ufeff" + t, None),  # a byte-order mark is fine
-    (lambda t: t.replace('"description" = ', '"description" = "a\\u0007b" # ') , "description: must not contain control"),
-    (lambda t: t.replace('"start_time" = 0.0', '"start_time" = -5.0').replace('"settle_time" = 1.0\n', ''),
+    (lambda t: t.replace('description = ', 'description = "a\\u0007b" # ') , "description: must not contain control"),
+    (lambda t: t.replace('start_time = 0.0', 'start_time = -5.0').replace('settle_time = 1.0\n', ''),
      None),  # a negative start with the default settle time keeps its metrics
 ], ids=["int beyond float", "300-char name", "dotdot name", "BOM", "control char", "negative start"])
 @pytest.mark.slow
@@ -297,7 +297,7 @@ def test_a_rerun_without_plot_leaves_no_stale_figure(tmp_path, build):
 
 def test_export_ssp_refuses_control_characters(tmp_path, build):
     s = scenario_file(tmp_path)
-    s.write_text(s.read_text().replace('"description" = ', '"description" = "bell\\u0001" # '))
+    s.write_text(s.read_text().replace('description = ', 'description = "bell\\u0001" # '))
     proc = cli("export-ssp", s, "--out", tmp_path / "x.ssp", "--build-dir", build)
     no_traceback(proc)
     assert proc.returncode == 2 and "description" in proc.stderr and not (tmp_path / "x.ssp").exists()

@@ -14,7 +14,7 @@ import fmpy
 import numpy as np
 import pytest
 
-from conftest import SCENARIOS
+from helpers import SCENARIOS
 from heli_cosim.fmu import FmuFile
 from heli_cosim.fmuset import FmuSet
 from heli_cosim.scenario import load_scenario, parse_scenario

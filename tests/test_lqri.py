@@ -11,7 +11,7 @@ from heli_cosim.metrics import compute_metrics
 from heli_cosim.scenario import load_scenario, parse_scenario
 from heli_lqri_law import BRYSON, LQRILaw, LQRIParameters, care, design
 
-from conftest import SCENARIOS
+from helpers import SCENARIOS
 
 
 def test_riccati_solution_matches_scipy():

@@ -9,7 +9,7 @@ from heli_cosim.master import COLUMNS, Master, RunStatus
 from heli_cosim.metrics import compute_metrics
 from heli_cosim.scenario import load_scenario, parse_scenario
 
-from conftest import SCENARIOS
+from helpers import SCENARIOS
 
 
 def test_case2_bounded_and_respects_saturation(paper_runs):

@@ -20,7 +20,7 @@ from heli_cosim.master import CONTROLLER_INPUTS, Master
 from heli_cosim.scenario import load_scenario, parse_scenario
 from heli_cosim.signal_source import OUTPUTS, parameters_for
 
-from conftest import SCENARIOS
+from helpers import SCENARIOS
 
 HERE = Path(__file__).parent
 

@@ -16,48 +16,12 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from heli_cosim.errors import FmuLoadError, ScenarioError
+from heli_cosim.errors import FmuLoadError, InputError
 from heli_cosim.fmu import FmuFile
 from heli_cosim.scenario import load_scenario, parse_scenario
 from heli_cosim.sweep import load_sweep
 
-from conftest import ROOT, SCENARIOS
-
-BASE = load_scenario(SCENARIOS / "paper_case2.toml").data
-
-
-def toml_text(data, prefix=""):
-    """A minimal TOML writer for the tests (tables, scalars, arrays of scalars / inline tables)."""
-    def value(v):
-        if isinstance(v, bool):
-            return "true" if v else "false"
-        if isinstance(v, float):
-            return "nan" if math.isnan(v) else ("inf" if v == math.inf else "-inf" if v == -math.inf else repr(v))
-        if isinstance(v, int):
-            return str(v)
-        if isinstance(v, str):
-            return json.dumps(v)
-        if isinstance(v, list):
-            return "[" + ", ".join(value(x) for x in v) + "]"
-        if isinstance(v, dict):
-            return "{" + ", ".join(f"{json.dumps(k)} = {value(x)}" for k, x in v.items()) + "}"
-        raise TypeError(v)
-    lines, tables = [], []
-    for k, v in data.items():
-        if isinstance(v, dict):
-            tables.append((k, v))
-        else:
-            lines.append(f"{json.dumps(k)} = {value(v)}")
-    out = "\n".join(lines) + "\n"
-    for k, v in tables:
-        name = f"{prefix}.{json.dumps(k)}" if prefix else json.dumps(k)
-        out += f"\n[{name}]\n" + toml_text(v, name)
-    return out
-
-
-def cli(*args, **kw):
-    return subprocess.run([sys.executable, "-m", "heli_cosim.cli", *map(str, args)], capture_output=True,
-                          text=True, cwd=ROOT, timeout=300, **kw)
+from helpers import BASE, ROOT, SCENARIOS, cli, toml_text, wait_for
 
 
 # -- scenario files: generated bad input --------------------------------------
@@ -102,7 +66,7 @@ def test_generated_bad_scenarios_report_each_key(mutations):
     data = copy.deepcopy(BASE)
     for path, value in mutations:
         mutate(data, path, value)
-    with pytest.raises(ScenarioError) as info:
+    with pytest.raises(InputError) as info:
         parse_scenario(data, where="gen.toml")
     problems = info.value.problems
     assert problems and all(p.startswith("gen.toml: ") for p in problems)
@@ -155,7 +119,7 @@ def test_generated_bad_sweeps_report_each_key(tmp_path_factory, mutations):
     for path, value in mutations:
         mutate(data, path, value)
     (folder / "s.toml").write_text(toml_text(data))
-    with pytest.raises(ScenarioError) as info:
+    with pytest.raises(InputError) as info:
         load_sweep(folder / "s.toml")
     text = "\n".join(info.value.problems)
     for path, _ in mutations:
@@ -201,21 +165,6 @@ def test_cli_run_with_a_corrupt_fmu_exit_2(tmp_path, fmus):
 
 
 # -- interruptions -------------------------------------------------------------------
-def wait_for(predicate, proc, timeout=60.0):
-    """Wait until ``predicate()`` holds while ``proc`` runs (False when it ends
-    first or the time is up).  The tick is a wait on the child process itself."""
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if predicate():
-            return True
-        try:
-            proc.wait(timeout=0.05)
-            return predicate()
-        except subprocess.TimeoutExpired:
-            pass
-    return False
-
-
 @pytest.mark.slow
 def test_sigint_during_a_run_keeps_a_complete_partial_result(tmp_path, fmus):
     data = copy.deepcopy(BASE)

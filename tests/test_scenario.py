@@ -5,11 +5,11 @@ import tomllib
 
 import pytest
 
-from heli_cosim.errors import ScenarioError
+from heli_cosim.errors import InputError
 from heli_cosim.scenario import check_overrides, load_scenario, parse_scenario
 from heli_cosim.signals import Sine, SmoothStep, Table
 
-from conftest import SCENARIOS
+from helpers import SCENARIOS
 
 BASE = {"simulation": {"stop_time": 2.0, "step_size": 0.001}}
 
@@ -74,7 +74,7 @@ DELETE = object()
     ("name", "../x", "name: must be a non-empty string"),
 ], ids=lambda v: v if isinstance(v, str) else None)
 def test_each_problem_names_its_key(path, value, expect):
-    with pytest.raises(ScenarioError) as info:
+    with pytest.raises(InputError) as info:
         parse_scenario(with_(path, value), where="case.toml")
     assert len(info.value.problems) == 1, info.value.problems
     assert info.value.problems[0].startswith("case.toml: ")
@@ -84,7 +84,7 @@ def test_each_problem_names_its_key(path, value, expect):
 def test_all_problems_at_once():
     data = {"simulation": {"stop_time": "x", "step_size": -1}, "reference": {"theta": {"kind": "?"}},
             "bogus": 1}
-    with pytest.raises(ScenarioError) as info:
+    with pytest.raises(InputError) as info:
         parse_scenario(data, where="f.toml")
     assert len(info.value.problems) == 4
 
@@ -92,9 +92,9 @@ def test_all_problems_at_once():
 def test_invalid_toml_and_missing_file(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text("[simulation\nstop_time = 1")
-    with pytest.raises(ScenarioError, match="invalid TOML"):
+    with pytest.raises(InputError, match="invalid TOML"):
         load_scenario(bad)
-    with pytest.raises(ScenarioError, match="no such scenario file"):
+    with pytest.raises(InputError, match="no such scenario file"):
         load_scenario(tmp_path / "nope.toml")
 
 
@@ -107,7 +107,7 @@ def test_table_and_step_signals(tmp_path):
     s = load_scenario(tmp_path / "s.toml")
     assert isinstance(s.references["theta"], Table) and isinstance(s.references["phi"], SmoothStep)
     (tmp_path / "ref.csv").write_text("time,value\n0,0\n0,0.1\n")
-    with pytest.raises(ScenarioError, match="strictly increasing"):
+    with pytest.raises(InputError, match="strictly increasing"):
         load_scenario(tmp_path / "s.toml")
 
 
@@ -117,7 +117,7 @@ def test_overrides_checked_against_model_descriptions(controller_file, plant_fil
     data["controller"] = {"nn_nodes": 0, "use_nn": 1, "gamma": float("nan"), "k1_pitch": 20}
     s = parse_scenario(data, where="o.toml")
     s.source = "o.toml"
-    with pytest.raises(ScenarioError) as info:
+    with pytest.raises(InputError) as info:
         check_overrides(s, {"plant": plant_file, "controller": controller_file})
     problems = info.value.problems
     assert len(problems) == 5, problems
@@ -136,7 +136,7 @@ def test_controller_fmu_and_filtered_step_keys():
     bad = copy.deepcopy(data)
     bad["controller_fmu"] = "PID"
     bad["reference"]["theta"]["omega_n"] = 0.0
-    with pytest.raises(ScenarioError) as info:
+    with pytest.raises(InputError) as info:
         parse_scenario(bad, where="k.toml")
     text = "\n".join(info.value.problems)
     assert "k.toml: controller_fmu: must be one of HeliController, HeliLQRI" in text

@@ -7,12 +7,12 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pytest
 
-from heli_cosim.errors import ScenarioError
+from heli_cosim.errors import InputError
 from heli_cosim.master import Master
 from heli_cosim.scenario import load_scenario, parse_scenario
 from heli_cosim.ssp import CONNECTIONS, export_ssp
 
-from conftest import SCENARIOS
+from helpers import SCENARIOS
 
 libcosim = pytest.importorskip("libcosimpy")
 from libcosimpy.CosimEnums import CosimVariableType  # noqa: E402
@@ -71,7 +71,7 @@ def test_bad_export_writes_nothing(fmus, tmp_path):
     (tmp_path / "r.csv").write_text("time,value\n0,0\n1,1\n")
     data = {"simulation": {"stop_time": 1.0, "step_size": 0.001},
             "reference": {"phi": {"kind": "table", "file": "r.csv"}}, "plant": {"Jp": -1.0}}
-    with pytest.raises(ScenarioError) as info:
+    with pytest.raises(InputError) as info:
         export_ssp(parse_scenario(data, base_dir=tmp_path), fmus, tmp_path / "x.ssp")
     assert len(info.value.problems) == 2
     assert not (tmp_path / "x.ssp").exists() and not (tmp_path / "x.ssp.part").exists()

@@ -6,8 +6,8 @@ import tomllib
 
 import pytest
 
-from conftest import SCENARIOS
-from test_reliability import BASE, cli, toml_text
+from helpers import SCENARIOS
+from helpers import BASE, cli, toml_text
 
 TUNE = """
 name = "small"
@@ -124,8 +124,8 @@ def test_an_interrupted_tune_resumes(tune_file, tmp_path, fmus):
     import signal
     import subprocess
     import sys
-    from conftest import ROOT
-    from test_reliability import wait_for
+    from helpers import ROOT
+    from helpers import wait_for
     build = next(iter(fmus.values())).parent
     out = tmp_path / "out"
     path = tune_file()
@@ -156,3 +156,71 @@ def test_shipped_sweep_and_tuning_files_resolve_by_name(tmp_path, monkeypatch):
     from heli_cosim.errors import InputError
     with pytest.raises(InputError, match="no such tuning file"):
         load_tune("no_such_tuning")
+
+
+RIG_PLANTS = """
+[plants]
+samples = 3
+seed = 3
+spread = 0.1
+[plants.ranges]
+thrust_time_constant = [0.0, 0.1]
+noise_std = [0.0, 3e-4]
+noise_seed = [1, 1000]
+[plants.choices]
+encoder_counts_pitch = [4096]
+encoder_counts_yaw = [8192]
+"""
+
+
+@pytest.mark.slow
+def test_pruning_prunes_and_a_torn_journal_resumes_whole(tune_file, tmp_path, fmus):
+    """The median pruner stops designs worse than the others after a run; a study
+    whose journal lost half of its last record (a power loss) resumes, keeping
+    every finished trial."""
+    build = next(iter(fmus.values())).parent
+    out = tmp_path / "out"
+    path = tune_file(parameters='k2 = { low = 1.0, high = 80.0, log = true, keys = ["k2_pitch", "k2_yaw"] }\n'
+                                'F = { low = 1.0, high = 60.0, log = true, keys = ["F_pitch", "F_yaw"] }')
+    text = path.read_text().replace("trials = 6", "trials = 16\npruner = \"median\"")
+    text = text.replace("[plants]\nsamples = 1\nseed = 3\nspread = 0.1\n", RIG_PLANTS)
+    path.write_text(text.replace("effort_weight = 1e-4", "saturation_weight = 10.0\nchatter_weight = 1.0"))
+    proc = cli("tune", path, "--workers", "2", "--out", out, "--quiet", "--build-dir", build)
+    assert proc.returncode == 0, proc.stderr
+    table = rows(out / "trials.csv")
+    states = [r["state"] for r in table]
+    assert len(table) >= 16 and "pruned" in states and "complete" in states, states
+    pruned = [r for r in table if r["state"] == "pruned"]
+    assert all(r["status"] == "pruned" and int(r["runs"]) < 4 for r in pruned)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["plants"] == 4 and summary["best"]["saturated_pct"] is not None
+    # a torn tail: half of the last record
+    journal = out / "study.journal"
+    data = journal.read_bytes()
+    last = data[:-1].rfind(b"\n") + 1
+    journal.write_bytes(data[:last + (len(data) - last) // 2])
+    proc = cli("tune", path, "--workers", "2", "--trials", "20", "--out", out, "--quiet", "--build-dir", build)
+    assert proc.returncode == 0 and "last record was cut off" in proc.stderr, proc.stderr
+    again = rows(out / "trials.csv")
+    assert len(again) >= 20 and [r["trial"] for r in again[:len(table) - 1]] == [r["trial"] for r in table[:-1]]
+    # damage in the middle: exit 2 naming the file and the line, nothing appended
+    lines = journal.read_bytes().split(b"\n")
+    lines[2] = b"{not json"
+    journal.write_bytes(b"\n".join(lines))
+    size = journal.stat().st_size
+    proc = cli("tune", path, "--workers", "2", "--trials", "24", "--out", out, "--quiet", "--build-dir", build)
+    assert proc.returncode == 2 and f"{journal}: line 3" in proc.stderr and "Traceback" not in proc.stderr
+    assert journal.stat().st_size == size
+
+
+def test_a_second_study_into_a_tune_folder_is_refused(tune_file, tmp_path, fmus):
+    from heli_cosim.fileio import claim_folder
+    build = next(iter(fmus.values())).parent
+    out = tmp_path / "out"
+    out.mkdir()
+    claim_folder(out, "tune", "small", "0123456789abcdef")  # another study of the same name
+    proc = cli("tune", tune_file(), "--out", out, "--quiet", "--build-dir", build)
+    assert proc.returncode == 2 and "holds another tune" in proc.stderr and not (out / "study.journal").exists()
+    claim_folder(tmp_path / "run", "run", "x") if (tmp_path / "run").mkdir() is None else None
+    proc = cli("tune", tune_file(), "--out", tmp_path / "run", "--quiet", "--build-dir", build)
+    assert proc.returncode == 2 and "holds the output of heli-cosim run" in proc.stderr

@@ -48,6 +48,11 @@ def _group_stats(members: List[Dict[str, str]]) -> Dict[str, Any]:
         vals = np.degrees([number(r[f"{axis}_rms_error"]) for r in ok if number(r[f"{axis}_rms_error"]) is not None])
         g[f"{axis}_rms_error_deg"] = ({f"p{p}": float(np.percentile(vals, p)) for p in _PERCENTILES}
                                       if len(vals) else None)
+    for key, scale in (("saturated_fraction", 100.0), ("chatter", 1.0)):
+        vals = [max(number(r[f"{a}_{key}"]) or 0.0 for a in ("pitch", "yaw")) for r in ok
+                if all(number(r.get(f"{a}_{key}")) is not None for a in ("pitch", "yaw"))]
+        g["saturated_pct" if key == "saturated_fraction" else "chatter_v"] = (
+            {f"p{p}": scale * float(np.percentile(vals, p)) for p in _PERCENTILES} if vals else None)
     return g
 
 
@@ -61,7 +66,8 @@ def _most_influential(spec: SweepSpec, rows: List[Dict[str, str]], grid_keys) ->
     means = {lab: float(np.mean([v for v, l in zip(logs, labels) if l == lab])) for lab in set(labels)}
     y = np.array([v - means[l] for v, l in zip(logs, labels)])
     best = None
-    for name in (d.path for d in spec.distributions):
+    sampled = [d.path for d in spec.distributions] + [f"plant.{n}" for n in (spec.plants.sampled if spec.plants else [])]
+    for name in sampled:
         x = np.array([number(r.get(name)) for r in ok], dtype=float)
         keep = np.isfinite(x) & np.isfinite(y)
         if keep.sum() >= 3 and np.ptp(x[keep]) > 0 and np.ptp(y[keep]) > 0:
@@ -103,14 +109,17 @@ def render_markdown(summary: Dict[str, Any]) -> str:
     lines = [f"# Sweep {summary['sweep']}", "",
              f"{summary['runs']} runs, {summary['ok']} ok ({100 * (summary['success_rate'] or 0):.1f} %); "
              + ", ".join(f"{k}: {v}" for k, v in summary["statuses"].items()), "",
-             "| group | runs | ok | pitch RMS error p5 / p50 / p95 / max [deg] | yaw RMS error p5 / p50 / p95 / max [deg] |",
-             "|---|---|---|---|---|"]
+             "| group | runs | ok | pitch RMS error p5 / p50 / p95 / max [deg] | yaw RMS error p5 / p50 / p95 / max [deg] "
+             "| saturated p50 / p95 / max [%] | chatter p50 / p95 / max [V] |",
+             "|---|---|---|---|---|---|---|"]
     for label, g in summary["groups"].items():
         cells = []
-        for axis in ("pitch", "yaw"):
-            p = g[f"{axis}_rms_error_deg"]
-            cells.append("-" if p is None else " / ".join(f"{p[k]:.3g}" for k in ("p5", "p50", "p95", "p100")))
-        lines.append(f"| {label} | {g['runs']} | {g['ok']} | {cells[0]} | {cells[1]} |")
+        for key, picks in (("pitch_rms_error_deg", ("p5", "p50", "p95", "p100")),
+                           ("yaw_rms_error_deg", ("p5", "p50", "p95", "p100")),
+                           ("saturated_pct", ("p50", "p95", "p100")), ("chatter_v", ("p50", "p95", "p100"))):
+            p = g.get(key)
+            cells.append("-" if p is None else " / ".join(f"{p[k]:.3g}" for k in picks))
+        lines.append(f"| {label} | {g['runs']} | {g['ok']} | " + " | ".join(cells) + " |")
     mi = summary["most_influential"]
     if mi:
         lines += ["", f"Most influential sampled parameter on the pitch RMS error: `{mi['parameter']}` "

@@ -23,6 +23,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..names import CONTROLLER_FMUS, DEFAULT_CONTROLLER, PLANT_FMU
+from ..plants import PlantSpec, parse_plants
 from ..scenario import check_overrides, derive, resolve_scenario_path
 from ..validation import Problems, is_number, open_input, read_toml
 from .. import keypaths
@@ -30,7 +31,8 @@ from .. import keypaths
 __all__ = ["SweepSpec", "Distribution", "Run", "load_sweep", "expand", "expand_with_fmus",
            "DEFAULT_DIVERGENCE_BOUND", "MAX_RUNS"]
 
-_TOP_KEYS = {"name", "description", "base", "divergence_bound", "grid", "monte_carlo"}
+_TOP_KEYS = {"name", "description", "base", "divergence_bound", "grid", "monte_carlo", "plants"}
+PLANT_SAMPLE = "plant_sample"  # the run table's column of the plant sample (0: the base plant when nominal)
 _DISTRIBUTIONS = {"uniform": ({"low", "high"}, set()), "normal": ({"std"}, {"mean"})}
 DEFAULT_DIVERGENCE_BOUND = 2 * math.pi  # [rad]: a full turn of pitch is not a flight any more
 MAX_RUNS = 100_000  # grid combinations x samples: beyond this a sweep is a typo
@@ -62,19 +64,24 @@ class SweepSpec:
     seed: int
     distributions: List[Distribution]
     description: str = ""
+    plants: Optional[PlantSpec] = None  # the [plants] table: plant samples crossed with the grid
 
     @property
     def fingerprint(self) -> str:
         """A hash of what makes the experiment (base, grid, sampling, bound):
         the identity of the folder its results go to."""
+        plants = None if self.plants is None else {k: (list(v) if isinstance(v, tuple) else v)
+                                                   for k, v in self.plants.__dict__.items()}
         return _key({"base": self.base, "grid": self.grid, "samples": self.samples, "seed": self.seed,
                      "distributions": [d.__dict__ for d in self.distributions],
-                     "divergence_bound": self.divergence_bound})
+                     "divergence_bound": self.divergence_bound, "plants": json.loads(json.dumps(plants))})
 
     @property
     def value_columns(self) -> List[str]:
-        """The key paths a run table has a column for: grid keys, then sampled keys."""
-        return list(self.grid) + [d.path for d in self.distributions]
+        """The columns of a run table's values: grid keys, sampled keys, then the
+        plant sample and the plant parameters it sets."""
+        plants = [] if self.plants is None else [PLANT_SAMPLE] + [f"plant.{n}" for n in self.plants.sampled]
+        return list(self.grid) + [d.path for d in self.distributions] + plants
 
 
 @dataclass
@@ -182,14 +189,19 @@ def load_sweep(path) -> SweepSpec:
         p.add("divergence_bound", f"must be a number > 0 and <= 1e6 [rad], got {bound!r}")
     grid = _grid(p, data)
     samples, seed, dists = _monte_carlo(p, data, grid)
-    combos = math.prod(len(v) for v in grid.values()) * samples
+    plants = parse_plants(p, data)
+    sampled = set(grid) | {d.path for d in dists}
+    for name_ in (plants.sampled if plants else []):
+        if f"plant.{name_}" in sampled:
+            p.add("plants", f"samples plant.{name_}, which the grid or monte_carlo also sets")
+    combos = math.prod(len(v) for v in grid.values()) * samples * (plants.count if plants else 1)
     if combos > MAX_RUNS:
         p.add("grid" if grid else "monte_carlo.samples",
-              f"gives {combos} runs (grid combinations x samples); at most {MAX_RUNS} per sweep")
+              f"gives {combos} runs (grid combinations x samples x plants); at most {MAX_RUNS} per sweep")
     p.raise_if_any()
     return SweepSpec(name=name, source=path, base=base, base_dir=base_dir, divergence_bound=float(bound),
                      grid=grid, samples=samples, seed=seed, distributions=dists,
-                     description=str(data.get("description", "")))
+                     description=str(data.get("description", "")), plants=plants)
 
 
 # -- expansion --------------------------------------------------------------
@@ -253,32 +265,59 @@ def expand(spec: SweepSpec, files: Optional[Mapping[str, Any]] = None) -> List[R
         draws[:, j] = (rng.uniform(d.a, d.b, spec.samples) if d.kind == "uniform"
                        else rng.normal(d.a, d.b, spec.samples))
     p = Problems(str(spec.source))
+    plants = _plant_overlays(spec, files, p)
+    p.raise_if_any()
     runs: List[Run] = []
     seen: Dict[str, int] = {}
     for combo in itertools.product(*spec.grid.values()):
-        for s in range(spec.samples):
-            values = dict(zip(spec.grid, combo))
-            for j, d in enumerate(spec.distributions):
-                x = float(draws[s, j])
-                values[d.path] = nominal[d.path] * (1.0 + x) if d.relative else nominal[d.path] + x
-            run = _resolve(spec, files, len(runs), values, p)
-            if run is None:
-                continue
-            if run.key in seen:
-                p.add(f"run {run.index}", f"repeats run {seen[run.key]} exactly")
-                continue
-            seen[run.key] = run.index
-            runs.append(run)
+        for k, plant in enumerate(plants):
+            for s in range(spec.samples):
+                values = dict(zip(spec.grid, combo))
+                for j, d in enumerate(spec.distributions):
+                    x = float(draws[s, j])
+                    values[d.path] = nominal[d.path] * (1.0 + x) if d.relative else nominal[d.path] + x
+                if spec.plants is not None:
+                    values[PLANT_SAMPLE] = k
+                    values.update({f"plant.{n}": v for n, v in plant.items()})
+                run = _resolve(spec, files, len(runs), values, p)
+                if run is None:
+                    continue
+                if run.key in seen:
+                    p.add(f"run {run.index}", f"repeats run {seen[run.key]} exactly")
+                    continue
+                seen[run.key] = run.index
+                runs.append(run)
     p.raise_if_any()
     return runs
+
+
+def _plant_overlays(spec: SweepSpec, files, p: Problems) -> List[Dict[str, Any]]:
+    """The ``[plant]`` overlay of each plant sample (one empty overlay without a ``[plants]`` table)."""
+    if spec.plants is None:
+        return [{}]
+    plant_file = _section_file(files, "plant", DEFAULT_CONTROLLER)
+    base = spec.base.get("plant", {}) if isinstance(spec.base.get("plant"), dict) else {}
+    nominal, integers = {}, ()
+    if plant_file is not None:
+        spec.plants.check(p, plant_file)
+        integers = tuple(n for n, v in plant_file.variables.items() if v.type == "Integer")
+    for n in (spec.plants.parameters if spec.plants.samples else ()):
+        value = base.get(n, plant_file.variables[n].start if plant_file is not None else None)
+        if value is None:
+            p.add("plants.spread", f"needs the nominal value of {n}: the base scenario does not set it and no "
+                                   "plant FMU was given")
+            return [{}]
+        nominal[n] = float(value)
+    return spec.plants.draw(nominal, integers)
 
 
 def _resolve(spec: SweepSpec, files, index: int, values: Dict[str, Any], p: Problems) -> Optional[Run]:
     """The run with ``values`` set in the base scenario (:func:`~heli_cosim.scenario.derive`),
     validated; None (and the problems recorded) when it is not a valid scenario."""
     where = f"{spec.source} (run {index})"
+    assign = {k: v for k, v in values.items() if k != PLANT_SAMPLE}
     try:
-        scenario = derive(spec.base, assign=values, angle_limit=spec.divergence_bound, where=where,
+        scenario = derive(spec.base, assign=assign, angle_limit=spec.divergence_bound, where=where,
                           base_dir=spec.base_dir, default_name=spec.name)
         if files is not None:
             check_overrides(scenario, {s: _section_file(files, s, scenario.controller_fmu)

@@ -96,9 +96,9 @@ def _evaluate(spec_payload, master, controller, after_run) -> Dict[str, Any]:
             for key, value in figures.items():
                 worst[key] = max(worst[key], value)
             by_scenario[label] = max(by_scenario.get(label, 0.0), rms)
-            if after_run is not None and after_run(runs, scoring.score(worst)):
-                return outcome(RunStatus.PRUNED, f"pruned after {runs} of "
-                                                 f"{len(spec_payload['scenarios']) * len(spec_payload['plants'])} runs")
+            total = len(spec_payload["scenarios"]) * len(spec_payload["plants"])
+            if after_run is not None and runs < total and after_run(runs, scoring.score(worst)):
+                return outcome(RunStatus.PRUNED, f"pruned after {runs} of {total} runs")
     return outcome(RunStatus.OK)
 
 
