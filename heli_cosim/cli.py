@@ -231,8 +231,17 @@ COMMANDS = {"build": cmd_build, "run": cmd_run, "plot": cmd_plot, "compare": cmd
             "export-ssp": cmd_export_ssp, "sweep": cmd_sweep, "tune": cmd_tune, "reproduce": cmd_reproduce}
 
 
+def _show_notice(message, category, filename, lineno, file=None, line=None) -> None:
+    """Warnings of our own (an earlier release's spelling in an input file) as one notice line each."""
+    print(f"notice: {message}", file=sys.stderr)
+
+
 def main(argv: Optional[List[str]] = None) -> int:
+    import warnings
+    from .errors import DeprecatedSpelling
     from .interrupts import deferred_signals, exit_code, raising_signals, signal_name
+    warnings.simplefilter("default", DeprecatedSpelling)  # once per file and key
+    warnings.showwarning = _show_notice
     parser = create_parser()
     args = parser.parse_args(argv)
     args.func = COMMANDS[args.command]

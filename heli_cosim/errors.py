@@ -9,7 +9,8 @@ from __future__ import annotations
 
 from typing import Iterable, List
 
-__all__ = ["HeliCosimError", "InputError", "BuildError", "CosimError", "FmuLoadError", "Interrupted"]
+__all__ = ["HeliCosimError", "InputError", "BuildError", "CosimError", "FmuLoadError", "Interrupted",
+           "DeprecatedSpelling"]
 
 
 class HeliCosimError(Exception):
@@ -55,3 +56,8 @@ class Interrupted(HeliCosimError):
         self.signum = signum
         self.exit_code = 128 + int(signum)
         super().__init__(message)
+
+
+class DeprecatedSpelling(UserWarning):
+    """An input file uses a spelling of an earlier release: it is read, and
+    the warning says what to write instead (the CLI prints it as a notice)."""

@@ -330,7 +330,7 @@ class _Loop:
         u_next = self.u_next
         u_dest = u_next if jacobi else u_view
         buf, sink, chunk_rows, stop_request = self.buf, self.sink, _CHUNK_ROWS, self.stop_request
-        signals = [sc.references["theta"], sc.references["phi"]]
+        signals = [sc.references["pitch"], sc.references["yaw"]]
         dist_signals = [sc.disturbances["pitch"], sc.disturbances["yaw"]]
         n, row, who = 0, 0, plant
 

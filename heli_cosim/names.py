@@ -7,7 +7,7 @@ export and the sweep workers all read these tuples.
 
 from __future__ import annotations
 
-__all__ = ["PLANT_FMU", "SIGNALS_FMU", "CONTROLLER_FMUS", "DEFAULT_CONTROLLER", "FMU_NAMES", "AXES",
+__all__ = ["PLANT_FMU", "SIGNALS_FMU", "CONTROLLER_FMUS", "DEFAULT_CONTROLLER", "FMU_NAMES", "AXES", "ANGLES",
            "PLANT_INPUTS", "PLANT_OUTPUTS", "VOLTAGES", "DISTURBANCE_INPUTS", "REFERENCE_SIGNALS",
            "CONTROLLER_INPUTS", "CONTROLLER_OUTPUTS", "COLUMNS", "PHYSICAL_PARAMETERS", "TABLE1_PARAMETERS",
            "SHARED_CONTROLLER_PARAMETERS", "S_MAX", "reference_channel"]
@@ -18,7 +18,8 @@ CONTROLLER_FMUS = ("HeliController", "HeliLQRI")  # interchangeable: the same in
 DEFAULT_CONTROLLER = CONTROLLER_FMUS[0]
 FMU_NAMES = (PLANT_FMU, "HeliController", SIGNALS_FMU, "HeliLQRI")  # build order
 
-AXES = ("pitch", "yaw")  # the helicopter's two degrees of freedom; angle theta is pitch, phi is yaw
+AXES = ("pitch", "yaw")  # the helicopter's two degrees of freedom
+ANGLES = ("theta", "phi")  # their angles, in the same order
 
 VOLTAGES = ("Vp", "Vy")  # [V] the applied motor voltages: the controller's first outputs, the plant's first inputs
 DISTURBANCE_INPUTS = ("d_pitch", "d_yaw")  # [rad/s2] the external disturbance d(t) of (4)
@@ -47,4 +48,4 @@ SHARED_CONTROLLER_PARAMETERS = (S_MAX,) + tuple(f"{n}_nom" for n in TABLE1_PARAM
 def reference_channel(name: str):
     """``(axis index, derivative order)`` of a reference input: ``phi_ref_dot`` -> (1, 1)."""
     angle, _, order = name.partition("_ref")
-    return ("theta", "phi").index(angle), {"": 0, "_dot": 1, "_ddot": 2}[order]
+    return ANGLES.index(angle), {"": 0, "_dot": 1, "_ddot": 2}[order]

@@ -19,15 +19,18 @@ from typing import Any, Dict, List, Mapping, Optional, Union
 
 from .errors import InputError
 from . import keypaths
-from .names import CONTROLLER_FMUS, DEFAULT_CONTROLLER, SHARED_CONTROLLER_PARAMETERS
+from .errors import DeprecatedSpelling
+from .names import AXES, CONTROLLER_FMUS, DEFAULT_CONTROLLER, SHARED_CONTROLLER_PARAMETERS
 from .signals import Constant, FilteredStep, Signal, Sine, SmoothStep, Table, Zero
 from .validation import Problems, check_parameters, read_toml
 
 __all__ = ["Scenario", "load_scenario", "parse_scenario", "derive", "check_overrides", "resolve_scenario_path",
            "COUPLINGS"]
 
-REFERENCE_AXES = ("theta", "phi")
-DISTURBANCE_AXES = ("pitch", "yaw")
+REFERENCE_AXES = AXES  # [reference.pitch] and [reference.yaw], as [disturbance.pitch] and [disturbance.yaw]
+DISTURBANCE_AXES = AXES
+# Spellings of earlier releases, read (with a notice) until the next one.
+_OLD_REFERENCE_AXES = {"theta": "pitch", "phi": "yaw"}
 _TOP_KEYS = {"name", "description", "controller_fmu", "simulation", "reference", "disturbance", "plant",
              "controller"}
 _SIM_KEYS = {"start_time", "stop_time", "step_size", "output_interval", "settle_time", "angle_limit",
@@ -285,6 +288,31 @@ def _overrides(p: Problems, data: Dict[str, Any], section: str) -> Dict[str, Any
     return dict(table)
 
 
+def _upgrade(p: Problems, data: Dict[str, Any], where: str) -> Dict[str, Any]:
+    """``data`` in this release's spelling: ``[reference.theta]`` / ``[reference.phi]``
+    become ``[reference.pitch]`` / ``[reference.yaw]``, each with a
+    :class:`~heli_cosim.errors.DeprecatedSpelling` warning (the CLI prints it
+    as a notice).  A file that spells one axis both ways is a problem."""
+    import warnings
+    ref = data.get("reference")
+    if not isinstance(ref, dict) or not set(_OLD_REFERENCE_AXES) & set(ref):
+        return data
+    new_ref = {}
+    for key, value in ref.items():
+        axis = _OLD_REFERENCE_AXES.get(key)
+        if axis is None:
+            new_ref.setdefault(key, value)
+            continue
+        if axis in ref:
+            p.add(f"reference.{key}", f"the same axis as reference.{axis}; give one of them")
+            continue
+        warnings.warn(f"{where}: reference.{key}: an earlier release's spelling, read as reference.{axis} "
+                      f"(write [reference.{axis}]; the old one will not be read by the next release)",
+                      DeprecatedSpelling, stacklevel=4)
+        new_ref[axis] = value
+    return {**data, "reference": new_ref}
+
+
 def parse_scenario(data: Dict[str, Any], where: str = "<scenario>", base_dir: Path = Path("."),
                    default_name: str = "scenario") -> Scenario:
     """Validate a scenario given as a dict (the parsed TOML); one
@@ -292,6 +320,7 @@ def parse_scenario(data: Dict[str, Any], where: str = "<scenario>", base_dir: Pa
     p = Problems(where)
     if not isinstance(data, dict):
         raise InputError([f"{where}: must be a TOML table"])
+    data = _upgrade(p, data, where)
     p.unknown_keys(data, _TOP_KEYS, "")
     name = p.name(data.get("name", default_name))
     controller_fmu = p.choice(data, "controller_fmu", "", CONTROLLER_FMUS, default=DEFAULT_CONTROLLER)

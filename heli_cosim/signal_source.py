@@ -22,12 +22,12 @@ CHANNELS = ("theta_ref", "phi_ref", "d_pitch", "d_yaw")
 OUTPUTS = REFERENCE_SIGNALS + ("d_pitch", "d_yaw")  # HeliSignals' outputs, in value-reference order
 MAX_TERMS = 3
 def _channel_signals(scenario: Scenario) -> Dict[str, Signal]:
-    return {"theta_ref": scenario.references["theta"], "phi_ref": scenario.references["phi"],
+    return {"theta_ref": scenario.references["pitch"], "phi_ref": scenario.references["yaw"],
             "d_pitch": scenario.disturbances["pitch"], "d_yaw": scenario.disturbances["yaw"]}
 
 
 def _scenario_key(channel: str) -> str:
-    return {"theta_ref": "reference.theta", "phi_ref": "reference.phi", "d_pitch": "disturbance.pitch",
+    return {"theta_ref": "reference.pitch", "phi_ref": "reference.yaw", "d_pitch": "disturbance.pitch",
             "d_yaw": "disturbance.yaw"}[channel]
 
 

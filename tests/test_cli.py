@@ -70,14 +70,14 @@ def test_quiet_prints_nothing(tmp_path, build_dir):
 def test_bad_scenario_exit_2_names_keys_and_writes_nothing(tmp_path, build_dir):
     scenario = tmp_path / "bad.toml"
     scenario.write_text('[simulation]\nstop_time = 1.0\nstep_size = -0.001\n'
-                        '[reference.theta]\nkind = "sine"\namplitude = 0.1\n')
+                        '[reference.pitch]\nkind = "sine"\namplitude = 0.1\n')
     out = tmp_path / "never"
     proc = cli("run", scenario, "--out", out, "--build-dir", build_dir)
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 2, proc.stderr
     assert f"{scenario}: simulation.step_size: must be > 0" in lines[0]
-    assert "reference.theta.omega: missing" in lines[1]
+    assert "reference.pitch.omega: missing" in lines[1]
     assert "Traceback" not in proc.stderr
     assert not out.exists()
 
@@ -93,7 +93,7 @@ def test_bad_override_exit_2(tmp_path, build_dir):
 def test_diverging_run_exit_1_with_partial_results(tmp_path, build_dir):
     scenario = tmp_path / "fault.toml"
     scenario.write_text('[simulation]\nstop_time = 20.0\nstep_size = 0.001\nangle_limit = 3.0\n'
-                        '[reference.phi]\nkind = "constant"\nvalue = 0.3\n'
+                        '[reference.yaw]\nkind = "constant"\nvalue = 0.3\n'
                         '[plant]\nKyy = -0.0022\nKyp = 0.0027\n')
     proc = cli("run", scenario, "--out", tmp_path / "r", "--quiet", "--build-dir", build_dir)
     assert proc.returncode == 1 and "diverged" in proc.stderr

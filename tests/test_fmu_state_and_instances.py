@@ -32,7 +32,7 @@ class Loop:
         self.p_out = plant_file.vr(["theta", "phi", "theta_dot", "phi_dot"])
         t = np.arange(40000) * H
         sc = self.scenario
-        self.refs = stack([sc.references["theta"], sc.references["phi"]], t)[:, [0, 3, 1, 4, 2, 5]]
+        self.refs = stack([sc.references["pitch"], sc.references["yaw"]], t)[:, [0, 3, 1, 4, 2, 5]]
         self.dist = stack([sc.disturbances["pitch"], sc.disturbances["yaw"]], t)[:, [0, 3]]
         self.n = 0
 

@@ -183,13 +183,13 @@ def test_table_files_are_numeric_csv_and_never_echoed(tmp_path, build):
     big.write_text("time,value\n" + "1" * 200_000 + ",0\n")
     for file, expect in ((secret, "must be a .csv file"), (big, "cannot read"),
                          (tmp_path, "must be a .csv file")):
-        s = scenario_file(tmp_path, **{"reference.theta": {"kind": "table", "file": str(file)}})
+        s = scenario_file(tmp_path, **{"reference.pitch": {"kind": "table", "file": str(file)}})
         proc = cli("run", s, "--out", tmp_path / "never", "--build-dir", build)
         no_traceback(proc)
         assert proc.returncode == 2 and expect in proc.stderr and "SECRET" not in proc.stderr, proc.stderr
     shadow = tmp_path / "shadow.csv"
     shadow.write_text("root:SECRET-HASH:19000\n1,2\n")
-    s = scenario_file(tmp_path, **{"reference.theta": {"kind": "table", "file": str(shadow)}})
+    s = scenario_file(tmp_path, **{"reference.pitch": {"kind": "table", "file": str(shadow)}})
     proc = cli("run", s, "--out", tmp_path / "never", "--build-dir", build)
     assert proc.returncode == 2 and "header" in proc.stderr and "SECRET" not in proc.stderr
 
@@ -385,7 +385,7 @@ EXTREMES = st.one_of(st.integers(min_value=-10 ** 400, max_value=10 ** 400), st.
 KEYS = st.sampled_from(["simulation.start_time", "simulation.stop_time", "simulation.step_size",
                         "simulation.output_interval", "simulation.settle_time", "simulation.angle_limit",
                         "plant.theta_dot_0", "plant.noise_seed", "plant.encoder_counts_pitch", "plant.max_internal_step",
-                        "controller.nn_nodes", "controller.gamma", "reference.theta.amplitude",
+                        "controller.nn_nodes", "controller.gamma", "reference.pitch.amplitude",
                         "disturbance.pitch.omega"])
 
 

@@ -75,7 +75,7 @@ def test_reruns_are_bit_identical(controller_file, plant_file):
 
 def test_output_interval_and_step(controller_file, plant_file):
     data = {"simulation": {"stop_time": 1.0, "step_size": 0.002, "output_interval": 0.1},
-            "reference": {"theta": {"kind": "constant", "value": 0.1}}}
+            "reference": {"pitch": {"kind": "constant", "value": 0.1}}}
     with Master(controller_file, plant_file) as m:
         r = m.run(parse_scenario(data))
     assert r.complete and r.steps_done == 500
@@ -87,7 +87,7 @@ def test_failure_mid_run_returns_partial_results(controller_file, plant_file):
     """A reversed yaw motor (a wiring fault) makes the loop diverge: the run stops
     at angle_limit with a clear message and keeps the rows before it."""
     data = {"simulation": {"stop_time": 20.0, "step_size": 0.001, "angle_limit": 3.0},
-            "reference": {"phi": {"kind": "constant", "value": 0.3}},
+            "reference": {"yaw": {"kind": "constant", "value": 0.3}},
             "plant": {"Kyy": -0.0022, "Kyp": 0.0027}}
     with Master(controller_file, plant_file) as m:
         r = m.run(parse_scenario(data))
@@ -127,8 +127,8 @@ def test_the_divergence_time_does_not_depend_on_the_output_interval(controller_f
         for interval in (0.001, 0.01, 0.5):
             data = {"simulation": {"stop_time": 20.0, "step_size": 0.001, "output_interval": interval,
                                    "angle_limit": 1.0},
-                    "reference": {"theta": {"kind": "sine", "amplitude": 0.17453292519943295, "omega": 1.0},
-                                  "phi": {"kind": "sine", "amplitude": 0.43633231299858238, "omega": 1.0}},
+                    "reference": {"pitch": {"kind": "sine", "amplitude": 0.17453292519943295, "omega": 1.0},
+                                  "yaw": {"kind": "sine", "amplitude": 0.43633231299858238, "omega": 1.0}},
                     "disturbance": {"pitch": {"kind": "sine", "amplitude": -0.2, "omega": 1.0}},
                     "controller": {"k1_pitch": 15.0, "k1_yaw": 15.0, "k2_pitch": 20.0, "k2_yaw": 20.0,
                                    "Gamma_w": 15.0, "sigma_1": 0.1, "gamma": 0.1, "F_pitch": 15.0, "F_yaw": 15.0}}

@@ -36,13 +36,13 @@ MUTATIONS = st.one_of(
                                                                st.just(math.inf))),
     st.tuples(st.just("simulation.settle_time"), st.one_of(st.just(-1.0), st.just(1e6), st.just(math.nan))),
     # Any finite number is a valid amplitude: only wrong types, non-finite and absurd values.
-    st.tuples(st.sampled_from(["reference.theta.amplitude", "disturbance.pitch.amplitude"]),
+    st.tuples(st.sampled_from(["reference.pitch.amplitude", "disturbance.pitch.amplitude"]),
               st.one_of(st.just(math.nan), st.just(math.inf), st.just(1e300), st.text(max_size=5),
                         st.booleans(), st.lists(st.integers(), max_size=2))),
-    st.tuples(st.just("reference.phi.omega"), BAD_NUMBERS.filter(lambda v: v != 0.0)),
-    st.tuples(st.sampled_from(["simulation.tolerance", "reference.roll", "plantt", "reference.theta.freq"]),
+    st.tuples(st.just("reference.yaw.omega"), BAD_NUMBERS.filter(lambda v: v != 0.0)),
+    st.tuples(st.sampled_from(["simulation.tolerance", "reference.roll", "plantt", "reference.pitch.freq"]),
               st.integers()),
-    st.tuples(st.sampled_from(["reference.theta.kind", "disturbance.yaw.kind"]),
+    st.tuples(st.sampled_from(["reference.pitch.kind", "disturbance.yaw.kind"]),
               st.sampled_from(["square", "", 3, "Sine"])),
     st.tuples(st.just("simulation.stop_time"), st.just(None)),  # missing key
     st.tuples(st.just("simulation.step_size"), st.just(None)),

@@ -9,7 +9,7 @@ from heli_cosim.errors import InputError
 from heli_cosim.scenario import check_overrides, load_scenario, parse_scenario
 from heli_cosim.signals import Sine, SmoothStep, Table
 
-from helpers import SCENARIOS
+from helpers import SCENARIOS, cli
 
 BASE = {"simulation": {"stop_time": 2.0, "step_size": 0.001}}
 
@@ -19,7 +19,7 @@ def test_paper_scenarios_load():
     s2 = load_scenario(SCENARIOS / "paper_case2.toml")
     assert s1.n_steps == 40000 and s1.record_every == 10 and s1.settle_time == 10.0
     assert s1.controller["use_observer"] is True and s2.controller["use_observer"] is False
-    assert isinstance(s1.references["phi"], Sine)
+    assert isinstance(s1.references["yaw"], Sine)
     assert len(s1.disturbances["yaw"].terms) == 2
     data1, data2 = (tomllib.loads(p.read_text()) for p in (s1.source, s2.source))
     data2["controller"]["use_observer"] = True
@@ -62,12 +62,12 @@ DELETE = object()
     ("simulation.settle_time", 5.0, "simulation.settle_time: must be shorter than the run"),
     ("simulation.speed", 1, "simulation.speed: unknown key"),
     ("colour", "red", "colour: unknown key"),
-    ("reference.theta", {"kind": "square"}, "reference.theta.kind: must be one of"),
-    ("reference.theta", {"kind": "none"}, "reference.theta.kind: must be one of"),
-    ("reference.theta", {"kind": "sine", "amplitude": 1.0}, "reference.theta.omega: missing"),
-    ("reference.theta", {"kind": "sine", "amplitude": True, "omega": 1.0}, "reference.theta.amplitude: must be a number"),
-    ("reference.phi", {"kind": "step", "final": 1.0, "time": 1.0, "rise_time": 0.0}, "reference.phi.rise_time: must be > 0"),
-    ("reference.phi", {"kind": "table", "file": "missing.csv"}, "reference.phi.file: table file"),
+    ("reference.pitch", {"kind": "square"}, "reference.pitch.kind: must be one of"),
+    ("reference.pitch", {"kind": "none"}, "reference.pitch.kind: must be one of"),
+    ("reference.pitch", {"kind": "sine", "amplitude": 1.0}, "reference.pitch.omega: missing"),
+    ("reference.pitch", {"kind": "sine", "amplitude": True, "omega": 1.0}, "reference.pitch.amplitude: must be a number"),
+    ("reference.yaw", {"kind": "step", "final": 1.0, "time": 1.0, "rise_time": 0.0}, "reference.yaw.rise_time: must be > 0"),
+    ("reference.yaw", {"kind": "table", "file": "missing.csv"}, "reference.yaw.file: table file"),
     ("disturbance.yaw", {"kind": "sine", "terms": [{"amplitude": 1.0}]}, "disturbance.yaw.terms[0].omega: missing"),
     ("disturbance.roll", {"kind": "none"}, "disturbance.roll: unknown key"),
     ("plant.Ma", [1, 2], "plant.Ma: must be a single value"),
@@ -82,7 +82,7 @@ def test_each_problem_names_its_key(path, value, expect):
 
 
 def test_all_problems_at_once():
-    data = {"simulation": {"stop_time": "x", "step_size": -1}, "reference": {"theta": {"kind": "?"}},
+    data = {"simulation": {"stop_time": "x", "step_size": -1}, "reference": {"pitch": {"kind": "?"}},
             "bogus": 1}
     with pytest.raises(InputError) as info:
         parse_scenario(data, where="f.toml")
@@ -102,10 +102,10 @@ def test_table_and_step_signals(tmp_path):
     (tmp_path / "ref.csv").write_text("time,value\n0,0\n1,0.1\n2,0.1\n")
     (tmp_path / "s.toml").write_text(
         '[simulation]\nstop_time = 2.0\nstep_size = 0.001\n'
-        '[reference.theta]\nkind = "table"\nfile = "ref.csv"\n'
-        '[reference.phi]\nkind = "step"\nfinal = 0.5\ntime = 0.5\nrise_time = 1.0\n')
+        '[reference.pitch]\nkind = "table"\nfile = "ref.csv"\n'
+        '[reference.yaw]\nkind = "step"\nfinal = 0.5\ntime = 0.5\nrise_time = 1.0\n')
     s = load_scenario(tmp_path / "s.toml")
-    assert isinstance(s.references["theta"], Table) and isinstance(s.references["phi"], SmoothStep)
+    assert isinstance(s.references["pitch"], Table) and isinstance(s.references["yaw"], SmoothStep)
     (tmp_path / "ref.csv").write_text("time,value\n0,0\n0,0.1\n")
     with pytest.raises(InputError, match="strictly increasing"):
         load_scenario(tmp_path / "s.toml")
@@ -130,17 +130,17 @@ def test_controller_fmu_and_filtered_step_keys():
     from heli_cosim.signals import FilteredStep
     data = copy.deepcopy(BASE)
     data["controller_fmu"] = "HeliLQRI"
-    data["reference"] = {"theta": {"kind": "filtered_step", "final": 0.2, "time": 1.0, "omega_n": 2.0}}
+    data["reference"] = {"pitch": {"kind": "filtered_step", "final": 0.2, "time": 1.0, "omega_n": 2.0}}
     s = parse_scenario(data)
-    assert s.controller_fmu == "HeliLQRI" and isinstance(s.references["theta"], FilteredStep)
+    assert s.controller_fmu == "HeliLQRI" and isinstance(s.references["pitch"], FilteredStep)
     bad = copy.deepcopy(data)
     bad["controller_fmu"] = "PID"
-    bad["reference"]["theta"]["omega_n"] = 0.0
+    bad["reference"]["pitch"]["omega_n"] = 0.0
     with pytest.raises(InputError) as info:
         parse_scenario(bad, where="k.toml")
     text = "\n".join(info.value.problems)
     assert "k.toml: controller_fmu: must be one of HeliController, HeliLQRI" in text
-    assert "k.toml: reference.theta.omega_n: must be > 0" in text
+    assert "k.toml: reference.pitch.omega_n: must be > 0" in text
 
 
 @pytest.mark.parametrize("name", ["paper_case1", "paper_case2", "step_setpoints", "plant_mismatch",
@@ -148,3 +148,35 @@ def test_controller_fmu_and_filtered_step_keys():
 def test_every_scenario_file_is_valid(name, controller_file, plant_file):
     s = load_scenario(SCENARIOS / f"{name}.toml")
     check_overrides(s, {"plant": plant_file, "controller": controller_file})
+
+
+def test_an_earlier_release_spelling_is_read_with_a_notice(tmp_path):
+    """[reference.theta] / [reference.phi] mean [reference.pitch] / [reference.yaw] for one more release."""
+    import warnings
+    from heli_cosim.errors import DeprecatedSpelling
+    new = (SCENARIOS / "paper_case2.toml").read_text()
+    old = new.replace("[reference.pitch]", "[reference.theta]").replace("[reference.yaw]", "[reference.phi]")
+    (tmp_path / "old.toml").write_text(old)
+    (tmp_path / "new.toml").write_text(new)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        a = load_scenario(tmp_path / "old.toml")
+    b = load_scenario(tmp_path / "new.toml")
+    assert sorted(str(w.message).split(": ")[1] for w in caught if w.category is DeprecatedSpelling) == \
+        ["reference.phi", "reference.theta"]
+    assert a.data["reference"] == b.data["reference"]  # the same scenario, the same run keys
+    both = dict(a.data, reference={"theta": {"kind": "constant", "value": 0.1},
+                                   "pitch": {"kind": "constant", "value": 0.2}})
+    with pytest.raises(InputError, match="reference.theta: the same axis as reference.pitch"):
+        parse_scenario(both, "x.toml")
+
+
+def test_the_cli_prints_the_notice_once_and_runs(tmp_path, fmus):
+    old = (SCENARIOS / "paper_case2.toml").read_text().replace("[reference.pitch]", "[reference.theta]") \
+        .replace("stop_time = 40.0", "stop_time = 1.0").replace("settle_time = 10.0", "settle_time = 0.5")
+    (tmp_path / "old.toml").write_text(old)
+    proc = cli("run", tmp_path / "old.toml", "--out", tmp_path / "r", "--quiet", "--no-plot",
+               "--build-dir", next(iter(fmus.values())).parent)
+    assert proc.returncode == 0, proc.stderr
+    notices = [line for line in proc.stderr.splitlines() if line.startswith("notice: ")]
+    assert len(notices) == 1 and "reference.theta: an earlier release's spelling" in notices[0]

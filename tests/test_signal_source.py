@@ -18,11 +18,11 @@ def signals_file(fmus):
 
 SCENARIO = {
     "simulation": {"start_time": 0.5, "stop_time": 6.5, "step_size": 0.01},
-    "reference": {"theta": {"kind": "sine", "offset": 0.05,
+    "reference": {"pitch": {"kind": "sine", "offset": 0.05,
                             "terms": [{"amplitude": 0.1, "omega": 1.0, "phase": 0.2},
                                       {"amplitude": -0.05, "omega": 3.0},
                                       {"amplitude": 0.02, "omega": 0.5, "phase": -1.0}]},
-                  "phi": {"kind": "step", "initial": 0.1, "final": 0.5, "time": 1.0, "rise_time": 2.0}},
+                  "yaw": {"kind": "step", "initial": 0.1, "final": 0.5, "time": 1.0, "rise_time": 2.0}},
     "disturbance": {"pitch": {"kind": "constant", "value": -0.3}, "yaw": {"kind": "none"}},
 }
 
@@ -44,8 +44,8 @@ def test_matches_python_signals(signals_file):
         inst.free()
     got = np.array(rows)
     t = 0.5 + np.arange(scenario.n_steps + 1) * 0.01
-    th = scenario.references["theta"].evaluate(t)
-    ph = scenario.references["phi"].evaluate(t)
+    th = scenario.references["pitch"].evaluate(t)
+    ph = scenario.references["yaw"].evaluate(t)
     expected = np.column_stack([th[0], ph[0], th[1], ph[1], th[2], ph[2],
                                 scenario.disturbances["pitch"].evaluate(t)[0], np.zeros_like(t)])
     np.testing.assert_allclose(got, expected, rtol=0, atol=1e-12)
@@ -55,11 +55,11 @@ def test_matches_python_signals(signals_file):
 def test_unsupported_signals_are_named(tmp_path):
     (tmp_path / "r.csv").write_text("time,value\n0,0\n1,1\n")
     data = {"simulation": {"stop_time": 1.0, "step_size": 0.001},
-            "reference": {"theta": {"kind": "table", "file": "r.csv"}},
+            "reference": {"pitch": {"kind": "table", "file": "r.csv"}},
             "disturbance": {"yaw": {"kind": "sine", "terms": [{"amplitude": 1, "omega": w} for w in (1, 2, 3, 4)]}}}
     problems = unsupported(parse_scenario(data, base_dir=tmp_path))
     assert len(problems) == 2
-    assert problems[0].startswith("reference.theta: kind 'table'") and problems[1].startswith("disturbance.yaw: 4 sine")
+    assert problems[0].startswith("reference.pitch: kind 'table'") and problems[1].startswith("disturbance.yaw: 4 sine")
 
 
 def test_validates_and_refuses_bad_kind(fmus, signals_file):

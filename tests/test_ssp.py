@@ -70,7 +70,7 @@ def test_package_layout_and_bindings(fmus, tmp_path):
 def test_bad_export_writes_nothing(fmus, tmp_path):
     (tmp_path / "r.csv").write_text("time,value\n0,0\n1,1\n")
     data = {"simulation": {"stop_time": 1.0, "step_size": 0.001},
-            "reference": {"phi": {"kind": "table", "file": "r.csv"}}, "plant": {"Jp": -1.0}}
+            "reference": {"yaw": {"kind": "table", "file": "r.csv"}}, "plant": {"Jp": -1.0}}
     with pytest.raises(InputError) as info:
         export_ssp(parse_scenario(data, base_dir=tmp_path), fmus, tmp_path / "x.ssp")
     assert len(info.value.problems) == 2
