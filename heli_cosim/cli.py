@@ -90,8 +90,9 @@ def cmd_run(args) -> int:
 def cmd_plot(args) -> int:
     from .fileio import check_file_target
     from .plots import plot_run
-    from .results import PLOT_NAME, load_run, summary_s_max
-    data, summary = load_run(args.run)
+    from .results import PLOT_NAME, PLOT_ROWS, load_run, summary_s_max
+    data, summary = load_run(args.run, max_rows=PLOT_ROWS)
+    _require([] if len(data) else [f"{Path(args.run) / 'results.csv'}: no rows to plot (the run recorded none)"])
     out = Path(args.out) if args.out else Path(args.run) / PLOT_NAME
     _require(check_file_target(out, "--out"))
     plot_run(data, out, str(summary.get("scenario", Path(args.run).name)), s_max=summary_s_max(summary))
@@ -103,15 +104,21 @@ def cmd_compare(args) -> int:
     from .fileio import check_file_target
     from .metrics import format_table
     from .plots import plot_compare
-    from .results import load_run, summary_s_max
+    from .results import PLOT_ROWS, load_run, summary_s_max
     runs = []
     problems: List[str] = []
     for run in (args.run_a, args.run_b):
         try:
-            runs.append((run, *load_run(run)))
+            runs.append((run, *load_run(run, max_rows=PLOT_ROWS)))
         except InputError as exc:
             problems += exc.problems
+    problems += [f"{Path(run) / 'results.csv'}: no rows to plot (the run recorded none)"
+                 for run, data, _ in runs if not len(data)]
     _require(problems)
+    settles = {(s["metrics"].get("settle_time"), (s.get("simulation") or {}).get("start_time")) for _, _, s in runs}
+    if len(settles) > 1:
+        _notice("notice: the two runs have different settle or start times: each column's metrics are from its "
+                "own run's settle time (see the table's heading)")
     labels = [str(summary.get("scenario", Path(run).name)) for run, _, summary in runs]
     if labels[0] == labels[1]:
         labels = [f"A: {runs[0][0]}", f"B: {runs[1][0]}"]
@@ -231,9 +238,17 @@ COMMANDS = {"build": cmd_build, "run": cmd_run, "plot": cmd_plot, "compare": cmd
             "export-ssp": cmd_export_ssp, "sweep": cmd_sweep, "tune": cmd_tune, "reproduce": cmd_reproduce}
 
 
+_SHOW_WARNING = None  # Python's own warning display, for warnings that are not ours
+
+
 def _show_notice(message, category, filename, lineno, file=None, line=None) -> None:
-    """Warnings of our own (an earlier release's spelling in an input file) as one notice line each."""
-    print(f"notice: {message}", file=sys.stderr)
+    """Warnings of our own (an earlier release's spelling in an input file) as one notice line each;
+    any other as Python shows it."""
+    from .errors import DeprecatedSpelling
+    if issubclass(category, DeprecatedSpelling):
+        print(f"notice: {message}", file=sys.stderr)
+    else:
+        _SHOW_WARNING(message, category, filename, lineno, file, line)
 
 
 def main(argv: Optional[List[str]] = None) -> int:
@@ -241,7 +256,9 @@ def main(argv: Optional[List[str]] = None) -> int:
     from .errors import DeprecatedSpelling
     from .interrupts import deferred_signals, exit_code, raising_signals, signal_name
     warnings.simplefilter("default", DeprecatedSpelling)  # once per file and key
-    warnings.showwarning = _show_notice
+    if warnings.showwarning is not _show_notice:
+        global _SHOW_WARNING
+        _SHOW_WARNING, warnings.showwarning = warnings.showwarning, _show_notice
     parser = create_parser()
     args = parser.parse_args(argv)
     args.func = COMMANDS[args.command]
@@ -279,6 +296,35 @@ def main(argv: Optional[List[str]] = None) -> int:
     return code
 
 
+_ASCII = {"°": " deg", "±": "+-", "×": "x", "·": "*", "≤": "<=", "≥": ">=", "−": "-", "θ": "theta", "φ": "phi",
+          "…": "...", "⁻": "^-", "¹": "1", "²": "2", "³": "3", "⁰": "0", "⁴": "4", "⁵": "5", "⁶": "6", "⁷": "7",
+          "⁸": "8", "⁹": "9", "Γ": "Gamma", "σ": "sigma", "γ": "gamma", "Ξ": "Xi", "’": "'", "–": "-", "—": "-"}
+
+
+def _ascii_fallback(exc: UnicodeEncodeError):
+    """An encoding error handler: what an ASCII (or other narrow) terminal can show of our symbols."""
+    text = exc.object[exc.start:exc.end]
+    return "".join(_ASCII.get(c, "?") for c in text), exc.end
+
+
+def _usable_streams() -> None:
+    """Standard streams every message can go to: a closed one (``>&-``) goes to
+    the null device, and one whose encoding cannot show a character
+    (``LC_ALL=C``, ``PYTHONIOENCODING=ascii``) spells it in ASCII."""
+    import codecs
+    import os
+    codecs.register_error("heli_cosim_ascii", _ascii_fallback)
+    for name in ("stdout", "stderr"):
+        stream = getattr(sys, name)
+        if stream is None:  # the descriptor was closed when the process started
+            setattr(sys, name, open(os.devnull, "w", encoding="utf-8"))
+        elif hasattr(stream, "reconfigure"):
+            try:
+                stream.reconfigure(errors="heli_cosim_ascii")
+            except (ValueError, OSError):  # pragma: no cover - a stream that cannot be reconfigured
+                pass
+
+
 def entry_point() -> None:  # pragma: no cover - what `heli-cosim` and `python -m heli_cosim.cli` run
     """Run :func:`main` and end the process with its exit code, without the
     interpreter's exit-time teardown.
@@ -290,6 +336,7 @@ def entry_point() -> None:  # pragma: no cover - what `heli-cosim` and `python -
     SIGABRT).  Every file is closed and every FMU freed when main returns, so
     the process flushes its streams and ends with os._exit instead."""
     import os
+    _usable_streams()
     code = main()
     try:
         sys.stdout.flush()

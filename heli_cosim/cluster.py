@@ -14,12 +14,17 @@ import os
 from pathlib import Path
 from typing import Any, Dict, Iterator, Mapping, Optional
 
-from .errors import InputError
+from .errors import CosimError, InputError
 from .names import CONTROLLER_FMUS, PLANT_FMU
 
 __all__ = ["connect", "fmu_blobs", "worker_master", "SCHEDULER_TIMEOUT"]
 
 SCHEDULER_TIMEOUT = 10.0  # [s] to reach an existing scheduler
+
+
+def _FILES_NEEDED(workers: int) -> int:
+    """Open files a local cluster's client process needs (measured: about 40 plus 30 per worker; doubled)."""
+    return 2 * (40 + 30 * workers)
 
 
 def fmu_blobs(paths: Mapping[str, Path]) -> Dict[str, bytes]:
@@ -56,8 +61,11 @@ def _local_cluster(n_workers: int, log_level: int):
     ignore = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if ignore else None
     try:
+        # No dashboard, and the scheduler's small HTTP server (health routes) on a free port: the
+        # default, 8787, is taken by any other cluster on the machine (and then warns).
         return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
-                            dashboard_address=None, silence_logs=log_level)
+                            dashboard_address=None, scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
+                            silence_logs=log_level)
     finally:
         if ignore:
             signal.signal(signal.SIGINT, previous)
@@ -84,8 +92,29 @@ def connect(workers: Optional[int] = None, scheduler: Optional[str] = None,
                 raise InputError([f"--scheduler {scheduler}: cannot reach a dask scheduler there within "
                                   f"{SCHEDULER_TIMEOUT:g} s ({type(exc).__name__}: {exc})"]) from None
         else:
-            cluster = _local_cluster(workers or os.cpu_count() or 1, logging.CRITICAL)
-            client = Client(cluster)
+            n = workers or os.cpu_count() or 1
+            import resource
+            soft, _ = resource.getrlimit(resource.RLIMIT_NOFILE)
+            advice = "raise that limit, use fewer --workers, or give --scheduler"
+            if soft != resource.RLIM_INFINITY and soft < _FILES_NEEDED(n):
+                raise CosimError(f"a local dask cluster of {n} worker(s) needs about {_FILES_NEEDED(n)} open files, "
+                                 f"and this process may open {soft} (ulimit -n): {advice}")
+            quiet = [logging.getLogger(name) for name in ("asyncio", "tornado", "distributed")]
+            levels = [log.level for log in quiet]
+            for log in quiet:  # a failed start logs tracebacks from the event loop: the error below says it all
+                log.setLevel(logging.CRITICAL + 1)
+            try:
+                cluster = _local_cluster(n, logging.CRITICAL)
+                client = Client(cluster)
+            except Exception as exc:  # e.g. too few file descriptors for the workers' sockets
+                if cluster is not None:
+                    cluster.close()
+                raise CosimError(f"cannot start a local dask cluster of {n} worker(s) ({type(exc).__name__}: "
+                                 f"{str(exc)[:200]}); this process may open {soft} files (ulimit -n): "
+                                 f"{advice}") from None
+            finally:
+                for log, level in zip(quiet, levels):
+                    log.setLevel(level)
         try:
             yield client
         finally:

@@ -133,7 +133,9 @@ def format_table(metrics_by_run: Dict[str, Dict[str, object]]) -> str:
             ("windup_fraction", "wound up [%]", lambda x: 100.0 * x),
             ("chatter", "chatter [V]", float)]
     names = list(metrics_by_run)
-    header = ["metric (t >= %g s)" % next(iter(metrics_by_run.values()))["settle_time"]]
+    settles = [m["settle_time"] for m in metrics_by_run.values()]
+    header = ["metric (t >= %g s)" % settles[0] if len(set(settles)) == 1 else
+              "metric (t >= " + " / ".join("%g s" % t for t in settles) + ")"]
     for name in names:
         header += [f"{name} pitch", f"{name} yaw"]
     lines = [header]

@@ -133,11 +133,16 @@ def parse_plants(p: Problems, data: Mapping[str, Any], key: str = "plants") -> O
     if spread is not None and spread >= 1.0:
         p.add(f"{key}.spread", f"must be below 1 (a relative half-width), got {spread!r}")
     names = t.get("parameters", list(PHYSICAL_PARAMETERS))
-    if not isinstance(names, list) or not names or any(n not in PHYSICAL_PARAMETERS for n in names) \
-            or len(set(names)) != len(names):
-        p.add(f"{key}.parameters", "must be a non-empty array of distinct physical plant parameters from "
+    if not isinstance(names, list) or not names:
+        p.add(f"{key}.parameters", "must be a non-empty array of physical plant parameters from "
                                    f"{', '.join(PHYSICAL_PARAMETERS)}")
         names = []
+    for i, n in enumerate(names):
+        if n not in PHYSICAL_PARAMETERS:
+            p.add(f"{key}.parameters[{i}]", f"{n!r} is not one of the physical plant parameters "
+                                            f"{', '.join(PHYSICAL_PARAMETERS)}")
+        elif n in names[:i]:
+            p.add(f"{key}.parameters[{i}]", f"{n!r} is listed twice")
     ranges: Dict[str, Tuple[float, float]] = {}
     for name, pair in (p.table(t, "ranges", key, default={}, what="a table of NAME = [low, high]") or {}).items():
         where = f"{key}.ranges.{name}"

@@ -270,25 +270,51 @@ def summary_s_max(summary: Dict[str, Any]) -> Optional[float]:
         return None
 
 
-def load_run(run_dir) -> Tuple[np.ndarray, Dict[str, Any]]:
-    """Read a run folder written by :func:`write_run`: (structured data, summary)."""
+PLOT_ROWS = 20_000  # rows a figure needs at most; longer records are read every k-th row
+
+
+def _count_rows(path: Path) -> int:
+    """Data lines of a CSV file (after its header), counted in 1 MiB blocks."""
+    lines, last = 0, b"\n"
+    with open(path, "rb") as fh:
+        while True:
+            block = fh.read(2 ** 20)
+            if not block:
+                break
+            lines += block.count(b"\n")
+            last = block[-1:]
+    return max(0, lines - 1 + (last != b"\n"))
+
+
+def load_run(run_dir, max_rows: Optional[int] = None) -> Tuple[np.ndarray, Dict[str, Any]]:
+    """Read a run folder written by :func:`write_run`: (structured data, summary).
+
+    With ``max_rows`` a longer record is read as every k-th row (the first
+    row kept, k the smallest stride that fits), streamed, so that memory
+    stays bounded by ``max_rows`` whatever the file's length: what a figure
+    of a ten-hour run needs.  Without it every row is read."""
     run = Path(run_dir)
     problems = [f"{run / n}: missing (not a heli-cosim run folder?)"
                 for n in (CSV_NAME, SUMMARY_NAME) if not (run / n).is_file()]
     if problems:
         raise InputError(problems)
+    import itertools
+    csv_path = run / CSV_NAME
     try:
-        summary = json.loads((run / SUMMARY_NAME).read_text())
-        with open(run / CSV_NAME) as fh:
+        summary = json.loads((run / SUMMARY_NAME).read_text(encoding="utf-8"))
+        stride = 1 if not max_rows else max(1, -(-_count_rows(csv_path) // max_rows))
+        with open(csv_path, encoding="utf-8") as fh:
             names = [n.strip().strip('"') for n in fh.readline().strip().split(",")]
-            plain = np.loadtxt(fh, delimiter=",", ndmin=2)
-    except (ValueError, OSError) as exc:
-        raise InputError([f"{run}: unreadable run folder ({exc})"]) from None
+            plain = np.loadtxt(itertools.islice(fh, 0, None, stride), delimiter=",", ndmin=2)
+    except (ValueError, OSError, UnicodeDecodeError) as exc:
+        raise InputError([f"{run}: unreadable run folder ({type(exc).__name__}: {exc})"[:300]]) from None
     if not isinstance(summary, dict) or not isinstance(summary.get("metrics"), dict):
         raise InputError([f"{run / SUMMARY_NAME}: not a heli-cosim run summary (no 'metrics' table)"])
     missing = [n for n in COLUMNS if n not in names]
     if missing:
-        raise InputError([f"{run / CSV_NAME}: missing columns {', '.join(missing)}"])
+        raise InputError([f"{csv_path}: missing columns {', '.join(missing)}"])
+    if plain.size and plain.shape[1] != len(names):
+        raise InputError([f"{csv_path}: {plain.shape[1]} values per row for {len(names)} columns"])
     dtype = np.dtype([(n, np.float64) for n in names])
     data = np.ascontiguousarray(plain).view(dtype).reshape(-1) if plain.size else np.zeros(0, dtype)
     return data, summary

@@ -60,7 +60,7 @@ def test_the_old_tuning_spelling_draws_the_old_plants():
 @pytest.mark.parametrize("table,expect", [
     ({"samples": -1}, "plants.samples: must be an integer from 0 to 1000"),
     ({"spread": 1.5}, "plants.spread: must be below 1"),
-    ({"parameters": ["Jp", "warp"]}, "plants.parameters: must be a non-empty array"),
+    ({"parameters": ["Jp", "warp"]}, "plants.parameters[1]: 'warp' is not one of the physical plant parameters"),
     ({"samples": 2, "ranges": {"noise_std": [3e-4]}}, "plants.ranges.noise_std: must be [low, high]"),
     ({"samples": 2, "ranges": {"noise_std": [3e-4, 1e-4]}}, "plants.ranges.noise_std: low (0.0003) must not be above"),
     ({"samples": 2, "ranges": {"noise_std": [0.0, float("nan")]}}, "plants.ranges.noise_std.high: must be finite"),

@@ -242,7 +242,11 @@ def _nominal_values(spec: SweepSpec, files) -> Dict[str, float]:
             f = _section_file(files, section, spec.base.get("controller_fmu", DEFAULT_CONTROLLER))
             if f is not None and name in f.variables:
                 value = f.variables[name].start
-        if d.relative and (value is None or isinstance(value, bool)):
+        if value is not None and not is_number(value):
+            p.add(f'monte_carlo.parameters."{d.path}"', f"samples a number, but the base scenario's value there "
+                                                         f"is {value!r}: only numbers can be drawn")
+            continue
+        if d.relative and value is None:
             p.add(f'monte_carlo.parameters."{d.path}"', "relative sampling needs a nominal value, and "
                                                          "neither the base scenario nor the FMU has one")
             continue
