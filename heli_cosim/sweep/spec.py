@@ -240,8 +240,8 @@ def _nominal_values(spec: SweepSpec, files) -> Dict[str, float]:
             value = None
             section, _, name = d.path.partition(".")
             f = _section_file(files, section, spec.base.get("controller_fmu", DEFAULT_CONTROLLER))
-            if f is not None and name in f.variables:
-                value = f.variables[name].start
+            if f is not None and name in f.variables and f.variables[name].type in ("Real", "Integer"):
+                value = float(f.variables[name].start)  # the model description's text
         if value is not None and not is_number(value):
             p.add(f'monte_carlo.parameters."{d.path}"', f"samples a number, but the base scenario's value there "
                                                          f"is {value!r}: only numbers can be drawn")
