@@ -21,11 +21,11 @@ import os
 import shutil
 import subprocess
 import sys
-import tempfile
 import zipfile
 from pathlib import Path
 from typing import Callable, Dict, Optional
 
+from . import scratch
 from .errors import BuildError
 from .fileio import atomic_copy, atomic_write
 from .names import FMU_NAMES
@@ -140,7 +140,7 @@ def _build_c_fmu(name: str, source_dir: Path, build_dir: Path, quiet: bool) -> P
     _require_sources()
     build_dir = Path(build_dir).resolve()
     build_dir.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(prefix=f"{name.lower()}_") as tmp:
+    with scratch.temporary_folder(f"{name.lower()}_") as tmp:  # CMake fails under a path with " or #
         unzip = Path(tmp) / "fmu"
         sources = _assemble_c_sources(source_dir, unzip)
         model = read_model([sources])
@@ -206,11 +206,12 @@ def _build_python_fmu(name: str, script: Path, project_files, build_dir: Path, q
     _require_sources()
     build_dir = Path(build_dir).resolve()
     build_dir.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(prefix=f"{name.lower()}_") as tmp:
-        cmd = [sys.executable, "-m", "pythonfmu", "build", "-f", str(script), "-d", tmp,
+    with scratch.temporary_folder(f"{name.lower()}_") as tmp:
+        cmd = [sys.executable, "-m", "pythonfmu", "build", "-f", str(script), "-d", str(tmp),
                "--handle-state", "--serialize-state", *map(str, project_files)]
         # pythonfmu imports the script to read its interface: let it find the shared module.
         env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(_COMMON_DIR), os.environ.get("PYTHONPATH", "")]))
+        env["TMPDIR"] = str(tmp)  # pythonfmu's own staging folder goes with ours, whatever $TMPDIR is
         proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
         built = Path(tmp) / f"{name}.fmu"
         if proc.returncode != 0 or not built.is_file():

@@ -15,12 +15,12 @@ import ast
 import os
 import shutil
 import subprocess
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Dict, List, Mapping, Sequence
 from xml.sax.saxutils import quoteattr
 
+from . import scratch
 from .errors import BuildError
 
 __all__ = ["CVariable", "CModel", "read_model", "model_description", "table1_header", "UNIT_DEFINITIONS"]
@@ -80,7 +80,7 @@ MODEL_VARIABLES(HC_ROW)
 def read_model(include_dirs: Sequence[Path]) -> CModel:
     """Expand ``model.h`` (found in ``include_dirs``, with ``fmi2_model.h`` and,
     for the plant, ``table1.h``) and return its table."""
-    with tempfile.TemporaryDirectory(prefix="heli_cmodel_") as tmp:
+    with scratch.temporary_folder("cmodel_") as tmp:
         stub = Path(tmp) / "table.c"
         stub.write_text(_STUB.replace("HC_META", "@@META"))
         cmd = [*_compiler().split(), "-E", "-P", *(f"-I{d}" for d in include_dirs), str(stub)]
