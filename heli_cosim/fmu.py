@@ -8,10 +8,11 @@ messages the FMU logged, raised in one place (:meth:`FmuInstance.call`).
 
 from __future__ import annotations
 
+import errno
 import itertools
 import re
 import shutil
-import tempfile
+import zipfile
 from ctypes import byref
 from dataclasses import dataclass
 from pathlib import Path
@@ -51,8 +52,55 @@ def _number(text) -> Optional[float]:
     return None if text is None else float(text)
 
 
+MAX_UNCOMPRESSED = 1 << 30  # [bytes] an FMU expanding to more is refused (zip bomb)
+MAX_MEMBERS = 100_000
+MAX_MODEL_DESCRIPTION = 256 << 20  # [bytes] parsed in memory
+# OSErrors while extracting that come from the archive's names, not from the
+# system: a member that is a file and a folder at once, a name too long.
+_ARCHIVE_ERRNOS = {errno.ENOTDIR, errno.EEXIST, errno.EISDIR, errno.ENAMETOOLONG, errno.EINVAL,
+                   getattr(errno, "EILSEQ", errno.EINVAL)}
+
+
+def _format_size(n: int) -> str:
+    return f"{n / (1 << 30):.2f} GiB" if n >= 1 << 30 else f"{n / (1 << 20):.1f} MiB"
+
+
+def _check_archive(path: Path) -> set:
+    """The member names of the FMU at ``path``, after checking the zip
+    directory (no member is read): every member stays inside the folder it
+    is extracted to, and the whole expands to at most MAX_UNCOMPRESSED bytes.
+    zipfile never yields more than a member's declared size, so the declared
+    sizes bound what extraction writes."""
+    try:
+        with zipfile.ZipFile(path) as zf:
+            infos = zf.infolist()
+    except OSError as exc:
+        raise FmuLoadError(f"{path}: cannot read the FMU ({exc.strerror or exc})") from exc
+    except (zipfile.BadZipFile, zipfile.LargeZipFile, ValueError, EOFError) as exc:
+        raise FmuLoadError(f"{path}: not a readable FMU (not a zip archive: {exc})") from exc
+    if len(infos) > MAX_MEMBERS:
+        raise FmuLoadError(f"{path}: {len(infos)} members, more than the {MAX_MEMBERS} an FMU may have here")
+    total = 0
+    for info in infos:
+        name = info.filename
+        parts = name.rstrip("/").split("/")
+        if (not name or name.startswith("/") or "\\" in name or ":" in name or "\0" in name
+                or any(p in ("", ".", "..") for p in parts)):
+            raise FmuLoadError(f"{path}: member {name!r} would be written outside the FMU's folder "
+                               "(absolute, a drive, a backslash or a '..' component)")
+        total += info.file_size
+        if name == "modelDescription.xml" and info.file_size > MAX_MODEL_DESCRIPTION:
+            raise FmuLoadError(f"{path}: modelDescription.xml is {_format_size(info.file_size)}, more than "
+                               f"the {_format_size(MAX_MODEL_DESCRIPTION)} read here")
+    if total > MAX_UNCOMPRESSED:
+        raise FmuLoadError(f"{path}: expands to {_format_size(total)}, more than the "
+                           f"{_format_size(MAX_UNCOMPRESSED)} an FMU may take here (a zip bomb?)")
+    return {info.filename for info in infos}
+
+
 class FmuFile:
-    """An FMU on disk, extracted once into a private temporary folder.
+    """An FMU on disk, extracted once, when first instantiated, into a private
+    temporary folder (see :mod:`heli_cosim.scratch` for where and why).
 
     Parameters
     ----------
@@ -65,9 +113,12 @@ class FmuFile:
         self.path = Path(path)
         if not self.path.is_file():
             raise FmuLoadError(f"{self.path}: no such FMU file (run 'heli-cosim build')")
+        # Only the archive's directory and modelDescription.xml are read here:
+        # 'info' needs no more, and a zip bomb is refused before a byte of it is written.
+        self._members = _check_archive(self.path)
         try:
             self.model_description = read_model_description(str(self.path))
-        except Exception as exc:  # a bad zip, a missing or invalid modelDescription, ...
+        except Exception as exc:  # a missing or invalid modelDescription, ...
             raise FmuLoadError(f"{self.path}: not a readable FMU ({exc})") from exc
         md = self.model_description
         if md.coSimulation is None:
@@ -85,17 +136,51 @@ class FmuFile:
                 name=v.name, valueReference=v.valueReference, type=v.type, causality=v.causality,
                 variability=v.variability, start=v.start, unit=v.unit or (v.declaredType.unit if v.declaredType else None),
                 min=_number(v.min), max=_number(v.max), description=v.description or "")
-        self._tmp = tempfile.mkdtemp(prefix=f"{self.model_identifier}_")
-        try:
-            self.unzip_dir = fmpy.extract(str(self.path), unzipdir=self._tmp)
-        except Exception as exc:
-            shutil.rmtree(self._tmp, ignore_errors=True)
-            raise FmuLoadError(f"{self.path}: cannot extract ({exc})") from exc
-        binary = Path(self.unzip_dir) / "binaries" / fmpy.platform / (self.model_identifier + fmpy.sharedLibraryExtension)
-        if not binary.is_file():
-            self.close()
+        binary = f"binaries/{fmpy.platform}/{self.model_identifier}{fmpy.sharedLibraryExtension}"
+        if binary not in self._members:
             raise FmuLoadError(f"{self.path}: no binary for this platform ({fmpy.platform}); "
                                "rebuild it with 'heli-cosim build'")
+        self._tmp: Optional[Path] = None
+        self._unzip_dir: Optional[str] = None
+
+    @property
+    def unzip_dir(self) -> str:
+        """The folder the FMU is extracted into, extracted on first use (an
+        instance needs it; reading the interface does not)."""
+        if self._unzip_dir is None:
+            self._extract()
+        return self._unzip_dir
+
+    def _extract(self) -> None:
+        """Extract every member into a new private folder whose path pythonfmu
+        can decode (see :mod:`heli_cosim.scratch`).  A member that cannot be
+        written for the system's reasons (full disk, file-size limit, quota,
+        read-only) is a write failure, an ``OSError``; anything else wrong with
+        the archive is an :class:`FmuLoadError` naming the file."""
+        from . import scratch
+        folder = scratch.private_folder(f"{self.model_identifier}_")
+        member = target = None
+        try:
+            with zipfile.ZipFile(self.path) as zf:
+                for info in zf.infolist():
+                    member = info.filename
+                    target = folder.joinpath(*member.rstrip("/").split("/"))
+                    if info.is_dir():
+                        target.mkdir(parents=True, exist_ok=True)
+                        continue
+                    target.parent.mkdir(parents=True, exist_ok=True)
+                    with zf.open(info) as src, open(target, "wb") as dst:
+                        shutil.copyfileobj(src, dst, 1 << 20)
+        except OSError as exc:
+            scratch.remove(folder)
+            if exc.errno in _ARCHIVE_ERRNOS:
+                raise FmuLoadError(f"{self.path}: cannot extract member {member!r} ({exc.strerror})") from exc
+            raise OSError(exc.errno, f"{exc.strerror or exc} while extracting {self.path}",
+                          exc.filename or (str(target) if target else None)) from exc
+        except Exception as exc:  # a corrupt member: bad CRC, bad deflate stream, truncated file
+            scratch.remove(folder)
+            raise FmuLoadError(f"{self.path}: cannot extract member {member!r} ({exc})") from exc
+        self._tmp, self._unzip_dir = folder, str(folder)
 
     def require(self, names: Sequence[str]) -> None:
         """:class:`FmuLoadError` naming the file and every variable of ``names`` it lacks."""
@@ -125,8 +210,9 @@ class FmuFile:
     def close(self) -> None:
         """Delete the extracted files (instances must be freed first)."""
         if self._tmp:
-            shutil.rmtree(self._tmp, ignore_errors=True)
-            self._tmp = None
+            from . import scratch
+            scratch.remove(self._tmp)
+            self._tmp, self._unzip_dir = None, None
 
     def __enter__(self):
         return self

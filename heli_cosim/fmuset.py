@@ -4,12 +4,12 @@
 first time it is needed (and only then), checks that the file holds the
 model it is named for, and keeps one :class:`~heli_cosim.master.Master` per
 controller, whose instances are reused across runs.  Closing the set frees
-every instance and removes every extracted folder.
+every instance and removes every extracted folder, and the folder of a set
+made from file contents.
 """
 
 from __future__ import annotations
 
-import tempfile
 from pathlib import Path
 from typing import Dict, Mapping, Optional
 
@@ -28,17 +28,28 @@ class FmuSet:
         self.paths: Dict[str, Path] = {name: Path(p) for name, p in paths.items()}
         self._files: Dict[str, FmuFile] = {}
         self._masters: Dict[str, Master] = {}
+        self._owned_folder: Optional[Path] = None  # removed on close
 
     @classmethod
     def from_blobs(cls, blobs: Mapping[str, bytes], folder: Optional[Path] = None) -> "FmuSet":
         """A set from FMU file contents (what a sweep worker receives), written
-        once into ``folder`` (default: a new temporary folder)."""
-        folder = Path(folder or tempfile.mkdtemp(prefix="heli_fmus_"))
-        paths = {}
-        for name, blob in blobs.items():
-            paths[name] = folder / f"{name}.fmu"
-            paths[name].write_bytes(blob)
-        return cls(paths)
+        once into ``folder``; by default into a new private temporary folder
+        that the set owns and removes on :meth:`close`."""
+        from . import scratch
+        owned = folder is None
+        folder = scratch.private_folder("fmus_") if owned else Path(folder)
+        try:
+            paths = {}
+            for name, blob in blobs.items():
+                paths[name] = folder / f"{name}.fmu"
+                paths[name].write_bytes(blob)
+        except BaseException:
+            if owned:
+                scratch.remove(folder)
+            raise
+        fmus = cls(paths)
+        fmus._owned_folder = folder if owned else None
+        return fmus
 
     def file(self, name: str) -> FmuFile:
         """The opened FMU of model ``name`` (:class:`~heli_cosim.errors.FmuLoadError`
@@ -67,6 +78,10 @@ class FmuSet:
             f.close()
         self._masters.clear()
         self._files.clear()
+        if self._owned_folder is not None:
+            from . import scratch
+            scratch.remove(self._owned_folder)
+            self._owned_folder = None
 
     def __enter__(self) -> "FmuSet":
         return self
