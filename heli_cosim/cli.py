@@ -309,6 +309,8 @@ def entry_point() -> None:  # pragma: no cover - what `heli-cosim` and `python -
     the process flushes its streams and ends with os._exit instead."""
     import os
     code = main()
+    from .scratch import remove_process_folder
+    remove_process_folder()  # what atexit would do: os._exit below skips it
     try:
         sys.stdout.flush()
     except (OSError, ValueError):  # a closed pipe: the reader has gone

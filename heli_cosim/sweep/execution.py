@@ -113,12 +113,17 @@ def _local_cluster(n_workers: int, log_level: int):
     sweep's own process handles the interrupt and cancels the runs in flight."""
     import signal
     import threading
+    import dask
     from dask.distributed import LocalCluster
+    from ..scratch import private_folder
     ignore = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if ignore else None
     try:
-        return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
-                            dashboard_address=None, silence_logs=log_level)
+        # The scheduler's, nannies' and workers' scratch space inside this
+        # process's folder (removed at exit), not a dask-scratch-space in $TMPDIR.
+        with dask.config.set({"temporary-directory": str(private_folder("dask_"))}):
+            return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
+                                dashboard_address=None, silence_logs=log_level)
     finally:
         if ignore:
             signal.signal(signal.SIGINT, previous)
