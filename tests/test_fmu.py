@@ -2,6 +2,7 @@
 bounded (zip bombs, members escaping the folder) and tells a write failure
 (exit 1) from a bad FMU (exit 2).  CLI probes run in a child process."""
 
+import os
 import resource
 import signal
 import subprocess
@@ -21,7 +22,7 @@ def cli_limited(args, tmpdir: Path, fsize: int):
     def limit():
         signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
         resource.setrlimit(resource.RLIMIT_FSIZE, (fsize, fsize))
-    env = {**__import__("os").environ, "TMPDIR": str(tmpdir)}
+    env = dict(os.environ, TMPDIR=str(tmpdir))
     return subprocess.run([sys.executable, "-m", "heli_cosim.cli", *map(str, args)], cwd=ROOT, capture_output=True,
                           text=True, preexec_fn=limit, env=env, timeout=300)
 
