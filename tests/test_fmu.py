@@ -7,6 +7,7 @@ import resource
 import signal
 import subprocess
 import sys
+import zipfile
 from pathlib import Path
 
 import pytest
@@ -37,9 +38,14 @@ def test_info_reads_the_interface_without_writing_a_byte(tmp_path, fmus):
     assert list(tmpdir.iterdir()) == []
 
 
-def test_info_on_a_zip_bomb_is_refused_without_extracting(tmp_path, fmus):
-    bomb = zip_bomb(tmp_path / "bomb.fmu", fmus["HeliPlant"], members=17)  # 1.06 GiB in 1.2 MB
-    assert bomb.stat().st_size < 4 << 20
+@pytest.fixture(scope="module")
+def bomb(fmus, tmp_path_factory):
+    path = zip_bomb(tmp_path_factory.mktemp("bomb") / "bomb.fmu", fmus["HeliPlant"], members=17)
+    assert path.stat().st_size < 4 << 20  # 1.06 GiB in 1.2 MB
+    return path
+
+
+def test_info_on_a_zip_bomb_is_refused_without_extracting(tmp_path, bomb):
     tmpdir = tmp_path / "tmp"
     tmpdir.mkdir()
     # 1 MiB per file: an extraction would fail on the first zeros member instead of writing 1 GiB
@@ -49,10 +55,10 @@ def test_info_on_a_zip_bomb_is_refused_without_extracting(tmp_path, fmus):
     assert list(tmpdir.iterdir()) == []
 
 
-def test_archives_that_cannot_be_extracted_safely_are_named(tmp_path, fmus):
-    bomb = zip_bomb(tmp_path / "bomb.fmu", fmus["HeliPlant"], members=1, block=MAX_UNCOMPRESSED)
-    with pytest.raises(FmuLoadError, match=r"bomb.fmu: expands to 1.00 GiB"):
+def test_archives_that_cannot_be_extracted_safely_are_named(tmp_path, fmus, bomb):
+    with pytest.raises(FmuLoadError, match=r"bomb.fmu: expands to 1.06 GiB, more than the 1.00 GiB"):
         FmuFile(bomb)
+    assert sum(i.file_size for i in zipfile.ZipFile(bomb).infolist()) > MAX_UNCOMPRESSED
     for name in ("../escape.txt", "resources/../../escape.txt", "/etc/escape", "C:/escape", "resources\\x.py",
                  "resources//x"):
         path = with_member(tmp_path / "escape.fmu", fmus["HeliPlant"], name)
@@ -74,7 +80,6 @@ def test_extraction_is_lazy_and_removed_on_close(fmus):
 def test_a_corrupt_member_is_a_bad_fmu(tmp_path, fmus):
     data = bytearray(fmus["HeliPlant"].read_bytes())
     # flip bytes inside the last member's data: the directory is intact, the CRC is not
-    import zipfile
     with zipfile.ZipFile(fmus["HeliPlant"]) as zf:
         info = max(zf.infolist(), key=lambda i: i.header_offset)
     start = info.header_offset + 30 + len(info.filename.encode()) + len(info.extra)

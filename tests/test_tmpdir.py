@@ -66,6 +66,7 @@ def test_run_under_an_odd_tmpdir(tmp_path, build, char):
     assert entries(tmpdir, temp) == {str(tmpdir): [], str(temp): []}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("char", ['"', "#"], ids=["double-quote", "hash"])
 def test_build_under_an_odd_tmpdir(tmp_path, char):
     tmpdir, temp = folders(tmp_path, char)
