@@ -149,9 +149,11 @@ def cmd_sweep(args) -> int:
     from .build import ensure_built
     from .fileio import check_folder
     from .sweep import expand_with_fmus, load_sweep, run_sweep
+    from .cluster import check_scheduler
     spec = load_sweep(args.sweep)
     out = Path(args.out) if args.out else Path("results") / "sweeps" / spec.name
     _require(check_folder(out, "--out"))
+    check_scheduler(args.scheduler)
     paths = ensure_built(_build_dir(args))
     runs = expand_with_fmus(spec, paths)
     summary = run_sweep(spec, runs, paths, out, workers=args.workers, scheduler=args.scheduler,
@@ -185,6 +187,8 @@ def cmd_tune(args) -> int:
         spec.trials = args.trials
     out = Path(args.out) if args.out else Path("results") / "tuning" / spec.name
     _require(check_folder(out, "--out"))
+    from .cluster import check_scheduler
+    check_scheduler(args.scheduler)
     paths = ensure_built(_build_dir(args))
     with FmuSet(paths) as fmus:
         files = fmus.sections(spec.controller_fmu)
@@ -338,6 +342,8 @@ def entry_point() -> None:  # pragma: no cover - what `heli-cosim` and `python -
     import os
     _usable_streams()
     code = main()
+    from .scratch import remove_process_folder
+    remove_process_folder()  # what atexit would do: os._exit below skips it
     try:
         sys.stdout.flush()
     except (OSError, ValueError):  # a closed pipe: the reader has gone

@@ -17,7 +17,7 @@ from typing import Any, Dict, Iterator, Mapping, Optional
 from .errors import CosimError, InputError
 from .names import CONTROLLER_FMUS, PLANT_FMU
 
-__all__ = ["connect", "fmu_blobs", "worker_master", "SCHEDULER_TIMEOUT"]
+__all__ = ["connect", "check_scheduler", "fmu_blobs", "worker_master", "SCHEDULER_TIMEOUT"]
 
 SCHEDULER_TIMEOUT = 10.0  # [s] to reach an existing scheduler
 
@@ -57,18 +57,40 @@ def _local_cluster(n_workers: int, log_level: int):
     nobody watches a cluster that lives for one command."""
     import signal
     import threading
+    import dask
     from dask.distributed import LocalCluster
+    from .scratch import private_folder
     ignore = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if ignore else None
     try:
-        # No dashboard, and the scheduler's small HTTP server (health routes) on a free port: the
+        # The scheduler's, nannies' and workers' scratch space inside this process's
+        # folder (removed at exit), not a dask-scratch-space in $TMPDIR.  No dashboard,
+        # and the scheduler's small HTTP server (health routes) on a free port: the
         # default, 8787, is taken by any other cluster on the machine (and then warns).
-        return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
-                            dashboard_address=None, scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
-                            silence_logs=log_level)
+        with dask.config.set({"temporary-directory": str(private_folder("dask_"))}):
+            return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
+                                dashboard_address=None, scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
+                                silence_logs=log_level)
     finally:
         if ignore:
             signal.signal(signal.SIGINT, previous)
+
+
+def _client_of(scheduler: str):
+    from dask.distributed import Client
+    try:
+        return Client(scheduler, timeout=SCHEDULER_TIMEOUT)
+    except (OSError, TimeoutError, ValueError, TypeError) as exc:
+        raise InputError([f"--scheduler {scheduler}: cannot reach a dask scheduler there within "
+                          f"{SCHEDULER_TIMEOUT:g} s ({type(exc).__name__}: {exc})"]) from None
+
+
+def check_scheduler(scheduler: Optional[str]) -> None:
+    """An :class:`~heli_cosim.errors.InputError` unless the scheduler at
+    ``scheduler`` (an address; None: a local cluster, nothing to check)
+    answers: checked before a study touches its folder."""
+    if scheduler:
+        _client_of(scheduler).close()
 
 
 @contextlib.contextmanager
@@ -86,11 +108,7 @@ def connect(workers: Optional[int] = None, scheduler: Optional[str] = None,
     with dask.config.set(config or {}):
         cluster = None
         if scheduler:
-            try:
-                client = Client(scheduler, timeout=SCHEDULER_TIMEOUT)
-            except (OSError, TimeoutError, ValueError, TypeError) as exc:
-                raise InputError([f"--scheduler {scheduler}: cannot reach a dask scheduler there within "
-                                  f"{SCHEDULER_TIMEOUT:g} s ({type(exc).__name__}: {exc})"]) from None
+            client = _client_of(scheduler)
         else:
             n = workers or os.cpu_count() or 1
             import resource

@@ -208,7 +208,7 @@ class FolderLock:
 OWNER_FILE = ".heli-cosim.json"  # which command's output a folder is, and of which experiment
 
 
-def claim_folder(folder, kind: str, name: str, fingerprint: str = "") -> None:
+def claim_folder(folder, kind: str, name: str, fingerprint: str = "", write: bool = True) -> None:
     """Make ``folder`` the output of one ``kind`` of command (``run``,
     ``sweep``, ``tune``) and, for a study, of one experiment (its
     ``fingerprint``), recorded in the folder's :data:`OWNER_FILE`.
@@ -217,8 +217,9 @@ def claim_folder(folder, kind: str, name: str, fingerprint: str = "") -> None:
     of the same kind, is refused with :class:`~heli_cosim.errors.InputError`
     and left untouched: a second, different sweep into an old sweep's folder
     would otherwise merge two experiments into one table.  A folder that has
-    no owner file yet is claimed.  Call it holding the folder's
-    :class:`FolderLock`.
+    no owner file yet is claimed (with ``write`` False only checked: a run
+    folder is claimed when its first set of files is in place).  Call it
+    holding the folder's :class:`FolderLock`.
     """
     import json
     from .errors import InputError
@@ -240,4 +241,5 @@ def claim_folder(folder, kind: str, name: str, fingerprint: str = "") -> None:
             raise InputError([f"{folder}: holds another {kind} ({theirs.get('name')!r}, a different experiment "
                               f"than {name!r}); choose another --out, or remove the folder to start afresh"])
         return
-    write_text(path, json.dumps(mine, indent=2) + "\n")
+    if write:
+        write_text(path, json.dumps(mine, indent=2) + "\n")

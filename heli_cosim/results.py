@@ -245,7 +245,7 @@ def run_to_folder(fmus, scenario, out_dir, *, plot: bool = True,
     check_overrides(scenario, {"plant": pfile, "controller": cfile})  # before the folder exists
     out.mkdir(parents=True, exist_ok=True)
     with FolderLock(out):  # one writer per run folder
-        claim_folder(out, "run", scenario.name)
+        claim_folder(out, "run", scenario.name, write=False)  # refused early; claimed with the first set
         sink = CsvSink(out / CSV_NAME, -(-scenario.n_steps // scenario.record_every), scenario.settle_time,
                        scenario.output_interval)
         try:
@@ -255,6 +255,7 @@ def run_to_folder(fmus, scenario, out_dir, *, plot: bool = True,
             written = write_run(result, out, metrics, {scenario.controller_fmu: _fmu_info(cfile),
                                                        PLANT_FMU: _fmu_info(pfile)},
                                 s_max, plot=plot, sink=sink)
+            claim_folder(out, "run", scenario.name)
         finally:
             sink.discard()  # nothing left when it was committed
     return RunRecord(result, metrics, verdict(result, metrics, s_max), s_max, written)

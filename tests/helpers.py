@@ -4,10 +4,14 @@ and run functions for sweep workers.  Test modules import from here, never
 from each other or from conftest."""
 
 import os
+import struct
 import subprocess
 import sys
 import time
+import zipfile
+import zlib
 from pathlib import Path
+from typing import Iterable, Tuple
 
 from heli_cosim.scenario import load_scenario
 from heli_cosim.tomlwrite import dumps as toml_text  # the writer best.toml uses: one TOML writer
@@ -19,7 +23,29 @@ LAW_PATHS = [ROOT / "fmu_src" / "controller", ROOT / "fmu_src" / "lqri", ROOT / 
 
 BASE = load_scenario(SCENARIOS / "paper_case2.toml").data  # a scenario to derive test files from
 
-__all__ = ["ROOT", "SCENARIOS", "LAW_PATHS", "BASE", "toml_text", "cli", "wait_for", "crash_on_index_5"]
+__all__ = ["ROOT", "SCENARIOS", "LAW_PATHS", "BASE", "TUNE", "toml_text", "cli", "wait_for", "crash_on_index_5",
+           "write_zip", "zip_bomb", "with_member"]
+
+# A small tuning file on a base.toml beside it (format: controller, parameters).
+TUNE = """
+name = "small"
+controller_fmu = "{controller}"
+scenarios = ["base.toml"]
+stop_time = 3.0
+settle_time = 1.0
+[plants]
+samples = 1
+seed = 3
+spread = 0.1
+[parameters]
+{parameters}
+[objective]
+effort_weight = 1e-4
+[budget]
+trials = 6
+seed = 2
+"""
+
 
 
 def cli(*args, **kw):
@@ -49,3 +75,54 @@ def crash_on_index_5(fmu_blobs, run):
     if run["index"] == 5:
         os._exit(17)
     return execute_run(fmu_blobs, run)
+
+
+# -- hostile FMU archives, written byte by byte ------------------------------------
+# zipfile cannot write one compressed stream under several names, so a zip bomb
+# of 1 GiB would take seconds of deflate; here the stream of one block of zeros is
+# computed once and reused by every bomb member.
+
+Entry = Tuple[str, int, bytes, int, int]  # name, method (0 stored, 8 deflate), raw data, crc32, size
+
+
+def write_zip(target: Path, entries: Iterable[Entry]) -> Path:
+    """A zip archive of ``entries`` (no zip64: every size below 4 GiB)."""
+    entries = list(entries)
+    with open(target, "wb") as fh:
+        central = []
+        for name, method, data, crc, size in entries:
+            offset, raw = fh.tell(), name.encode()
+            fh.write(struct.pack("<4s5H3L2H", b"PK\x03\x04", 20, 0, method, 0, 0x21, crc, len(data), size,
+                                 len(raw), 0) + raw)
+            fh.write(data)
+            central.append(struct.pack("<4s6H3L5H2L", b"PK\x01\x02", 20, 20, 0, method, 0, 0x21, crc, len(data),
+                                       size, len(raw), 0, 0, 0, 0, 0, offset) + raw)
+        start = fh.tell()
+        fh.write(b"".join(central))
+        fh.write(struct.pack("<4s4H2LH", b"PK\x05\x06", 0, 0, len(entries), len(entries), fh.tell() - start,
+                             start, 0))
+    return Path(target)
+
+
+def members_of(fmu: Path):
+    """The members of ``fmu`` as stored entries."""
+    with zipfile.ZipFile(fmu) as zf:
+        for info in zf.infolist():
+            data = zf.read(info)
+            yield info.filename, 0, data, zlib.crc32(data), len(data)
+
+
+def zip_bomb(target: Path, base_fmu: Path, members: int, block: int = 64 << 20) -> Path:
+    """``base_fmu`` plus ``members`` members of ``block`` zero bytes each
+    (17 of 64 MiB: 1.06 GiB uncompressed in a 1.2 MB file)."""
+    comp = zlib.compressobj(6, zlib.DEFLATED, -15)
+    zeros = bytes(block)
+    packed = comp.compress(zeros) + comp.flush()
+    crc = zlib.crc32(zeros)
+    bomb = [(f"resources/zeros_{i}.bin", 8, packed, crc, block) for i in range(members)]
+    return write_zip(target, [*members_of(base_fmu), *bomb])
+
+
+def with_member(target: Path, base_fmu: Path, name: str, data: bytes = b"x") -> Path:
+    """``base_fmu`` plus one stored member called ``name`` (e.g. ``../escape.txt``)."""
+    return write_zip(target, [*members_of(base_fmu), (name, 0, data, zlib.crc32(data), len(data))])

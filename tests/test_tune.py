@@ -7,26 +7,8 @@ import tomllib
 import pytest
 
 from helpers import SCENARIOS
-from helpers import BASE, cli, toml_text
+from helpers import BASE, TUNE, cli, toml_text
 
-TUNE = """
-name = "small"
-controller_fmu = "{controller}"
-scenarios = ["base.toml"]
-stop_time = 3.0
-settle_time = 1.0
-[plants]
-samples = 1
-seed = 3
-spread = 0.1
-[parameters]
-{parameters}
-[objective]
-effort_weight = 1e-4
-[budget]
-trials = 6
-seed = 2
-"""
 
 
 @pytest.fixture()
