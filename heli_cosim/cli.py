@@ -64,7 +64,7 @@ def cmd_run(args) -> int:
     _require(check_folder(out, "--out"))
     progress = Progress(not args.quiet)
     with FmuSet(ensure_built(_build_dir(args))) as fmus:
-        record = run_to_folder(fmus, scenario, out, plot=not args.no_plot, progress=progress)
+        record = run_to_folder(fmus, scenario, out, plot=not args.no_plot, progress=progress, notice=_notice)
     progress.close()
     result = record.result
     if not args.quiet:

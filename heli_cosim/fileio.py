@@ -22,6 +22,36 @@ __all__ = ["atomic_write", "atomic_copy", "write_text", "temp_path", "StagedFile
 TEMP_SUFFIX = ".part"
 
 
+def mkstemp_beside(target: Path):
+    """A new temporary file next to ``target``: ``.NAME.PID.XXXXXXXX.part`` (the
+    writer's process id in the name, so that the next owner of the folder can
+    tell the leftovers of a writer that died from the files of one that runs:
+    :meth:`FolderLock.acquire` removes the former); (fd, path)."""
+    return tempfile.mkstemp(prefix=f".{target.name}.{os.getpid()}.", suffix=TEMP_SUFFIX, dir=target.parent)
+
+
+def remove_dead_writers_files(folder: Path) -> int:
+    """Remove the temporary files in ``folder`` whose writer process no longer
+    exists (a run killed by SIGKILL or a power loss); the number removed."""
+    removed = 0
+    for path in Path(folder).glob(f".*{TEMP_SUFFIX}"):
+        parts = path.name.rsplit(".", 3)  # ['.NAME', 'PID', 'XXXXXXXX', 'part']
+        if len(parts) != 4 or not parts[1].isdigit():
+            continue
+        pid = int(parts[1])
+        try:
+            os.kill(pid, 0)
+            continue  # alive (or another user's): not ours to remove
+        except ProcessLookupError:
+            pass
+        except PermissionError:
+            continue
+        with contextlib.suppress(OSError):
+            path.unlink()
+            removed += 1
+    return removed
+
+
 @contextlib.contextmanager
 def atomic_write(path, mode: str = "w", newline: str | None = "") -> Iterator[IO]:
     """Open a unique temporary file next to ``path`` for writing; on a clean
@@ -30,7 +60,7 @@ def atomic_write(path, mode: str = "w", newline: str | None = "") -> Iterator[IO
     ``mode`` is ``"w"`` (text, UTF-8) or ``"wb"``.
     """
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=TEMP_SUFFIX, dir=path.parent)
+    fd, tmp = mkstemp_beside(path)
     try:
         if "b" in mode:
             fh = os.fdopen(fd, mode)
@@ -66,7 +96,7 @@ def temp_path(target) -> Path:
     """A new, unique, empty temporary file next to ``target`` (for writers that
     need a path, e.g. matplotlib); the caller renames or removes it."""
     target = Path(target)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=TEMP_SUFFIX, dir=target.parent)
+    fd, tmp = mkstemp_beside(target)
     os.close(fd)
     return Path(tmp)
 
@@ -157,7 +187,8 @@ def check_file_target(path, what: str) -> list:
 class FolderLock:
     """An exclusive lock on a folder (``.heli-cosim.lock`` inside it, ``flock``),
     taken at once or refused with :class:`~heli_cosim.errors.InputError`
-    naming the process that holds it."""
+    naming the process that holds it.  Taking it removes the temporary files
+    that a writer which died left in the folder."""
 
     NAME = ".heli-cosim.lock"
 
@@ -188,6 +219,7 @@ class FolderLock:
         os.ftruncate(fd, 0)
         os.write(fd, str(os.getpid()).encode())
         self._fd = fd
+        remove_dead_writers_files(self.folder)  # the owner of the folder cleans up after a writer that died
         return self
 
     def release(self) -> None:

@@ -8,7 +8,6 @@ from __future__ import annotations
 import json
 import os
 import platform
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Dict, Optional, Tuple
@@ -16,7 +15,7 @@ from typing import Any, Callable, Dict, Optional, Tuple
 import numpy as np
 
 from .errors import InputError
-from .fileio import TEMP_SUFFIX, StagedFiles, atomic_write, temp_path
+from .fileio import StagedFiles, atomic_write, mkstemp_beside, temp_path
 from .master import COLUMNS, RunResult
 
 __all__ = ["run_to_folder", "RunRecord", "write_run", "load_run", "summary_s_max", "CsvSink", "UNITS", "CSV_NAME",
@@ -75,7 +74,7 @@ class CsvSink:
     def write(self, rows: np.ndarray) -> None:
         if self._fh is None:
             self.path.parent.mkdir(parents=True, exist_ok=True)
-            fd, tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=TEMP_SUFFIX, dir=self.path.parent)
+            fd, tmp = mkstemp_beside(self.path)
             self.tmp = Path(tmp)
             self._fh = os.fdopen(fd, "w", newline="")
             _csv_header(self._fh, rows.dtype.names)
@@ -218,8 +217,18 @@ def _fmu_info(file) -> Dict[str, Any]:
             "generationTool": md.generationTool, "generationDateAndTime": md.generationDateAndTime}
 
 
+CSV_ROW_BYTES = 480  # [B] a results.csv row: 23 numbers in %.17g (about 430 B measured), rounded up
+LARGE_OUTPUT = 2 ** 30  # [B] a results.csv beyond this gets a word before the run
+
+
+def expected_csv_bytes(scenario) -> int:
+    """About how large ``results.csv`` of a complete run of ``scenario`` gets [B]."""
+    return (-(-scenario.n_steps // scenario.record_every) + 1) * CSV_ROW_BYTES
+
+
 def run_to_folder(fmus, scenario, out_dir, *, plot: bool = True,
-                  progress: Optional[Callable[[int, int], None]] = None) -> RunRecord:
+                  progress: Optional[Callable[[int, int], None]] = None,
+                  notice: Callable[[str], None] = lambda text: None) -> RunRecord:
     """Run ``scenario`` on the :class:`~heli_cosim.fmuset.FmuSet` ``fmus`` into
     the run folder ``out_dir``, with the guarantees of ``heli-cosim run``:
 
@@ -234,6 +243,11 @@ def run_to_folder(fmus, scenario, out_dir, *, plot: bool = True,
 
     A run that stops early (divergence, an FMI error, a signal) is written
     too, marked incomplete; :attr:`RunRecord.result` says how it ended.
+
+    A run whose ``results.csv`` will be larger than :data:`LARGE_OUTPUT` is
+    announced through ``notice`` with its expected size; one that cannot fit
+    the free space of the folder's file system is refused
+    (:class:`~heli_cosim.errors.InputError`) before anything runs.
     """
     from .fileio import FolderLock, claim_folder
     from .names import PLANT_FMU
@@ -243,6 +257,7 @@ def run_to_folder(fmus, scenario, out_dir, *, plot: bool = True,
     master = fmus.master(scenario.controller_fmu)
     cfile, pfile = master.controller_file, master.plant_file
     check_overrides(scenario, {"plant": pfile, "controller": cfile})  # before the folder exists
+    _check_size(scenario, out, notice)
     out.mkdir(parents=True, exist_ok=True)
     with FolderLock(out):  # one writer per run folder
         claim_folder(out, "run", scenario.name, write=False)  # refused early; claimed with the first set
@@ -259,6 +274,24 @@ def run_to_folder(fmus, scenario, out_dir, *, plot: bool = True,
         finally:
             sink.discard()  # nothing left when it was committed
     return RunRecord(result, metrics, verdict(result, metrics, s_max), s_max, written)
+
+
+def _check_size(scenario, out: Path, notice: Callable[[str], None]) -> None:
+    import shutil
+    size = expected_csv_bytes(scenario)
+    if size <= LARGE_OUTPUT:
+        return
+    existing = out
+    while not existing.exists() and existing.parent != existing:
+        existing = existing.parent
+    free = shutil.disk_usage(existing).free
+    rows = -(-scenario.n_steps // scenario.record_every)
+    what = (f"{scenario.location}: simulation.output_interval: {rows:,} rows of {scenario.output_interval:g} s make "
+            f"a results.csv of about {size / 2 ** 30:.1f} GiB")
+    if size > free:
+        raise InputError([f"{what}, and {out} has {free / 2 ** 30:.1f} GiB free: record less often "
+                          f"(a larger output_interval) or choose another --out"])
+    notice(f"notice: {what} ({free / 2 ** 30:.1f} GiB free); a larger output_interval writes less")
 
 
 def summary_s_max(summary: Dict[str, Any]) -> Optional[float]:
