@@ -31,8 +31,11 @@ from .master import RunResult, RunStatus
 __all__ = ["Verdict", "verdict", "WOUND_UP_SHARE", "SATURATED_SHARE", "CHATTER_SHARE", "REPORT_SECTION"]
 
 WOUND_UP_SHARE = 0.5  # of the steady samples (metrics.windup_fraction)
-SATURATED_SHARE = 0.10  # of the steady samples at +-S_max (metrics.saturated_fraction)
-CHATTER_SHARE = 0.05  # x S_max: RMS sample-to-sample change of sat(u) (metrics.chatter); 1.2 V for 24 V
+# Measured on rig-like plants (docs/reproduction.md): designs that track keep the saturated share
+# at or below 1.5 % and their chatter, driven by encoder steps and angle noise, at 2-12.5 V on
+# 10 ms samples; voltages that switch bang-bang give 24-31 V, authority-limited plants 3-15 %.
+SATURATED_SHARE = 0.02  # of the steady samples at +-S_max (metrics.saturated_fraction)
+CHATTER_SHARE = 0.5  # x S_max: RMS sample-to-sample change of sat(u) (metrics.chatter); 12 V for 24 V
 REPORT_SECTION = "docs/reproduction.md, section 1 (why the printed case 1 winds up)"
 _ENDED = {RunStatus.DIVERGED: "diverged", RunStatus.FMI_ERROR: "fmi error", RunStatus.INTERRUPTED: "interrupted",
           RunStatus.FAILED: "failed", RunStatus.CRASHED: "crashed", RunStatus.PRUNED: "pruned"}

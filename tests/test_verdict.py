@@ -45,7 +45,8 @@ def test_saturated_most_of_the_steady_samples_is_not_tracking(share, kind):
     out = judged(record(n, v=v, u=u))
     assert out.kind == kind, out.text
     if kind == "saturates":
-        assert out.text.startswith("saturates: the applied voltage sits at ±24 V in 11 % / 11 % of the samples")
+        pct = f"{100 * round(share * n) / n:.3g} %"
+        assert out.text.startswith(f"saturates: the applied voltage sits at ±24 V in {pct} / {pct} of the samples")
 
 
 def test_bang_bang_chatters_whatever_the_error():
@@ -55,10 +56,10 @@ def test_bang_bang_chatters_whatever_the_error():
 
 
 def test_the_chatter_threshold_scales_with_s_max():
-    v = 1.0 * np.where(np.arange(1001) % 2, 1.0, -1.0)  # jumps of 2 V
-    assert judged(record(v=v), s_max=24.0).kind == "chatters"  # 2 V > 0.05 x 24 V
-    assert judged(record(v=v), s_max=100.0).kind == "tracks"  # 2 V < 0.05 x 100 V
-    assert CHATTER_SHARE * 24.0 == pytest.approx(1.2)
+    v = 7.0 * np.where(np.arange(1001) % 2, 1.0, -1.0)  # jumps of 14 V
+    assert judged(record(v=v), s_max=24.0).kind == "chatters"  # 14 V > 0.5 x 24 V
+    assert judged(record(v=v), s_max=100.0).kind == "tracks"  # 14 V < 0.5 x 100 V
+    assert CHATTER_SHARE * 24.0 == pytest.approx(12.0)
 
 
 def test_wound_up_comes_first():

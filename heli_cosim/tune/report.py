@@ -30,7 +30,7 @@ def _rows(spec: TuneSpec, study) -> List[Dict[str, Any]]:
             continue
         score = t.value if t.state is TrialState.COMPLETE else None
         row = {"trial": t.number, "state": t.state.name.lower(), "score": score,
-               **{x.name: t.params.get(x.name) for x in spec.parameters},
+               **{x.name: x.choices[0] if x.kind == "fixed" else t.params.get(x.name) for x in spec.parameters},
                **{k: t.user_attrs.get(k) for k in _ATTRIBUTE_COLUMNS}}
         if row["status"] is None:  # cut off by an interruption (or the optimiser itself failed)
             row["status"], row["reason"] = RunStatus.INTERRUPTED.value, "the tune was stopped while this trial ran"
@@ -38,7 +38,7 @@ def _rows(spec: TuneSpec, study) -> List[Dict[str, Any]]:
     return rows
 
 
-_ATTRIBUTE_COLUMNS = ("worst_rms_deg", "saturated_pct", "chatter_v", "peak_excess_v", "effort_v", "status", "reason",
+_ATTRIBUTE_COLUMNS = ("worst_rms_deg", "saturated_pct", "chatter_v", "peak_v", "effort_v", "status", "reason",
                       "worst_run", "runs", "seconds")
 
 
@@ -67,7 +67,7 @@ def write_report(spec: TuneSpec, study, plants, out: Path) -> Dict[str, Any]:
                       **{f"{k}": v for k, v in spec.objective.__dict__.items()}},
         "best": None if best is None else {
             "trial": best["trial"], "score": best["score"],
-            **{k: best[k] for k in ("worst_rms_deg", "saturated_pct", "chatter_v", "peak_excess_v", "effort_v",
+            **{k: best[k] for k in ("worst_rms_deg", "saturated_pct", "chatter_v", "peak_v", "effort_v",
                                     "worst_run")},
             "controller": _design(spec, {x.name: best[x.name] for x in spec.parameters})},
         "trial_seconds_median": _median([r["seconds"] for r in rows if r["seconds"]]),

@@ -11,11 +11,12 @@ peak demand, each at its worst over the runs.  A run that diverges or fails
 scores ``failed_score`` and is recorded with its reason: a data point,
 never the end of the study.
 
-Pruning: after each run the trial reports its score so far (a running worst
-case, so it can only grow) at the step "runs done".  A trial is pruned when
-that score can no longer beat the best finished trial (``hopeless``), and,
-with the ``median`` pruner, also when it is worse than the median of the
-other trials at the same step (Optuna's ``MedianPruner``).
+Pruning, through Optuna's pruner interface: after each run the trial reports
+its score so far (a running worst case, so it can only grow) at the step
+"runs done", and asks its pruner.  ``hopeless`` prunes a trial whose score
+can no longer beat the best finished trial (exact: it never stops a trial
+that could win); ``median`` also prunes one worse than the median of the
+other trials at the same step (Optuna's ``MedianPruner``; a heuristic).
 """
 
 from __future__ import annotations
@@ -90,6 +91,7 @@ def _evaluate(spec_payload, master, controller, after_run) -> Dict[str, Any]:
             figures = {"rms_deg": rms, "effort_v": max(a["rms_voltage"] for a in axes),
                        "saturated": max(a["saturated_fraction"] for a in axes),
                        "chatter_v": max(a["chatter"] for a in axes),
+                       "peak_v": max(a["peak_abs_u"] for a in axes),
                        "peak_excess_v": max(0.0, max(a["peak_abs_u"] for a in axes) - s_max)}
             if rms >= worst["rms_deg"]:
                 worst_run = where
@@ -108,7 +110,7 @@ class Objective:
     shows: per-scenario errors, saturation, chatter, the worst plant)."""
 
     ATTRIBUTES = ("status", "reason", "runs", "seconds", "worst_rms_deg", "effort_v", "saturated_pct", "chatter_v",
-                  "peak_excess_v", "worst_run")
+                  "peak_v", "worst_run")
 
     def __init__(self, spec_payload: Dict[str, Any], blobs):
         self.spec = spec_payload
@@ -117,7 +119,9 @@ class Objective:
     def design(self, trial) -> Dict[str, Any]:
         controller = {}
         for x in self.spec["parameters"]:
-            if x["kind"] == "choice":
+            if x["kind"] == "fixed":
+                value = x["choices"][0]
+            elif x["kind"] == "choice":
                 value = trial.suggest_categorical(x["name"], list(x["choices"]))
             elif x["kind"] == "int":
                 value = trial.suggest_int(x["name"], int(x["low"]), int(x["high"]), log=x["log"])
@@ -134,12 +138,7 @@ class Objective:
             if pruner == "none":
                 return False
             trial.report(score, step)
-            if pruner == "median" and trial.should_prune():
-                return True
-            try:  # the score only grows with more runs: past the best finished trial it cannot win
-                return score >= trial.study.best_value
-            except ValueError:  # no finished trial yet
-                return False
+            return trial.should_prune()
         out = evaluate(self.spec, self.blobs, self.design(trial), after_run)
         for key in self.ATTRIBUTES:
             trial.set_user_attr(key, out[key])
@@ -185,10 +184,32 @@ def _finished(study) -> int:
 
 def _pruner(spec: TuneSpec):
     import optuna
+
+    class Hopeless(optuna.pruners.BasePruner):
+        """Prunes a trial whose score so far reached the best finished trial's:
+        the score is a running worst case, so it cannot win any more.  With
+        ``then``, also what that pruner prunes."""
+
+        def __init__(self, then=None):
+            self.then = then
+
+        def prune(self, study, trial) -> bool:
+            step = trial.last_step
+            if step is None:
+                return False
+            try:
+                if trial.intermediate_values[step] >= study.best_value:
+                    return True
+            except ValueError:  # no finished trial yet
+                pass
+            return self.then is not None and self.then.prune(study, trial)
+
     if spec.pruner == "median":
         # Not before 5 trials have finished: the median of fewer says little.
-        return optuna.pruners.MedianPruner(n_startup_trials=5, n_warmup_steps=0)
-    return optuna.pruners.NopPruner()  # "hopeless" is decided in the objective; "none" never prunes
+        return Hopeless(optuna.pruners.MedianPruner(n_startup_trials=5, n_warmup_steps=0))
+    if spec.pruner == "hopeless":
+        return Hopeless()
+    return optuna.pruners.NopPruner()
 
 
 def _optimize(study_name: str, storage, spec: TuneSpec, objective: Objective, worker: int) -> int:

@@ -33,7 +33,7 @@ class Parameter:
 
     name: str
     keys: Tuple[str, ...]
-    kind: str  # "float", "int" or "choice"
+    kind: str  # "float", "int", "choice" or "fixed" (its one value in ``choices``)
     low: Optional[float] = None
     high: Optional[float] = None
     log: bool = False
@@ -42,24 +42,42 @@ class Parameter:
 
 @dataclass(frozen=True)
 class Objective:
-    """How a trial is scored: the worst steady RMS tracking error [deg] over
-    every run and axis, plus a weighted penalty for each thing that breaks a
-    rig, each at its worst over the runs (scenarios/tuning/README.md)."""
+    """How a trial is scored, from its figures at their worst over every run
+    and axis (scenarios/tuning/README.md):
 
+    * ``form = "weighted"``: the worst steady RMS tracking error [deg] plus a
+      weight times each penalty (effort, saturation, chatter, peak |u| beyond
+      S_max);
+    * ``form = "targets"``: the worst ratio of a figure to its target, max(E/E0,
+      S/S0, C/C0, U/U0), plus ``error_tiebreak`` x E/E0: below 1 every target
+      is met, and among such designs the smaller error wins.
+    """
+
+    form: str = "weighted"  # or "targets"
     effort_weight: float = 0.0  # [deg/V] x the largest RMS applied voltage
     saturation_weight: float = 0.0  # [deg] x the largest saturated fraction (0..1) of the steady samples
     chatter_weight: float = 0.0  # [deg/V] x the largest chatter (metrics: RMS sample-to-sample change of sat(u))
     peak_weight: float = 0.0  # [deg/V] x the largest excess of peak |u| over S_max
-    failed_score: float = 1000.0  # [deg]: a trial with a run that diverged or failed
+    rms_target_deg: float = 0.2  # [deg] E0
+    saturated_target: float = 0.02  # [-] S0, a share of the steady samples
+    chatter_target_v: float = 10.0  # [V] C0
+    peak_target_v: float = 60.0  # [V] U0, of |u| before saturation
+    error_tiebreak: float = 0.1  # [-]
+    failed_score: float = 1000.0  # a trial with a run that diverged or failed
 
     def score(self, worst: Dict[str, float]) -> float:
         """The score of a trial's worst figures (keys as :data:`WORST_KEYS`)."""
+        if self.form == "targets":
+            e = worst["rms_deg"] / self.rms_target_deg
+            return max(e, worst["saturated"] / self.saturated_target, worst["chatter_v"] / self.chatter_target_v,
+                       worst["peak_v"] / self.peak_target_v) + self.error_tiebreak * e
         return (worst["rms_deg"] + self.effort_weight * worst["effort_v"]
                 + self.saturation_weight * worst["saturated"] + self.chatter_weight * worst["chatter_v"]
                 + self.peak_weight * worst["peak_excess_v"])
 
 
-WORST_KEYS = ("rms_deg", "effort_v", "saturated", "chatter_v", "peak_excess_v")
+WORST_KEYS = ("rms_deg", "effort_v", "saturated", "chatter_v", "peak_v", "peak_excess_v")
+OBJECTIVE_FORMS = ("weighted", "targets")
 
 
 @dataclass
@@ -74,7 +92,7 @@ class TuneSpec:
     trials: int
     sampler: str
     seed: int
-    pruner: str = "median"
+    pruner: str = "hopeless"
     description: str = ""
     stop_time: Optional[float] = None
     settle_time: Optional[float] = None
@@ -139,11 +157,17 @@ def _parameter(p: Problems, name: str, spec: Any) -> Optional[Parameter]:
     if not isinstance(spec, dict):
         p.add(loc, "must be a table: {low, high, log?, integer?, keys?} or {choices, keys?}")
         return None
-    p.unknown_keys(spec, ("low", "high", "log", "integer", "choices", "keys"), loc)
+    p.unknown_keys(spec, ("low", "high", "log", "integer", "choices", "keys", "value"), loc)
     keys = spec.get("keys", [name])
     if not isinstance(keys, list) or not keys or not all(isinstance(k, str) and k for k in keys):
         p.add(f"{loc}.keys", "must be a non-empty array of controller parameter names")
         return None
+    if "value" in spec:  # held fixed in every trial (e.g. the LQR's r, of which only the ratio Q/r matters)
+        value = spec["value"]
+        if set(spec) - {"value", "keys"} or not isinstance(value, (bool, int, float, str)):
+            p.add(loc, "a fixed parameter is { value = V, keys = [...] } with a single value")
+            return None
+        return Parameter(name, tuple(keys), "fixed", choices=(value,))
     if "choices" in spec:
         choices = spec["choices"]
         if not isinstance(choices, list) or len(choices) < 2 or not all(isinstance(c, (bool, int, float, str)) for c in choices):
@@ -192,7 +216,7 @@ def load_tune(path) -> TuneSpec:
     trials = p.integer(budget, "trials", "budget", default=100, minimum=1, maximum=MAX_TRIALS)
     sampler = p.choice(budget, "sampler", "budget", SAMPLERS, default="tpe")
     seed = p.integer(budget, "seed", "budget", default=0, minimum=0, maximum=2 ** 32 - 1)
-    pruner = p.choice(budget, "pruner", "budget", PRUNERS, default="median")
+    pruner = p.choice(budget, "pruner", "budget", PRUNERS, default="hopeless")
     p.raise_if_any()
     return TuneSpec(name=name, source=path, controller_fmu=controller, scenarios=scenarios, plant_spec=plant_spec,
                     parameters=parameters, objective=objective, trials=trials, sampler=sampler, seed=seed,
@@ -202,13 +226,21 @@ def load_tune(path) -> TuneSpec:
 
 def _objective(p: Problems, data) -> Objective:
     t = p.table(data, "objective", "", default={}) or {}
-    weights = ("effort_weight", "saturation_weight", "chatter_weight", "peak_weight")
-    p.unknown_keys(t, weights + ("failed_score",), "objective")
-    values = {k: p.number(t, k, "objective", default=0.0, nonnegative=True) for k in weights}
+    weights = ("effort_weight", "saturation_weight", "chatter_weight", "peak_weight", "error_tiebreak")
+    targets = ("rms_target_deg", "saturated_target", "chatter_target_v", "peak_target_v")
+    p.unknown_keys(t, ("form", "failed_score") + weights + targets, "objective")
+    defaults = Objective()
+    form = p.choice(t, "form", "objective", OBJECTIVE_FORMS, default="weighted")
+    values = {k: p.number(t, k, "objective", default=getattr(defaults, k), nonnegative=True) for k in weights}
+    values.update({k: p.number(t, k, "objective", default=getattr(defaults, k), positive=True) for k in targets})
     failed = p.number(t, "failed_score", "objective", default=1000.0, positive=True)
-    if failed is None or any(v is None for v in values.values()):
-        return Objective()
-    return Objective(failed_score=failed, **values)
+    if form is None or failed is None or any(v is None for v in values.values()):
+        return defaults
+    given = set(t)
+    other = {"weighted": targets + ("error_tiebreak",), "targets": weights[:4]}[form]
+    for k in sorted(given & set(other)):
+        p.add(f"objective.{k}", f"has no effect with form = {form!r}")
+    return Objective(form=form, failed_score=failed, **values)
 
 
 def nominal_plant(spec: TuneSpec, plant_file) -> Dict[str, float]:
@@ -237,7 +269,7 @@ def check_against_fmus(spec: TuneSpec, files) -> None:
             if key not in params:
                 p.add(f"parameters.{x.name}", f"{ctrl.model_identifier} has no parameter {key!r}")
                 continue
-            values = x.choices if x.kind == "choice" else (
+            values = x.choices if x.kind in ("choice", "fixed") else (
                 (int(x.low), int(x.high)) if x.kind == "int" else (x.low, x.high))
             for v in values:
                 message = check_value(params[key], v)
