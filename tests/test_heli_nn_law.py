@@ -1,5 +1,6 @@
-"""The control law module against an independent matrix-form implementation
-of the paper's equations and against values worked out by hand."""
+"""The control law module: the fast law against the matrix-form statement of
+the paper's equations beside it (``MatrixFormLaw``), and both against values
+worked out by hand."""
 
 import math
 
@@ -7,56 +8,14 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from heli_nn_law import PRINTED, AdaptiveNNLaw, LawParameters, NominalModel, nominal_p, nominal_q, rbf_centres, saturate
+from heli_nn_law import (PRINTED, AdaptiveNNLaw, LawParameters, MatrixFormLaw, NominalModel, nominal_p,
+                         nominal_q, rbf_centres, saturate)
 
 H = 1e-3
-
-
-def reference_law(params, steps_inputs, h=None):
-    """Eqs (13), (15), (18)-(19) [reading of (20)], (29), (34), (35) in matrix
-    form with numpy linear algebra; explicit Euler over each sample."""
-    m = params.nominal
-    k1 = np.diag([params.k1_pitch, params.k1_yaw])
-    k2 = np.diag([params.k2_pitch, params.k2_yaw])
-    F = np.diag([params.F_pitch, params.F_yaw])
-    Finv = np.linalg.inv(F)
-    C = rbf_centres(params.nn_nodes, params.nn_seed)
-    scale = np.array([params.nn_scale_angle] * 2 + [params.nn_scale_rate] * 2
-                     + [params.nn_scale_angle] * 2 + [params.nn_scale_rate] * 2 + [params.nn_scale_u] * 2)
-    W = np.zeros((params.nn_nodes, 2))
-    z3 = None
-    u_prev = np.zeros(2)
-    outputs = []
-    H = globals()["H"] if h is None else h
-    for (x1, x2, xd, xd_dot, xd_ddot) in steps_inputs:
-        th = x1[0]
-        mal2 = m.Ma * m.la ** 2
-        jp, jy = m.Jp + mal2, m.Jy + mal2 * math.cos(th) ** 2
-        Q = np.array([(-m.Ma * m.g * m.la * math.cos(th) - m.Dp * x2[0]
-                       - mal2 * x2[1] ** 2 * math.sin(th) * math.cos(th)) / jp,
-                      (-m.Dy * x2[1] + 2 * mal2 * x2[1] * x2[0] * math.sin(th) * math.cos(th)) / jy])
-        P = np.array([[m.Kpp / jp, m.Kpy / jp], [m.Kyp / jy, m.Kyy / jy]])
-        if z3 is None:
-            z3 = x2.copy()
-        z1 = x1 - xd
-        alpha = -k1 @ z1 + xd_dot
-        z2 = x2 - alpha
-        alpha_dot = -k1 @ (x2 - xd_dot) + xd_ddot
-        X = np.concatenate([x1, x2, xd, xd_dot, u_prev]) / scale
-        Hx = np.exp(-np.sum((X - C) ** 2, axis=1) / params.nn_width ** 2)
-        nn = Finv @ W.T @ Hx if params.use_nn else np.zeros(2)
-        xi = F @ (x2 - z3) if params.use_observer else np.zeros(2)
-        M = P @ P.T + params.gamma * np.eye(2)
-        v = np.linalg.solve(M, -Q - nn + alpha_dot - z1 - k2 @ z2 - xi)
-        u = P.T @ v
-        if params.use_nn:
-            W = W + H * params.Gamma_w * (np.outer(Hx, Finv @ z2) - params.sigma_1 * W)
-        if params.use_observer:
-            z3 = z3 + H * (Q + M @ v + nn + xi)
-        u_prev = u
-        sat = np.clip(u, -params.S_max, params.S_max)
-        outputs.append(np.concatenate([sat, u, z1, xi, nn]))
-    return np.array(outputs), W
+# Every per-axis parameter differs between pitch and yaw, so that a pitch / yaw swap of
+# k1, k2 or F in either implementation shows (test_axis_swap_is_detected proves it).
+PER_AXIS = dict(k1_pitch=3.0, k1_yaw=7.0, k2_pitch=20.0, k2_yaw=45.0, F_pitch=30.0, F_yaw=60.0)
+SWAPPED = dict(k1_pitch=7.0, k1_yaw=3.0, k2_pitch=45.0, k2_yaw=20.0, F_pitch=60.0, F_yaw=30.0)
 
 
 def random_inputs(n, seed=3):
@@ -70,24 +29,74 @@ def random_inputs(n, seed=3):
     return out
 
 
-def run_law(params, inputs):
-    law = AdaptiveNNLaw(params)
-    rows = [law.step(*x1, *x2, *xd, *xd_dot, *xd_ddot, H) for (x1, x2, xd, xd_dot, xd_ddot) in inputs]
-    # LawOutput order is (sat_p, sat_y, u_p, u_y, e_p, e_y, xi_p, xi_y, nn_p, nn_y)
-    return np.array(rows), law
+def run_law(law, inputs, h=H):
+    """Rows of LawOutput (sat_p, sat_y, u_p, u_y, e_p, e_y, xi_p, xi_y, nn_p, nn_y)."""
+    return np.array([law.step(*x1, *x2, *xd, *xd_dot, *xd_ddot, h) for (x1, x2, xd, xd_dot, xd_ddot) in inputs])
 
 
-@pytest.mark.parametrize("use_observer,use_nn", [(True, True), (False, True), (True, False), (False, False)],
-                         ids=["observer+nn", "nn only", "observer only", "neither"])
+def closed_loop(law, steps, h=H):
+    """The law on the nominal plant (1)-(2) with the paper's references and
+    disturbance (explicit Euler at h): rows of its outputs."""
+    m = NominalModel()
+    x1, x2 = np.zeros(2), np.zeros(2)
+    rows = []
+    for k in range(steps):
+        t = k * h
+        a = np.array([math.pi / 18, 5 * math.pi / 36])
+        xd, xd_dot, xd_ddot = a * math.sin(t), a * math.cos(t), -a * math.sin(t)
+        out = law.step(*x1, *x2, *xd, *xd_dot, *xd_ddot, h)
+        rows.append(out)
+        d = np.array([-0.2 * math.sin(t), -0.1 * (math.sin(0.5 * t) + math.sin(0.2 * t))])
+        x2_dot = (np.array(nominal_q(m, x1[0], x2[0], x2[1])) + np.array(nominal_p(m, x1[0])) @ out[:2] + d)
+        x1, x2 = x1 + h * x2, x2 + h * x2_dot
+    return np.array(rows)
+
+
+MODES = [(True, True), (False, True), (True, False), (False, False)]
+MODE_IDS = ["observer+nn", "nn only", "observer only", "neither"]
+
+
+@pytest.mark.parametrize("use_observer,use_nn", MODES, ids=MODE_IDS)
 def test_law_matches_matrix_form(use_observer, use_nn):
-    params = LawParameters(use_observer=use_observer, use_nn=use_nn, nn_nodes=12, S_max=5.0)
-    inputs = random_inputs(200)
-    got, law = run_law(params, inputs)
-    expected, W = reference_law(params, inputs)
+    """3000 samples of random inputs, saturation active, every per-axis
+    parameter different on the two axes, the pending weight terms folded 187
+    times.  Random inputs drive u to 1e5 V, so u is scaled down far enough
+    for the NN to stay active (H > 0)."""
+    params = LawParameters(use_observer=use_observer, use_nn=use_nn, nn_nodes=12, S_max=5.0, Gamma_w=200.0,
+                           nn_scale_u=2e4, **PER_AXIS)
+    inputs = random_inputs(3000)
+    fast, matrix = AdaptiveNNLaw(params), MatrixFormLaw(params)
+    got, expected = run_law(fast, inputs), run_law(matrix, inputs)
     assert_allclose(got, expected, rtol=1e-9, atol=1e-12)
-    assert_allclose(law.weights, W, rtol=1e-9, atol=1e-15)
+    assert_allclose(fast.weights, matrix.weights, rtol=1e-9, atol=1e-15)
+    assert (np.abs(got[:, 2:4]) > 5.0).any() and (np.abs(got[:, :2]) <= 5.0).all()  # saturation was active
     if use_nn:
-        assert np.abs(W).max() > 0  # the adaptive law actually moved the weights
+        assert np.abs(matrix.weights).max() > 0  # the adaptive law actually moved the weights
+        assert np.median(np.abs(got[:, 8:])) > 1e-3
+    if use_observer:
+        assert np.abs(got[:, 6:8]).max() > 1e-3
+
+
+@pytest.mark.parametrize("use_observer,use_nn", MODES, ids=MODE_IDS)
+def test_closed_loop_matches_matrix_form(use_observer, use_nn):
+    """4 s of the paper's references on the nominal plant, the default design
+    with per-axis gains: the states the law visits in a run, not random ones."""
+    params = LawParameters(use_observer=use_observer, use_nn=use_nn, **PER_AXIS)
+    got = closed_loop(AdaptiveNNLaw(params), 4000)
+    expected = closed_loop(MatrixFormLaw(params), 4000)
+    assert_allclose(got, expected, rtol=1e-8, atol=1e-11)
+    assert np.abs(got[-1000:, 4:6]).max() < 0.01  # it tracks (so the comparison covers a working loop)
+
+
+def test_axis_swap_is_detected():
+    """The parameters above make a pitch / yaw swap in either law visible."""
+    inputs = random_inputs(200)
+    got = run_law(AdaptiveNNLaw(LawParameters(nn_nodes=12, **PER_AXIS)), inputs)
+    swapped = run_law(MatrixFormLaw(LawParameters(nn_nodes=12, **SWAPPED)), inputs)
+    assert not np.allclose(got, swapped, rtol=1e-3)
+    for name in ("k1", "k2", "F"):  # each gain alone
+        one = dict(PER_AXIS, **{f"{name}_pitch": PER_AXIS[f"{name}_yaw"], f"{name}_yaw": PER_AXIS[f"{name}_pitch"]})
+        assert not np.allclose(got, run_law(MatrixFormLaw(LawParameters(nn_nodes=12, **one)), inputs), rtol=1e-3)
 
 
 def test_hover_at_rest_by_hand():
@@ -142,16 +151,44 @@ def test_state_round_trip_and_reset():
     params = LawParameters(nn_nodes=6)
     inputs = random_inputs(60, seed=9)
     law = AdaptiveNNLaw(params)
-    for x1, x2, xd, xdd, xddd in inputs[:30]:
-        law.step(*x1, *x2, *xd, *xdd, *xddd, H)
-    saved = law.get_state()
-    tail = [law.step(*x1, *x2, *xd, *xdd, *xddd, H) for x1, x2, xd, xdd, xddd in inputs[30:]]
+    run_law(law, inputs[:37])  # 37 = two folds and five pending terms
+    saved, weights = law.get_state(), law.weights
+    assert len(saved["pending_h"]) == 5
+    tail = run_law(law, inputs[37:])
     other = AdaptiveNNLaw(params)
     other.set_state(saved)
-    again = [other.step(*x1, *x2, *xd, *xdd, *xddd, H) for x1, x2, xd, xdd, xddd in inputs[30:]]
-    assert tail == again  # bit-identical
+    assert other.get_state() == saved
+    assert_allclose(other.weights, weights, rtol=0, atol=0)
+    again = run_law(other, inputs[37:])
+    assert (tail == again).all()  # bit-identical
     law.reset()
     assert law.steps == 0 and not law.weights.any()
+
+
+def test_state_without_pending_terms_restores():
+    """A state of the first releases (weights, z3, u_prev, steps only) restores
+    with W_hat = weights and continues as the matrix form does from there."""
+    params = LawParameters(nn_nodes=6, **PER_AXIS)
+    inputs = random_inputs(80, seed=2)
+    matrix = MatrixFormLaw(params)
+    run_law(matrix, inputs[:40])
+    old = {"weights": matrix.weights.tolist(), "z3": matrix.z3.tolist(), "u_prev": matrix.u_prev.tolist(),
+           "steps": 40}
+    law = AdaptiveNNLaw(params)
+    law.set_state(old)
+    assert_allclose(law.weights, matrix.weights, rtol=0, atol=0)
+    assert_allclose(run_law(law, inputs[40:]), run_law(matrix, inputs[40:]), rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("state,problem", [
+    ({"weights": [[0.0, 0.0]] * 5}, "weights given"),
+    ({"weights": [[0.0, 0.0]] * 6, "pending_h": [[0.0] * 6] * 2, "pending_c": [[0.0, 0.0]]}, "inconsistent"),
+], ids=["wrong shape", "pending mismatch"])
+def test_foreign_state_is_refused(state, problem):
+    law = AdaptiveNNLaw(LawParameters(nn_nodes=6))
+    base = {"z3": [0.0, 0.0], "u_prev": [0.0, 0.0], "steps": 1}
+    with pytest.raises(ValueError, match=problem):
+        law.set_state(dict(base, **state))
 
 
 def test_centres_reproducible_from_seed():
@@ -173,17 +210,27 @@ def test_invalid_parameters_are_all_reported(changes, names):
     assert len(problems) == len(names)
     for name, problem in zip(names, problems):
         assert problem.startswith(name)
-    with pytest.raises(ValueError):
-        AdaptiveNNLaw(params)
+    for law in (AdaptiveNNLaw, MatrixFormLaw):
+        with pytest.raises(ValueError, match=names[0]):
+            law(params)
 
 
 def test_weight_renormalisation_and_pending_folds_match_matrix_form():
     """A step so long that the sigma-decay factor goes negative forces the
     renormalisation path at every step; 40 steps also cross two folds."""
-    params = LawParameters(nn_nodes=6, use_observer=False, Gamma_w=15.0, sigma_1=0.1)
+    params = LawParameters(nn_nodes=6, use_observer=False, Gamma_w=15.0, sigma_1=0.1, **PER_AXIS)
     inputs = random_inputs(40, seed=4)
-    law = AdaptiveNNLaw(params)
-    got = np.array([law.step(*x1, *x2, *xd, *xdd, *xddd, 1.0) for x1, x2, xd, xdd, xddd in inputs])
-    expected, w = reference_law(params, inputs, h=1.0)
-    assert_allclose(got, expected, rtol=1e-9, atol=1e-12)
-    assert_allclose(law.weights, w, rtol=1e-9)
+    law, matrix = AdaptiveNNLaw(params), MatrixFormLaw(params)
+    assert_allclose(run_law(law, inputs, h=1.0), run_law(matrix, inputs, h=1.0), rtol=1e-9, atol=1e-12)
+    assert_allclose(law.weights, matrix.weights, rtol=1e-9)
+
+
+def test_basis_is_the_same_in_both_forms():
+    params = LawParameters(nn_nodes=9)
+    x = np.random.default_rng(1).normal(0, 0.3, 10)
+    h = AdaptiveNNLaw(params).basis(x)
+    assert_allclose(h, MatrixFormLaw(params).basis(x), rtol=1e-12)
+    c = rbf_centres(9, params.nn_seed)
+    scale = np.array([0.5, 0.5, 1, 1, 0.5, 0.5, 1, 1, 24, 24])
+    assert_allclose(h, [math.exp(-sum((x[i] / scale[i] - c[j, i]) ** 2 for i in range(10)) / 4.0) for j in range(9)],
+                    rtol=1e-12)

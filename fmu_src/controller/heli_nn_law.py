@@ -2,8 +2,19 @@
 
 The control law of Zhang, Yang, Zhao and Hong, "Adaptive Neural Network
 Control of a 2-DOF Helicopter System with Input Saturation" (equation numbers
-below are the paper's), as a plain discrete-time object: no FMI, no I/O.
-The FMU adapter ``heli_controller_fmu`` is a thin shell around it.
+are the paper's), as plain discrete-time objects: no FMI, no I/O.  The FMU
+adapter ``heli_controller_fmu`` is a thin shell around :class:`AdaptiveNNLaw`.
+
+One law, written twice, side by side in this module:
+
+* :class:`MatrixFormLaw` states it as the paper does: 2-vectors, 2 x 2
+  matrices, a q x 2 weight matrix updated every sample, numpy linear algebra.
+  Read it first.
+* :class:`AdaptiveNNLaw` is the same law for a 1 kHz loop inside a pythonfmu
+  FMU, and the one the FMU runs: scalar arithmetic where the vectors have two
+  entries, and the weight estimate in a low-rank form (see the class) so that
+  a sample costs four numpy calls.  ``tests/test_heli_nn_law.py`` holds the
+  two equal to rounding over long runs.
 
 Signals (SI units throughout):
 
@@ -13,16 +24,38 @@ Signals (SI units throughout):
   [rad, rad/s, rad/s^2]
 * ``u`` the control before saturation, ``sat(u)`` the applied voltages [V]
 
-The law, per axis pair, at each sample t_n:
+The law at each sample t_n; on the right, the names the pieces have in
+:meth:`AdaptiveNNLaw.step` (``*p`` / ``*1`` pitch, ``*y`` / ``*2`` yaw):
 
-* z1 = x1 - xd;  alpha = -k1 z1 + xd_dot                          (29)
-* z2 = x2 - alpha;  alpha_dot = -k1 (x2 - xd_dot) + xd_ddot
-* H = exp(-|X - c_j|^2 / b^2),  X = [x1, x2, xd, xd_dot, u]        (13), (15)
-* v = (P P^T + gamma I)^-1 (-Q - F^-1 W^T H + alpha_dot - z1 - k2 z2 - Xi)  (34)
-* u = P^T v;  applied input sat(u), clipped to +-S_max             (8)
-* W_dot = Gamma_w (H (F^-1 z2)^T - sigma_1 W)                       (35)
-* observer: Xi = F (x2 - z3),  z3_dot = Q + (P P^T + gamma I) v + F^-1 W^T H + Xi
-                                                                    (18)-(19)
+==========  ================================================  =====================
+(29)        z1 = x1 - xd                                      z1p, z1y
+            alpha = -k1 z1 + xd_dot,  z2 = x2 - alpha         z2p, z2y
+(29)'       alpha_dot = -k1 (x2 - xd_dot) + xd_ddot           adot_p, adot_y
+(6), (7)    Q(x1, x2), P(x1) of the nominal model             q1, q2; p11 .. p22
+(9)         M = P P^T + gamma I (symmetric)                   m11, m12, m22; det
+(15)        X = [x1, x2, xd, xd_dot, u] (u: previous sample)  features = [X, X*X, 1]
+(13)        H_j = exp(-|S X - c_j|^2 / b^2), j = 1 .. q       basis
+            F^-1 W_hat^T H                                    nn_p, nn_y
+(18)-(19)   Xi_hat = F (x2 - z3) (the reading of (20))        xi_p, xi_y
+(34)        v = M^-1 (-Q - F^-1 W_hat^T H + alpha_dot         r1, r2 (the bracket);
+            - z1 - k2 z2 - Xi_hat)                            v1, v2 (Cramer's rule)
+Remark 1    u = P^T v                                         u1, u2
+(8)         sat(u) = u clipped to [-S_max, S_max]             sat_u1, sat_u2
+==========  ================================================  =====================
+
+then, over the sample period h (explicit Euler, derivatives at t_n):
+
+==========  ================================================  =====================
+(35)        W_hat += h Gamma_w (H (F^-1 z2)^T - sigma_1 W_hat)  decay (sigma-
+                                                              modification), one
+                                                              pending rank-one term
+(19)        z3 += h (Q + M v + F^-1 W_hat^T H + Xi_hat)       z3
+==========  ================================================  =====================
+
+S is the diagonal input scaling (``nn_scale_*``), c_j the centres
+(:func:`rbf_centres`), b the common width ``nn_width``; the exponent
+-|S X - c_j|^2 / b^2 is expanded into one matrix-vector product with
+``features`` (:attr:`AdaptiveNNLaw.basis_matrix`).
 
 Choices where the paper is silent or inconsistent (each is documented in the
 README as well):
@@ -58,6 +91,7 @@ the FMU and directly by tests.  The nominal model (Q, P, Table 1) is in
 from __future__ import annotations
 
 import math
+import struct
 from dataclasses import dataclass, field, fields
 from typing import List, NamedTuple
 
@@ -71,6 +105,7 @@ __all__ = [
     "LawParameters",
     "LawOutput",
     "AdaptiveNNLaw",
+    "MatrixFormLaw",
     "nominal_q",
     "nominal_p",
     "rbf_centres",
@@ -200,12 +235,28 @@ class LawOutput(NamedTuple):
     nn_yaw: float
 
 
+
+
 _new_output = tuple.__new__  # builds a LawOutput without NamedTuple's Python-level __new__
-_PENDING = 16  # rank-one weight updates held before they are folded into V
+_PENDING = 16  # rank-one weight updates held before they are folded into the weights
+_PACK_FEATURES = struct.Struct("20d").pack_into  # X and X*X into the feature buffer: one C call
+_PACK_PAIR = struct.Struct("2d").pack_into  # one row of the right factor: one C call
+_PAIR_BYTES = 16  # bytes of one row of the right factor (two float64)
 
 
-class AdaptiveNNLaw:
-    """The discrete-time controller.  Call :meth:`step` once per sample.
+def _input_scale(p: LawParameters) -> np.ndarray:
+    """The divisors of X in (15): [angle]*2, [rate]*2, [angle]*2, [rate]*2, [u]*2 (rad, rad/s, V)."""
+    return np.array([p.nn_scale_angle] * 2 + [p.nn_scale_rate] * 2 + [p.nn_scale_angle] * 2
+                    + [p.nn_scale_rate] * 2 + [p.nn_scale_u] * 2)
+
+
+class MatrixFormLaw:
+    """The law in the paper's matrix notation, one numpy statement per equation.
+
+    Same interface and outputs as :class:`AdaptiveNNLaw` (``step``, ``reset``,
+    ``weights``), about ten times slower.  It is the readable statement of the
+    law and the reference the tests hold the fast law to; it builds every
+    matrix afresh each sample and keeps W_hat as a plain (q, 2) array.
 
     Parameters
     ----------
@@ -218,42 +269,142 @@ class AdaptiveNNLaw:
         problems = params.problems()
         if problems:
             raise ValueError("; ".join(problems))
-        self.params = params
-        self.centres = rbf_centres(params.nn_nodes, params.nn_seed)
-        p = params
-        scale = np.array([1 / p.nn_scale_angle] * 2 + [1 / p.nn_scale_rate] * 2
-                         + [1 / p.nn_scale_angle] * 2 + [1 / p.nn_scale_rate] * 2
-                         + [1 / p.nn_scale_u] * 2)
+        p = self.params = params
+        self.k1 = np.diag([p.k1_pitch, p.k1_yaw])  # [1/s]
+        self.k2 = np.diag([p.k2_pitch, p.k2_yaw])  # [1/s]
+        self.F = np.diag([p.F_pitch, p.F_yaw])  # [1/s]
+        self.F_inv = np.linalg.inv(self.F)
+        self.centres = rbf_centres(p.nn_nodes, p.nn_seed)  # c_j, rows, scaled input space
+        self.input_scale = _input_scale(p)
+        self.reset()
+
+    def reset(self) -> None:
+        """Zero weights, observer unset (z3 takes the first x2), u = 0."""
+        self.weights = np.zeros((self.params.nn_nodes, 2))  # W_hat, (q, 2)
+        self.z3 = None  # observer state [rad/s]
+        self.u_prev = np.zeros(2)  # u of the previous sample [V]
+
+    def basis(self, X) -> np.ndarray:
+        """H(X) of (13) for the raw (unscaled) NN input X of (15)."""
+        X = np.asarray(X, dtype=float) / self.input_scale
+        return np.exp(-np.sum((X - self.centres) ** 2, axis=1) / self.params.nn_width ** 2)
+
+    def step(self, theta, phi, theta_dot, phi_dot,
+             theta_ref, phi_ref, theta_ref_dot, phi_ref_dot,
+             theta_ref_ddot, phi_ref_ddot, h: float) -> LawOutput:
+        """Compute the control for this sample and advance the state by ``h`` [s]."""
+        p, k1, k2, F, F_inv = self.params, self.k1, self.k2, self.F, self.F_inv
+        x1, x2 = np.array([theta, phi], float), np.array([theta_dot, phi_dot], float)
+        xd = np.array([theta_ref, phi_ref], float)
+        xd_dot = np.array([theta_ref_dot, phi_ref_dot], float)
+        xd_ddot = np.array([theta_ref_ddot, phi_ref_ddot], float)
+        Q = np.array(nominal_q(p.nominal, theta, theta_dot, phi_dot))  # (6)
+        P = np.array(nominal_p(p.nominal, theta))  # (7)
+        if self.z3 is None:
+            self.z3 = x2.copy()  # Xi_hat(0) = 0
+
+        z1 = x1 - xd  # (29)
+        alpha = -k1 @ z1 + xd_dot
+        z2 = x2 - alpha
+        alpha_dot = -k1 @ (x2 - xd_dot) + xd_ddot  # (29) differentiated, z1_dot = x2 - xd_dot
+        H = self.basis(np.concatenate([x1, x2, xd, xd_dot, self.u_prev]))  # (13), (15)
+        nn = F_inv @ self.weights.T @ H if p.use_nn else np.zeros(2)
+        xi = F @ (x2 - self.z3) if p.use_observer else np.zeros(2)  # (18), read as in (20)
+        M = P @ P.T + p.gamma * np.eye(2)  # (9)
+        v = np.linalg.solve(M, -Q - nn + alpha_dot - z1 - k2 @ z2 - xi)  # (34)
+        u = P.T @ v  # u = P^T v
+        sat_u = np.clip(u, -p.S_max, p.S_max)  # (8)
+
+        if p.use_nn:  # (35), explicit Euler
+            self.weights = self.weights + h * p.Gamma_w * (np.outer(H, F_inv @ z2) - p.sigma_1 * self.weights)
+        if p.use_observer:  # (19), explicit Euler
+            self.z3 = self.z3 + h * (Q + M @ v + nn + xi)
+        self.u_prev = u
+        return LawOutput(*sat_u.tolist(), *u.tolist(), *z1.tolist(), *xi.tolist(), *nn.tolist())
+
+
+class AdaptiveNNLaw:
+    """The discrete-time controller the FMU runs.  Call :meth:`step` once per sample.
+
+    The same law as :class:`MatrixFormLaw` (the module docstring maps every
+    line of :meth:`step` to its equation), written for speed: the 2-vectors
+    and 2 x 2 matrices of (29), (34), (19) as scalars, the RBF network of
+    (13), (15) and the weight estimate as four numpy calls per sample into
+    preallocated arrays.
+
+    **The weight estimate in low-rank form.**  Each Euler step of (35)
+    multiplies W_hat (q x 2) by the sigma-modification factor
+    (1 - h Gamma_w sigma_1) and adds one rank-one term h Gamma_w H (F^-1 z2)^T.
+    Doing that to a q x 2 array costs two or three numpy calls per sample;
+    instead the law keeps ::
+
+        W_hat = decay * (V + H_1 c_1^T + ... + H_K c_K^T) = decay * L R
+        L = [V | H_1 ... H_K]            left factor,  q x (2 + _PENDING)
+        R = [I_2; c_1^T; ...; c_K^T]     right factor, (2 + _PENDING) x 2
+
+    so that ``F^-1 W_hat^T H = F^-1 decay R^T (L^T H)`` is two small products,
+    and a step of (35) is one scalar product (decay) plus one row of R:
+
+    * ``_decay`` (decay): the product of the factors (1 - h Gamma_w sigma_1)
+      since the weights were last renormalised.
+    * ``_folded_weights`` (V, the first two columns of L): W_hat / decay as
+      it was at the last fold.
+    * ``_pending_bases`` (H_1 .. H_K, the other columns of L): the basis
+      vectors of the steps since the last fold; step k's ``np.exp`` writes
+      straight into its column, ``_basis_slots[k]``.
+    * ``_pending_coeffs`` (c_1 .. c_K, the rows of R under I_2):
+      c_k = h Gamma_w (F^-1 z2)_k / decay_k, written by one ``struct`` call.
+    * ``_n_pending`` (K): rows of R in use; the rest are zero.
+
+    Every ``_PENDING`` steps the pending terms are folded into V (one product)
+    and cleared; when decay falls below 1e-150 it is multiplied into V.  The
+    arithmetic is the same, operation for operation, as the law before these
+    names were given (results bit-identical), and equals :class:`MatrixFormLaw`
+    to rounding.
+
+    Parameters
+    ----------
+    params : LawParameters
+        Design parameters; validated here (``ValueError`` listing every
+        problem).  They are read once: build a new law to change one.
+    """
+
+    def __init__(self, params: LawParameters):
+        problems = params.problems()
+        if problems:
+            raise ValueError("; ".join(problems))
+        self.params = p = params
+        self.centres = rbf_centres(p.nn_nodes, p.nn_seed)
+        scale = 1.0 / _input_scale(p)
         inv_b2 = 1.0 / (p.nn_width * p.nn_width)
         # -|s*X - c|^2 / b^2 = sum_i (2 c_i s_i X_i - s_i^2 X_i^2) / b^2 - |c|^2 / b^2, so the
-        # exponent of every node is one matrix-vector product with [X, X^2, 1]: one numpy
-        # call instead of five on the controller's hot path.
-        self._basis_matrix = np.hstack([
+        # exponents of all nodes are one matrix-vector product with features = [X, X*X, 1].
+        self.basis_matrix = np.hstack([
             2.0 * inv_b2 * self.centres * scale,
             np.tile(-inv_b2 * scale * scale, (p.nn_nodes, 1)),
             -inv_b2 * np.einsum("ij,ij->i", self.centres, self.centres)[:, None],
         ])
-        # W_hat is held as scale * (V + sum of the pending rank-one updates H_k c_k^T):
-        # G = [V | H_1 ... H_K] (column-major) and J = [I; c_1 ... c_K], so that
-        # W^T H = (H^T G) J is two small products per step, and the updates are
-        # folded into V once every _PENDING steps (one product) instead of costing
-        # two array operations each step.  The sigma-modification decay is the
-        # scalar ``scale``.
+        self._features = np.zeros(2 * NN_INPUTS + 1)  # [X, X*X, 1], rewritten in place each sample
+        self._features[-1] = 1.0
         q = p.nn_nodes
-        self._g = np.zeros((q, 2 + _PENDING), order="F")
-        self._j = np.zeros((2 + _PENDING, 2))
-        self._j[0, 0] = self._j[1, 1] = 1.0
-        self._v = self._g[:, :2]
-        self._gh, self._jc = self._g[:, 2:], self._j[2:]
-        self._hcols = [self._g[:, 2 + k] for k in range(_PENDING)]
-        self._jrows = [self._j[2 + k] for k in range(_PENDING)]
+        self._left_factor = np.zeros((q, 2 + _PENDING), order="F")  # L; columns contiguous
+        self._right_factor = np.zeros((2 + _PENDING, 2))  # R; rows contiguous
+        self._right_factor[0, 0] = self._right_factor[1, 1] = 1.0
+        self._folded_weights = self._left_factor[:, :2]  # V (a view of L)
+        self._pending_bases = self._left_factor[:, 2:]  # H_1 .. H_K (a view of L)
+        self._pending_coeffs = self._right_factor[2:]  # c_1 .. c_K (a view of R)
+        self._basis_slots = [self._left_factor[:, 2 + k] for k in range(_PENDING)]
         m = p.nominal
-        # The parameters are read once: the hot path unpacks this tuple instead of
-        # ~40 attribute lookups.  Build a new law to change a parameter.
+        mal2 = m.Ma * m.la * m.la
+        jp = m.Jp + mal2  # J_p + M_a l_a^2 does not depend on the state, nor do the first row of P (7)
+        p11, p12 = m.Kpp / jp, m.Kpy / jp  # and M_11 = (P P^T + gamma I)_11
+        # The hot path unpacks this tuple instead of ~40 attribute lookups.
         self._constants = (p.k1_pitch, p.k1_yaw, p.k2_pitch, p.k2_yaw, p.gamma, p.F_pitch, p.F_yaw,
-                           p.Gamma_w, p.Gamma_w * p.sigma_1, p.S_max, bool(p.use_nn),
-                           bool(p.use_observer), m.Jp, m.Jy, m.Ma * m.la * m.la, m.Ma * m.g * m.la,
-                           m.Dp, m.Dy, m.Kpp, m.Kpy, m.Kyp, m.Kyy)
+                           p.Gamma_w, p.Gamma_w * p.sigma_1, p.S_max, bool(p.use_nn), bool(p.use_observer),
+                           jp, m.Jy, mal2, m.Ma * m.g * m.la, m.Dp, m.Dy, p11, p12, m.Kyp, m.Kyy,
+                           p11 * p11 + p12 * p12 + p.gamma)
+        self._nn_arrays = (self.basis_matrix, self._features, self._left_factor, self._right_factor,
+                           self._basis_slots)
         self.reset()
 
     def reset(self) -> None:
@@ -266,136 +417,139 @@ class AdaptiveNNLaw:
     @property
     def weights(self) -> np.ndarray:
         """The NN weight estimate W_hat, shape (nn_nodes, 2) (a copy)."""
-        return self._scale * (self._v + self._gh @ self._jc)
+        return self._decay * (self._folded_weights + self._pending_bases @ self._pending_coeffs)
 
     @weights.setter
     def weights(self, value) -> None:
         value = np.array(value, dtype=float)
-        if value.shape != self._v.shape:
-            raise ValueError(f"{value.shape} weights given, the law has {self._v.shape}")
-        self._v[:] = value
-        self._jc[:] = 0.0
-        self._pending = 0
-        self._scale = 1.0
+        if value.shape != self._folded_weights.shape:
+            raise ValueError(f"{value.shape} weights given, the law has {self._folded_weights.shape}")
+        self._folded_weights[:] = value
+        self._pending_coeffs[:] = 0.0
+        self._n_pending = 0
+        self._decay = 1.0
 
     def _fold(self) -> None:
-        """Add the pending rank-one updates into V."""
-        self._v += self._gh @ self._jc
-        self._jc[:] = 0.0
-        self._pending = 0
+        """Add the pending rank-one terms into V and clear them."""
+        self._folded_weights += self._pending_bases @ self._pending_coeffs
+        self._pending_coeffs[:] = 0.0
+        self._n_pending = 0
 
     def basis(self, x) -> np.ndarray:
-        """Gaussian basis vector H(X) of (13) for the raw (unscaled) input X (10 values)."""
+        """Gaussian basis vector H(X) of (13) for the raw (unscaled) input X of (15) (10 values)."""
         x = [float(v) for v in x]
-        return np.exp(self._basis_matrix @ np.array(x + [v * v for v in x] + [1.0]))
+        return np.exp(self.basis_matrix @ np.array(x + [v * v for v in x] + [1.0]))
 
     def step(self, theta, phi, theta_dot, phi_dot,
              theta_ref, phi_ref, theta_ref_dot, phi_ref_dot,
              theta_ref_ddot, phi_ref_ddot, h: float) -> LawOutput:
         """Compute the control for this sample and advance the state by ``h`` [s]."""
         (k1p, k1y, k2p, k2y, gamma, f_p, f_y, gamma_w, decay_rate, s_max, use_nn, use_obs,
-         jp0, jy0, mal2, mgl, dp, dy, kpp, kpy, kyp, kyy) = self._constants
+         jp, jy0, mal2, mgl, dp, dy, p11, p12, kyp, kyy, m11) = self._constants
         if self.steps == 0:
             self.z3 = [theta_dot, phi_dot]
 
-        z1p, z1y = theta - theta_ref, phi - phi_ref
+        z1p, z1y = theta - theta_ref, phi - phi_ref  # (29)
         z2p = theta_dot - (-k1p * z1p + theta_ref_dot)
         z2y = phi_dot - (-k1y * z1y + phi_ref_dot)
         adot_p = -k1p * (theta_dot - theta_ref_dot) + theta_ref_ddot
         adot_y = -k1y * (phi_dot - phi_ref_dot) + phi_ref_ddot
 
-        # Q (6) and P (7), inlined with one sin/cos on the hot path; nominal_q and
-        # nominal_p state the same equations for readers and tests.
+        # Q (6) and P (7) with one sin and cos; nominal_q and nominal_p state the same.
         sn, cs = math.sin(theta), math.cos(theta)
-        jp = jp0 + mal2
         jy = jy0 + mal2 * cs * cs
         q1 = (-mgl * cs - dp * theta_dot - mal2 * phi_dot * phi_dot * sn * cs) / jp
         q2 = (-dy * phi_dot + 2.0 * mal2 * phi_dot * theta_dot * sn * cs) / jy
-        p11, p12, p21, p22 = kpp / jp, kpy / jp, kyp / jy, kyy / jy
-        # M = P P^T + gamma I (symmetric 2 x 2)
-        m11 = p11 * p11 + p12 * p12 + gamma
-        m12 = p11 * p21 + p12 * p22
+        p21, p22 = kyp / jy, kyy / jy
+        m12 = p11 * p21 + p12 * p22  # M = P P^T + gamma I (9), m11 is constant
         m22 = p21 * p21 + p22 * p22 + gamma
         det = m11 * m22 - m12 * m12
 
-        if use_nn:
+        if use_nn:  # (15), (13), then F^-1 W_hat^T H = F^-1 decay R^T (L^T H)
+            basis_matrix, features, left, right, basis_slots = self._nn_arrays
             u1p, u2p = self.u_prev
-            x = [theta, phi, theta_dot, phi_dot, theta_ref, phi_ref, theta_ref_dot, phi_ref_dot, u1p, u2p]
-            pending = self._pending
-            hvec = np.exp(np.dot(self._basis_matrix, np.array(x + [v * v for v in x] + [1.0])),
-                          out=self._hcols[pending])
-            j1, j2 = np.dot(np.dot(hvec, self._g), self._j).tolist()  # W^T H / scale
-            w_scale = self._scale
-            nn_p, nn_y = w_scale * j1 / f_p, w_scale * j2 / f_y
+            n = self._n_pending
+            _PACK_FEATURES(features, 0, theta, phi, theta_dot, phi_dot, theta_ref, phi_ref,
+                           theta_ref_dot, phi_ref_dot, u1p, u2p,
+                           theta * theta, phi * phi, theta_dot * theta_dot, phi_dot * phi_dot,
+                           theta_ref * theta_ref, phi_ref * phi_ref, theta_ref_dot * theta_ref_dot,
+                           phi_ref_dot * phi_ref_dot, u1p * u1p, u2p * u2p)
+            basis = np.exp(np.dot(basis_matrix, features), out=basis_slots[n])  # H, kept as L's column
+            j1, j2 = np.dot(np.dot(basis, left), right).tolist()  # W_hat^T H / decay
+            decay = self._decay
+            nn_p, nn_y = decay * j1 / f_p, decay * j2 / f_y
         else:
             nn_p = nn_y = 0.0
 
-        if use_obs:
+        if use_obs:  # Xi_hat = F (x2 - z3), (18) read as in (20)
             z3 = self.z3
             xi_p = f_p * (theta_dot - z3[0])
             xi_y = f_y * (phi_dot - z3[1])
         else:
             xi_p = xi_y = 0.0
 
-        r1 = -q1 - nn_p + adot_p - z1p - k2p * z2p - xi_p
+        r1 = -q1 - nn_p + adot_p - z1p - k2p * z2p - xi_p  # the bracket of (34)
         r2 = -q2 - nn_y + adot_y - z1y - k2y * z2y - xi_y
-        v1 = (m22 * r1 - m12 * r2) / det
+        v1 = (m22 * r1 - m12 * r2) / det  # v = M^-1 r (34)
         v2 = (m11 * r2 - m12 * r1) / det
         u1 = p11 * v1 + p21 * v2  # u = P^T v
         u2 = p12 * v1 + p22 * v2
+        # sat(u) (8), as saturate() but inline
+        sat_u1 = s_max if u1 >= s_max else (-s_max if u1 <= -s_max else u1)
+        sat_u2 = s_max if u2 >= s_max else (-s_max if u2 <= -s_max else u2)
 
         # Advance the adaptive states over [t_n, t_n + h] (explicit Euler).
-        if use_nn:
-            # W <- (1 - h Gamma_w sigma_1) W + h Gamma_w H (F^-1 z2)^T
-            w_scale *= 1.0 - h * decay_rate
-            if not w_scale > 1e-150:  # renormalise (also for a step so long that decay <= 0)
-                h_now = hvec.copy()
+        if use_nn:  # (35): W_hat <- (1 - h Gamma_w sigma_1) W_hat + h Gamma_w H (F^-1 z2)^T
+            decay *= 1.0 - h * decay_rate
+            if not decay > 1e-150:  # renormalise (also for a step so long that the factor is <= 0)
+                basis_now = basis.copy()
                 self._fold()
-                self._v *= w_scale
-                w_scale = 1.0
-                pending = 0
-                self._hcols[0][:] = h_now
-            g = h * gamma_w / w_scale
-            row = self._jrows[pending]  # the pending update H (F^-1 z2)^T / scale
-            row[0] = g * z2p / f_p
-            row[1] = g * z2y / f_y
-            self._scale = w_scale
-            self._pending = pending + 1
-            if self._pending == _PENDING:
+                self._folded_weights *= decay
+                decay = 1.0
+                n = 0
+                basis_slots[0][:] = basis_now
+            g = h * gamma_w / decay
+            _PACK_PAIR(right, (2 + n) * _PAIR_BYTES, g * z2p / f_p, g * z2y / f_y)  # c_n
+            self._decay = decay
+            n += 1
+            if n == _PENDING:
                 self._fold()
-        if use_obs:
-            # z3_dot = Q + M v + F^-1 W^T H + Xi   (19)
+            else:
+                self._n_pending = n
+        if use_obs:  # (19): z3_dot = Q + M v + F^-1 W_hat^T H + Xi_hat
             z3[0] += h * (q1 + m11 * v1 + m12 * v2 + nn_p + xi_p)
             z3[1] += h * (q2 + m12 * v1 + m22 * v2 + nn_y + xi_y)
         self.u_prev = [u1, u2]
         self.steps += 1
-
-        s = s_max
-        return _new_output(LawOutput, (saturate(u1, s), saturate(u2, s), u1, u2, z1p, z1y,
-                                       xi_p, xi_y, nn_p, nn_y))
+        return _new_output(LawOutput, (sat_u1, sat_u2, u1, u2, z1p, z1y, xi_p, xi_y, nn_p, nn_y))
 
     # State capture, for FMU state get/set and serialisation (JSON-friendly).
     def get_state(self) -> dict:
-        """Everything the law's future depends on, as plain Python values."""
-        # The weights' scale factor is stored as is, so a restored law continues bit
-        # for bit; W_hat = weight_scale * weights.
-        k = self._pending
-        return {"weights": self._v.tolist(), "weight_scale": self._scale,
-                "pending_h": self._gh[:, :k].T.tolist(), "pending_c": self._jc[:k].tolist(),
+        """Everything the law's future depends on, as plain Python values.
+
+        ``weights`` is V and ``weight_scale`` the decay, so W_hat =
+        weight_scale * (weights + pending_h^T pending_c); stored as they are
+        so that a restored law continues bit for bit.  The format has not
+        changed since the first release that saved the law's state.
+        """
+        k = self._n_pending
+        return {"weights": self._folded_weights.tolist(), "weight_scale": self._decay,
+                "pending_h": self._pending_bases[:, :k].T.tolist(), "pending_c": self._pending_coeffs[:k].tolist(),
                 "z3": list(self.z3), "u_prev": list(self.u_prev), "steps": self.steps}
 
     def set_state(self, state: dict) -> None:
-        """Restore a state produced by :meth:`get_state`."""
-        self.weights = state["weights"]  # checks the shape, clears the pending updates
-        pending_h = np.array(state.get("pending_h", []), dtype=float).reshape(-1, self._v.shape[0])
+        """Restore a state produced by :meth:`get_state` (older states without
+        the pending terms or the scale restore too: W_hat = weights)."""
+        self.weights = state["weights"]  # checks the shape, clears the pending terms
+        pending_h = np.array(state.get("pending_h", []), dtype=float).reshape(-1, self._folded_weights.shape[0])
         pending_c = np.array(state.get("pending_c", []), dtype=float).reshape(-1, 2)
         k = len(pending_h)
         if k != len(pending_c) or k >= _PENDING:
             raise ValueError("inconsistent pending weight updates in the state")
-        self._gh[:, :k] = pending_h.T
-        self._jc[:k] = pending_c
-        self._pending = k
-        self._scale = float(state.get("weight_scale", 1.0))
+        self._pending_bases[:, :k] = pending_h.T
+        self._pending_coeffs[:k] = pending_c
+        self._n_pending = k
+        self._decay = float(state.get("weight_scale", 1.0))
         self.z3 = [float(v) for v in state["z3"]]
         self.u_prev = [float(v) for v in state["u_prev"]]
         self.steps = int(state["steps"])
