@@ -1,8 +1,9 @@
 """Core speed figures, printed (never asserted):
 
-1. one controller step through fmpy (set 10 inputs, doStep, get 10 outputs)
-   against the same calls on a do-nothing pythonfmu FMU with the same
-   interface, measured side by side in this process: ratio of medians;
+1. one controller step through fmpy (set 10 inputs, doStep, get 10 outputs),
+   fed the inputs of a closed-loop run, against the same calls on a
+   do-nothing pythonfmu FMU with the same interface, measured side by side in
+   this process (interleaved blocks): ratio of medians;
 2. one plant step through fmpy (set 4 inputs, doStep 1 ms, get 4 outputs);
 3. the 40 s paper case 2 run end to end through the master (recording every
    10 ms): wall time and real-time factor, median of several runs.
@@ -13,6 +14,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import platform
 import statistics
@@ -47,6 +49,19 @@ def build_floor(dest: Path) -> Path:
     return dest / "HeliFloor.fmu"
 
 
+def closed_loop_inputs(controller: Path, plant: Path) -> list:
+    """The ten controller inputs at every step of ``scenarios/paper_references.toml``
+    (40 s at 1 kHz, every parameter at its default) run through the real FMUs:
+    what the controller sees in a run.  Random inputs would not do: they drive
+    the observer and u to 1e5, where the NN's basis underflows."""
+    scenario = load_scenario(ROOT / "scenarios" / "paper_references.toml")
+    scenario = dataclasses.replace(scenario, output_interval=scenario.step_size)
+    with FmuFile(controller) as cf, FmuFile(plant) as pf, Master(cf, pf) as master:
+        r = master.run(scenario)
+        assert r.complete, r.error
+    return np.column_stack([r.data[name] for name in CONTROLLER_INPUTS])
+
+
 def step_latencies(file: FmuFile, steps: int, in_names, out_names, inputs: np.ndarray):
     """Per-step wall time [s] of set inputs + doStep + get outputs through fmpy."""
     inst = file.instantiate("bench")
@@ -76,15 +91,16 @@ def fmt_us(x):
     return f"{x * 1e6:.1f} us"
 
 
-def bench_steps(paths, floor_path, steps):
-    """Per-step latencies [s]: controller and floor (interleaved in four blocks so
-    both see the same machine load), and the plant."""
+def bench_steps(paths, floor_path, steps, blocks=10):
+    """Per-step latencies [s]: controller and floor (interleaved in ``blocks``
+    blocks so both see the same machine load), and the plant.  The controller
+    sees the inputs of a closed-loop run (:func:`closed_loop_inputs`)."""
     rng = np.random.default_rng(0)
-    ctrl_inputs = rng.normal(0, 0.2, (1000, 10))
+    ctrl_inputs = closed_loop_inputs(paths["HeliController"], paths["HeliPlant"])
     with FmuFile(paths["HeliController"]) as cf, FmuFile(floor_path) as ff, FmuFile(paths["HeliPlant"]) as pf:
         ctrl, floor = [], []
-        block = max(1, steps // 4)
-        for _ in range(4):
+        block = max(1, steps // blocks)
+        for _ in range(blocks):
             floor.append(step_latencies(ff, block, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, ctrl_inputs))
             ctrl.append(step_latencies(cf, block, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, ctrl_inputs))
         plant = step_latencies(pf, steps, ["Vp", "Vy", "d_pitch", "d_yaw"], ["theta", "phi", "theta_dot", "phi_dot"],

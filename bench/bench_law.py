@@ -1,13 +1,20 @@
 """The NN controller's cost, measured side by side in one process (printed, never asserted):
 
+All are fed the controller inputs of a closed-loop run of
+``scenarios/paper_references.toml`` (the real FMUs, every parameter at its
+default, recorded at every step).
+
 1. one controller step through fmpy (set 10 inputs, doStep, get 10 outputs)
    against the same calls on the do-nothing pythonfmu floor FMU with the same
    interface, and, with ``--against REV``, against the controller built from
    git revision REV: every FMU stepped in interleaved blocks, ``--reps``
    times, so all see the same machine load; the ratio is taken per
    repetition and its median printed;
-2. the law alone (``AdaptiveNNLaw.step`` under timeit) of this tree and of
-   REV, interleaved, with the NN and the observer on and off: the
+   A controller whose law is replaced by a no-op shows what the adapter
+   (``heli_fmu_common.ControllerSlave``) costs beyond the floor;
+2. the law alone (``AdaptiveNNLaw.step`` under timeit, in process CPU time
+   so that other processes on a shared machine count less) of this tree and
+   of REV, interleaved, with the NN and the observer on and off: the
    differences say what the scalar part, the observer and the NN cost;
 3. where the NN part of this tree's law goes: each numpy or struct call of
    its hot path timed alone on the law's own arrays.
@@ -41,8 +48,8 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))
 
-from bench_core import build_floor  # noqa: E402
-from heli_cosim.build import build_controller  # noqa: E402
+from bench_core import build_floor, closed_loop_inputs  # noqa: E402
+from heli_cosim.build import build_controller, build_plant  # noqa: E402
 from heli_cosim.fmu import FmuFile  # noqa: E402
 from heli_cosim.master import CONTROLLER_INPUTS, CONTROLLER_OUTPUTS  # noqa: E402
 
@@ -51,30 +58,46 @@ MODES = (("NN + observer", {}), ("observer only", {"use_nn": False}),
          ("neither", {"use_nn": False, "use_observer": False}))
 
 
-def sources_at(rev: str, dest: Path) -> str:
-    """Write the controller's Python sources at git revision ``rev`` into
-    ``dest``, every module renamed ``<name>_rev``; returns that suffix."""
-    suffix = "_rev"
+def controller_sources(rev=None) -> dict:
+    """{path: text} of the controller's Python sources and requirements, at git
+    revision ``rev`` or, when None, as they are in this tree."""
+    if rev is None:
+        return {p.relative_to(ROOT).as_posix(): p.read_text(encoding="utf-8")
+                for d in FMU_DIRS for p in sorted((ROOT / d).iterdir()) if p.suffix in (".py", ".txt")}
     listed = subprocess.run(["git", "-C", str(ROOT), "ls-tree", "-r", "--name-only", rev, "--", *FMU_DIRS],
                             check=True, capture_output=True, text=True).stdout.split()
-    modules = sorted({Path(f).stem for f in listed if f.endswith(".py")}, key=len, reverse=True)
+    return {f: subprocess.run(["git", "-C", str(ROOT), "show", f"{rev}:{f}"], check=True, capture_output=True,
+                              text=True).stdout for f in listed if f.endswith((".py", ".txt"))}
+
+
+# Appended to a renamed copy of the law: the adapter and pythonfmu without the law.
+NULL_LAW = """
+
+_NULL_OUTPUT = LawOutput(*([0.0] * 10))
+AdaptiveNNLaw.step = lambda self, *args: _NULL_OUTPUT
+"""
+
+
+def write_renamed(sources: dict, suffix: str, dest: Path, law_tail: str = "") -> None:
+    """Write ``sources`` flat into ``dest``, every module renamed ``<name><suffix>``
+    (two controllers in one process must not share a module name)."""
+    modules = sorted({Path(f).stem for f in sources if f.endswith(".py")}, key=len, reverse=True)
     rename = re.compile(r"\b(" + "|".join(map(re.escape, modules)) + r")\b")
     dest.mkdir(parents=True, exist_ok=True)
-    for f in listed:
-        text = subprocess.run(["git", "-C", str(ROOT), "show", f"{rev}:{f}"], check=True, capture_output=True,
-                              text=True).stdout
+    for f, text in sources.items():
         name = Path(f).name
         if name.endswith(".py"):
             text = rename.sub(lambda m: m.group(1) + suffix, text)
+            if name == "heli_nn_law.py":
+                text += law_tail
             name = Path(f).stem + suffix + ".py"
         (dest / name).write_text(text, encoding="utf-8")
-    return suffix
 
 
 def build_controller_at(src: Path, suffix: str, dest: Path) -> Path:
     """pythonfmu-build the renamed controller sources in ``src`` into ``dest``."""
     script = src / f"heli_controller_fmu{suffix}.py"
-    others = [p for p in sorted(src.iterdir()) if p != script]
+    others = [p for p in sorted(src.iterdir()) if p != script and p.suffix in (".py", ".txt")]
     subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", str(script), "-d", str(dest),
                     "--handle-state", "--serialize-state", *map(str, others)],
                    check=True, capture_output=True, env=dict(os.environ, PYTHONPATH=str(src)))
@@ -120,11 +143,9 @@ class Stepper:
         self.inst.free()
 
 
-def bench_fmus(paths: dict, steps: int, reps: int) -> dict:
+def bench_fmus(paths: dict, inputs: list, steps: int, reps: int) -> dict:
     """Per FMU, the median step time [s] of each repetition (interleaved blocks,
-    the order rotated every repetition)."""
-    rng = np.random.default_rng(0)
-    inputs = rng.normal(0, 0.2, (1000, len(CONTROLLER_INPUTS))).tolist()
+    the order rotated every repetition); every FMU steps through ``inputs``."""
     files = {name: FmuFile(path) for name, path in paths.items()}
     steppers = {name: Stepper(f, inputs) for name, f in files.items()}
     try:
@@ -144,54 +165,53 @@ def bench_fmus(paths: dict, steps: int, reps: int) -> dict:
 
 
 def law_timer(module, inputs, **changes):
-    """A function running the law over ``inputs`` once (1000 steps of 1 ms)."""
+    """A function running the law over the next 1000 rows of ``inputs`` (1 ms steps)."""
     law = module.AdaptiveNNLaw(module.LawParameters(**changes))
     step = law.step
-    for x in inputs:
-        step(*x, 1e-3)
+    chunks = [inputs[i:i + 1000] for i in range(0, len(inputs) - 999, 1000)]
+    position = [0]
 
     def run():
-        for x in inputs:
+        for x in chunks[position[0] % len(chunks)]:
             step(*x, 1e-3)
+        position[0] += 1
     return run
 
 
-def bench_laws(modules: dict, reps: int) -> dict:
+def bench_laws(modules: dict, inputs: list, reps: int) -> dict:
     """{(law, mode): median µs per step}, every law and mode interleaved."""
-    rng = np.random.default_rng(0)
-    inputs = [tuple(r) for r in rng.normal(0, 0.2, (1000, 10)).tolist()]
     timers = {(name, mode): law_timer(mod, inputs, **changes)
               for name, mod in modules.items() for mode, changes in MODES}
     times = {key: [] for key in timers}
     for _ in range(reps):
         for key, run in timers.items():
-            times[key].append(timeit.timeit(run, number=2) / 2000 * 1e6)
+            times[key].append(timeit.Timer(run, timer=time.process_time).timeit(number=1) / 1000 * 1e6)
     return {key: statistics.median(v) for key, v in times.items()}
 
 
-def nn_breakdown(module, reps: int) -> list:
+def nn_breakdown(module, inputs: list, reps: int) -> list:
     """(piece, ns) for every call of the NN part of ``step``, on the law's own
-    arrays (it mirrors ``AdaptiveNNLaw.step``: keep the two in step)."""
+    arrays after 5 s of ``inputs`` (it mirrors ``AdaptiveNNLaw.step``: keep the
+    two in step)."""
     law = module.AdaptiveNNLaw(module.LawParameters())
-    rng = np.random.default_rng(0)
-    for x in rng.normal(0, 0.2, (40, 10)).tolist():
+    for x in inputs[:5000]:
         law.step(*x, 1e-3)
     basis_matrix, features, left, right, slots = law._nn_arrays
-    a, b, c, d, e, f, g, h, i, j = rng.normal(0, 0.2, 10).tolist()
-    exponent = np.dot(basis_matrix, features)
+    a, b, c, d, e, f, g, h, i, j = inputs[5000]
+    exponent = basis_matrix.dot(features)
     basis = np.exp(exponent, out=slots[0])
-    products = np.dot(basis, left)
-    pair = np.dot(products, right)
+    products = basis.dot(left)
+    pair = products.dot(right)
     pack, pack_pair = module._PACK_FEATURES, module._PACK_PAIR
     pieces = [
         ("features [X, X*X, 1]: 10 squares + one struct.pack_into",
          lambda: pack(features, 0, a, b, c, d, e, f, g, h, i, j,
                       a * a, b * b, c * c, d * d, e * e, f * f, g * g, h * h, i * i, j * j)),
-        (f"exponents: np.dot(basis_matrix {basis_matrix.shape[0]}x{basis_matrix.shape[1]}, features)",
-         lambda: np.dot(basis_matrix, features)),
+        (f"exponents: basis_matrix ({basis_matrix.shape[0]}x{basis_matrix.shape[1]}).dot(features)",
+         lambda: basis_matrix.dot(features)),
         ("H = np.exp(exponents, out=column of L)", lambda: np.exp(exponent, out=slots[0])),
-        (f"L^T H: np.dot(H, L {left.shape[0]}x{left.shape[1]})", lambda: np.dot(basis, left)),
-        (f"R^T (L^T H): np.dot(., R {right.shape[0]}x{right.shape[1]})", lambda: np.dot(products, right)),
+        (f"L^T H: H.dot(L ({left.shape[0]}x{left.shape[1]}))", lambda: basis.dot(left)),
+        (f"R^T (L^T H): .dot(R ({right.shape[0]}x{right.shape[1]}))", lambda: products.dot(right)),
         ("two floats out: .tolist()", lambda: pair.tolist()),
         ("(35): one row of R, struct.pack_into", lambda: pack_pair(right, 32, a, b)),
         (f"fold every {module._PENDING} steps (per step)", None),
@@ -201,11 +221,11 @@ def nn_breakdown(module, reps: int) -> list:
         if fn is None:
             saved = law.get_state()
             n = 2000
-            t = min(timeit.repeat(law._fold, number=n, repeat=reps)) / n / module._PENDING
+            t = min(timeit.Timer(law._fold, timer=time.process_time).repeat(reps, n)) / n / module._PENDING
             law.set_state(saved)
         else:
             n = 20000
-            t = min(timeit.repeat(fn, number=n, repeat=reps)) / n
+            t = min(timeit.Timer(fn, timer=time.process_time).repeat(reps, n)) / n
         out.append((label, t * 1e9))
     return out
 
@@ -220,17 +240,21 @@ def main(argv=None):
     modules = {"this tree": importlib.import_module("heli_nn_law")}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        paths = {"floor": build_floor(tmp / "floor"), "this tree": build_controller(tmp / "tree")}
+        write_renamed(controller_sources(), "_null", tmp / "null_src", law_tail=NULL_LAW)
+        paths = {"floor": build_floor(tmp / "floor"),
+                 "this tree, law replaced by a no-op": build_controller_at(tmp / "null_src", "_null", tmp / "null"),
+                 "this tree": build_controller(tmp / "tree")}
+        inputs = [tuple(row) for row in closed_loop_inputs(paths["this tree"], build_plant(tmp / "tree")).tolist()]
         if args.against:
             rev = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", args.against], check=True,
                                  capture_output=True, text=True).stdout.strip()
-            suffix = sources_at(args.against, tmp / "rev_src")
-            paths[rev] = build_controller_at(tmp / "rev_src", suffix, tmp / "rev")
+            write_renamed(controller_sources(args.against), "_rev", tmp / "rev_src")
+            paths[rev] = build_controller_at(tmp / "rev_src", "_rev", tmp / "rev")
             sys.path.insert(0, str(tmp / "rev_src"))
-            modules[rev] = importlib.import_module("heli_nn_law" + suffix)
-        fmu_times = bench_fmus(paths, args.steps, args.reps)
-        law_times = bench_laws(modules, max(5, args.reps))
-        pieces = nn_breakdown(modules["this tree"], 5)
+            modules[rev] = importlib.import_module("heli_nn_law_rev")
+        fmu_times = bench_fmus(paths, inputs, args.steps, args.reps)
+        law_times = bench_laws(modules, inputs, 3 * args.reps)
+        pieces = nn_breakdown(modules["this tree"], inputs, 5)
 
     floor = fmu_times["floor"]
     print(f"# NN controller cost ({platform.processor() or platform.machine()}, Python {platform.python_version()}, "

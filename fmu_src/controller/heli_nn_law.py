@@ -474,8 +474,10 @@ class AdaptiveNNLaw:
                            theta * theta, phi * phi, theta_dot * theta_dot, phi_dot * phi_dot,
                            theta_ref * theta_ref, phi_ref * phi_ref, theta_ref_dot * theta_ref_dot,
                            phi_ref_dot * phi_ref_dot, u1p * u1p, u2p * u2p)
-            basis = np.exp(np.dot(basis_matrix, features), out=basis_slots[n])  # H, kept as L's column
-            j1, j2 = np.dot(np.dot(basis, left), right).tolist()  # W_hat^T H / decay
+            # ndarray.dot, not np.dot: the method skips np.dot's __array_function__ dispatch
+            # (0.2 us a call); the products are the same BLAS calls, bit for bit.
+            basis = np.exp(basis_matrix.dot(features), out=basis_slots[n])  # H, kept as L's column
+            j1, j2 = basis.dot(left).dot(right).tolist()  # W_hat^T H / decay
             decay = self._decay
             nn_p, nn_y = decay * j1 / f_p, decay * j2 / f_y
         else:
