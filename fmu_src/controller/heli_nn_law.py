@@ -24,38 +24,35 @@ Signals (SI units throughout):
   [rad, rad/s, rad/s^2]
 * ``u`` the control before saturation, ``sat(u)`` the applied voltages [V]
 
-The law at each sample t_n; on the right, the names the pieces have in
-:meth:`AdaptiveNNLaw.step` (``*p`` / ``*1`` pitch, ``*y`` / ``*2`` yaw):
+The law at each sample t_n, with the names its pieces have in
+:meth:`AdaptiveNNLaw.step` (suffix ``p`` or ``1``: pitch, ``y`` or ``2``: yaw)::
 
-==========  ================================================  =====================
-(29)        z1 = x1 - xd                                      z1p, z1y
-            alpha = -k1 z1 + xd_dot,  z2 = x2 - alpha         z2p, z2y
-(29)'       alpha_dot = -k1 (x2 - xd_dot) + xd_ddot           adot_p, adot_y
-(6), (7)    Q(x1, x2), P(x1) of the nominal model             q1, q2; p11 .. p22
-(9)         M = P P^T + gamma I (symmetric)                   m11, m12, m22; det
-(15)        X = [x1, x2, xd, xd_dot, u] (u: previous sample)  features = [X, X*X, 1]
-(13)        H_j = exp(-|S X - c_j|^2 / b^2), j = 1 .. q       basis
-            F^-1 W_hat^T H                                    nn_p, nn_y
-(18)-(19)   Xi_hat = F (x2 - z3) (the reading of (20))        xi_p, xi_y
-(34)        v = M^-1 (-Q - F^-1 W_hat^T H + alpha_dot         r1, r2 (the bracket);
-            - z1 - k2 z2 - Xi_hat)                            v1, v2 (Cramer's rule)
-Remark 1    u = P^T v                                         u1, u2
-(8)         sat(u) = u clipped to [-S_max, S_max]             sat_u1, sat_u2
-==========  ================================================  =====================
+    (29)       z1 = x1 - xd                                z1p, z1y
+               z2 = x2 - alpha, alpha = -k1 z1 + xd_dot    z2p, z2y
+               alpha_dot = -k1 (x2 - xd_dot) + xd_ddot     adot_p, adot_y
+    (6), (7)   Q(x1, x2), P(x1) of the nominal model       q1, q2; p11, p12, p21, p22
+    (9)        M = P P^T + gamma I (symmetric)             m11, m12, m22; det = |M|
+    (15)       X = [x1, x2, xd, xd_dot, u of t_n-1]        features = [X, X*X, 1]
+    (13)       H_j = exp(-|S X - c_j|^2 / b^2)             basis (q values)
+               F^-1 W_hat^T H                              nn_p, nn_y
+    (18)-(19)  Xi_hat = F (x2 - z3), read as in (20)       xi_p, xi_y
+    (34)       r = -Q - F^-1 W_hat^T H + alpha_dot - z1    r1, r2
+                   - k2 z2 - Xi_hat
+               v = M^-1 r                                  v1, v2 (Cramer's rule)
+    Remark 1   u = P^T v                                   u1, u2
+    (8)        sat(u) = u clipped to [-S_max, S_max]       sat_u1, sat_u2
 
-then, over the sample period h (explicit Euler, derivatives at t_n):
+    then over the sample period h (explicit Euler, derivatives at t_n):
 
-==========  ================================================  =====================
-(35)        W_hat += h Gamma_w (H (F^-1 z2)^T - sigma_1 W_hat)  decay (sigma-
-                                                              modification), one
-                                                              pending rank-one term
-(19)        z3 += h (Q + M v + F^-1 W_hat^T H + Xi_hat)       z3
-==========  ================================================  =====================
+    (35)       W_hat += h Gamma_w (H (F^-1 z2)^T           decay *= 1 - h Gamma_w sigma_1 (the
+                       - sigma_1 W_hat)                    sigma-modification), and one pending
+                                                           rank-one term H c^T (see the class)
+    (19)       z3 += h (Q + M v + F^-1 W_hat^T H + Xi_hat) z3[0], z3[1]
 
-S is the diagonal input scaling (``nn_scale_*``), c_j the centres
-(:func:`rbf_centres`), b the common width ``nn_width``; the exponent
--|S X - c_j|^2 / b^2 is expanded into one matrix-vector product with
-``features`` (:attr:`AdaptiveNNLaw.basis_matrix`).
+S = diag(1 / nn_scale_*) is the input scaling, c_j the centres
+(:func:`rbf_centres`), b the common width ``nn_width``.  The exponents of all
+nodes are one matrix-vector product, ``basis_matrix @ features``, with
+-|S X - c_j|^2 / b^2 = (2 c_j . S X - |S X|^2 - |c_j|^2) / b^2 expanded.
 
 Choices where the paper is silent or inconsistent (each is documented in the
 README as well):
@@ -343,24 +340,25 @@ class AdaptiveNNLaw:
         R = [I_2; c_1^T; ...; c_K^T]     right factor, (2 + _PENDING) x 2
 
     so that ``F^-1 W_hat^T H = F^-1 decay R^T (L^T H)`` is two small products,
-    and a step of (35) is one scalar product (decay) plus one row of R:
+    and a step of (35) is one scalar product and one row of R: with
+    decay' = (1 - h Gamma_w sigma_1) decay and c = h Gamma_w (F^-1 z2) / decay',
+    decay' (V + ... + H c^T) is the Euler step of (35) from decay (V + ...).
 
     * ``_decay`` (decay): the product of the factors (1 - h Gamma_w sigma_1)
       since the weights were last renormalised.
-    * ``_folded_weights`` (V, the first two columns of L): W_hat / decay as
-      it was at the last fold.
+    * ``_folded_weights`` (V, the first two columns of L): the part of
+      W_hat / decay already folded in.
     * ``_pending_bases`` (H_1 .. H_K, the other columns of L): the basis
       vectors of the steps since the last fold; step k's ``np.exp`` writes
       straight into its column, ``_basis_slots[k]``.
-    * ``_pending_coeffs`` (c_1 .. c_K, the rows of R under I_2):
-      c_k = h Gamma_w (F^-1 z2)_k / decay_k, written by one ``struct`` call.
+    * ``_pending_coeffs`` (c_1 .. c_K, the rows of R under I_2), each written
+      by one ``struct`` call.
     * ``_n_pending`` (K): rows of R in use; the rest are zero.
 
     Every ``_PENDING`` steps the pending terms are folded into V (one product)
     and cleared; when decay falls below 1e-150 it is multiplied into V.  The
-    arithmetic is the same, operation for operation, as the law before these
-    names were given (results bit-identical), and equals :class:`MatrixFormLaw`
-    to rounding.
+    result equals :class:`MatrixFormLaw` to rounding; changing the order of
+    these operations, or ``_PENDING``, changes the last bits of every result.
 
     Parameters
     ----------
