@@ -169,7 +169,7 @@ def main(argv=None):
             (f"paper case 2, 40 s at 1 kHz, median of {args.runs} runs", f"{wall:.3f} s wall",
              f"x{40.0 / wall:.1f} real time")]
     print(f"# heli-cosim core benchmark ({platform.processor() or platform.machine()}, "
-          f"Python {platform.python_version()})\n")
+          f"Python {platform.python_version()}; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores)\n")
     print("| figure | median | p99 / note |\n|---|---|---|")
     for r in rows:
         print(f"| {r[0]} | {r[1]} | {r[2]} |")

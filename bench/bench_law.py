@@ -198,8 +198,7 @@ def nn_breakdown(module, inputs: list, reps: int) -> list:
         law.step(*x, 1e-3)
     basis_matrix, features, left, right, slots = law._nn_arrays
     a, b, c, d, e, f, g, h, i, j = inputs[5000]
-    exponent = basis_matrix.dot(features)
-    basis = np.exp(exponent, out=slots[0])
+    basis = np.exp(basis_matrix.dot(features, out=slots[0]), out=slots[0])
     products = basis.dot(left)
     pair = products.dot(right)
     pack, pack_pair = module._PACK_FEATURES, module._PACK_PAIR
@@ -207,9 +206,9 @@ def nn_breakdown(module, inputs: list, reps: int) -> list:
         ("features [X, X*X, 1]: 10 squares + one struct.pack_into",
          lambda: pack(features, 0, a, b, c, d, e, f, g, h, i, j,
                       a * a, b * b, c * c, d * d, e * e, f * f, g * g, h * h, i * i, j * j)),
-        (f"exponents: basis_matrix ({basis_matrix.shape[0]}x{basis_matrix.shape[1]}).dot(features)",
-         lambda: basis_matrix.dot(features)),
-        ("H = np.exp(exponents, out=column of L)", lambda: np.exp(exponent, out=slots[0])),
+        (f"exponents: basis_matrix ({basis_matrix.shape[0]}x{basis_matrix.shape[1]}).dot(features, out=H)",
+         lambda: basis_matrix.dot(features, out=slots[1])),
+        ("H = np.exp(H, out=H), H a column of L", lambda: np.exp(slots[1], out=slots[1])),
         (f"L^T H: H.dot(L ({left.shape[0]}x{left.shape[1]}))", lambda: basis.dot(left)),
         (f"R^T (L^T H): .dot(R ({right.shape[0]}x{right.shape[1]}))", lambda: products.dot(right)),
         ("two floats out: .tolist()", lambda: pair.tolist()),
@@ -258,7 +257,8 @@ def main(argv=None):
 
     floor = fmu_times["floor"]
     print(f"# NN controller cost ({platform.processor() or platform.machine()}, Python {platform.python_version()}, "
-          f"numpy {np.__version__}; {args.reps} interleaved repetitions of {args.steps} steps)\n")
+          f"numpy {np.__version__}; {args.reps} interleaved repetitions of {args.steps} steps; "
+          f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores)\n")
     print("| FMU step (set 10, doStep, get 10) | median | range of the repetitions' medians | ratio to the floor "
           "(median, range) |\n|---|---|---|---|")
     for name, t in fmu_times.items():

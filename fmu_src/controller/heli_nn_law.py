@@ -474,7 +474,8 @@ class AdaptiveNNLaw:
                            phi_ref_dot * phi_ref_dot, u1p * u1p, u2p * u2p)
             # ndarray.dot, not np.dot: the method skips np.dot's __array_function__ dispatch
             # (0.2 us a call); the products are the same BLAS calls, bit for bit.
-            basis = np.exp(basis_matrix.dot(features), out=basis_slots[n])  # H, kept as L's column
+            basis = basis_slots[n]  # H is computed in place, in its column of L
+            np.exp(basis_matrix.dot(features, out=basis), out=basis)
             j1, j2 = basis.dot(left).dot(right).tolist()  # W_hat^T H / decay
             decay = self._decay
             nn_p, nn_y = decay * j1 / f_p, decay * j2 / f_y
