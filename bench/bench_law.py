@@ -1,25 +1,30 @@
-"""The NN controller's cost, measured side by side in one process (printed, never asserted):
+"""The NN controller's cost, measured side by side in one process (printed, never asserted).
 
-All are fed the controller inputs of a closed-loop run of
+Everything is fed the controller inputs of a closed-loop run of
 ``scenarios/paper_references.toml`` (the real FMUs, every parameter at its
 default, recorded at every step).
 
-1. one controller step through fmpy (set 10 inputs, doStep, get 10 outputs)
+1. One controller step through fmpy (set 10 inputs, doStep, get 10 outputs)
    against the same calls on the do-nothing pythonfmu floor FMU with the same
-   interface, and, with ``--against REV``, against the controller built from
-   git revision REV: every FMU stepped in interleaved blocks, ``--reps``
-   times, so all see the same machine load; the ratio is taken per
-   repetition and its median printed;
-   A controller whose law is replaced by a no-op shows what the adapter
-   (``heli_fmu_common.ControllerSlave``) costs beyond the floor;
-2. the law alone (``AdaptiveNNLaw.step`` under timeit, in process CPU time
+   interface, on a controller whose law is a no-op (what the adapter,
+   ``heli_fmu_common.ControllerSlave``, costs beyond the floor) and, with
+   ``--against REV``, on the controller built from git revision REV.  Every
+   FMU is stepped in interleaved blocks, ``--reps`` times, so that all see
+   the same machine load; the ratio to the floor is taken per repetition and
+   its median printed.
+2. The law alone (``AdaptiveNNLaw.step`` under timeit, in process CPU time
    so that other processes on a shared machine count less) of this tree and
    of REV, interleaved, with the NN and the observer on and off: the
-   differences say what the scalar part, the observer and the NN cost;
-3. where the NN part of this tree's law goes: each numpy or struct call of
-   its hot path timed alone on the law's own arrays.
+   differences say what the scalar part, the observer and the NN cost.
+3. Where the NN part goes, in place: each piece (features, exponents, exp,
+   W_hat^T H, the update of (35), the fold) cut out of a copy of the law, of
+   this tree and of REV, and the copy timed with the others; and each numpy
+   or struct call of this tree's hot path timed alone on the law's arrays.
 
     python bench/bench_law.py [--against REV] [--reps 9] [--steps 3000]
+
+bench/law_results.md is the output of ``--against 7f8aa1b --reps 15``
+(7f8aa1b: the law before its pieces were named).
 
 Two controllers in one process must not share module names (every
 pythonfmu FMU shares one ``sys.modules``), so REV's modules are renamed
@@ -56,6 +61,56 @@ from heli_cosim.master import CONTROLLER_INPUTS, CONTROLLER_OUTPUTS  # noqa: E40
 FMU_DIRS = ("fmu_src/controller", "fmu_src/common")
 MODES = (("NN + observer", {}), ("observer only", {"use_nn": False}),
          ("neither", {"use_nn": False, "use_observer": False}))
+
+# In-place costs of the NN pieces: each piece is cut out of a copy of the law's
+# source (the results of that copy are wrong, its time is what is left) and the
+# difference to the whole law is the piece's cost, caches and all.  One
+# (pattern, replacement) per form of the law: this tree's, and 7f8aa1b's
+# (before the pieces were named).  A piece whose pattern matches nothing is n/a.
+_ABLATED = "\n_ABLATED_EXPONENTS = -np.ones(32)\n_ABLATED_FEATURES = np.ones(21)\n_ABLATED_SCRATCH = np.empty(32)\n"
+ABLATIONS = (
+    ("features [X, X*X, 1]", (
+        (r"_PACK_FEATURES\(features, 0,.*?u2p \* u2p\)", "pass"),
+        (r"            x = \[theta, [^\n]*\]\n(.*?)np\.array\(x \+ \[v \* v for v in x\] \+ \[1\.0\]\)",
+         r"\1_ABLATED_FEATURES"))),
+    ("exponents: basis_matrix . features", (
+        (r"np\.exp\(basis_matrix\.dot\(features, out=basis\), out=basis\)", "np.exp(_ABLATED_EXPONENTS, out=basis)"),
+        (r"np\.exp\(np\.dot\(self\._basis_matrix, (np\.array\(x \+ \[v \* v for v in x\] \+ \[1\.0\]\))\),",
+         r"np.exp((\1, _ABLATED_EXPONENTS)[1],"))),
+    ("H = exp(exponents)", (
+        (r"np\.exp\(basis_matrix\.dot\(features, out=basis\), out=basis\)",
+         "basis_matrix.dot(features, out=_ABLATED_SCRATCH)"),
+        (r"hvec = np\.exp\((np\.dot\(self\._basis_matrix, .*?\)\)),\s*out=self\._hcols\[pending\]\)",
+         r"hvec = self._hcols[pending]; \1"))),
+    ("W_hat^T H (two products, two floats out)", (
+        (r"j1, j2 = basis\.dot\(left\)\.dot\(right\)\.tolist\(\)", "j1 = j2 = 0.0"),
+        (r"j1, j2 = np\.dot\(np\.dot\(hvec, self\._g\), self\._j\)\.tolist\(\)", "j1 = j2 = 0.0"))),
+    ("(35): the pending coefficient row", (
+        (r"_PACK_PAIR\(right, \(2 \+ n\) \* _PAIR_BYTES, g \* z2p / f_p, g \* z2y / f_y\)", "pass"),
+        (r"            row\[0\] = g \* z2p / f_p\n            row\[1\] = g \* z2y / f_y\n", ""))),
+    ("(35): folding the pending terms", (
+        (r"if n == _PENDING:\n                self\._fold\(\)\n            else:\n                self\._n_pending = n",
+         "self._n_pending = 0 if n == _PENDING else n"),
+        (r"if self\._pending == _PENDING:\n                self\._fold\(\)",
+         "if self._pending == _PENDING:\n                self._pending = 0"))),
+)
+
+
+def ablated_laws(law_file: Path, dest: Path, tag: str) -> dict:
+    """{piece: module} of copies of the law in ``law_file`` with that piece cut out."""
+    source = law_file.read_text(encoding="utf-8")
+    dest.mkdir(parents=True, exist_ok=True)
+    sys.path.insert(0, str(dest))
+    out = {}
+    for k, (piece, forms) in enumerate(ABLATIONS):
+        for pattern, replacement in forms:
+            cut, n = re.subn(pattern, replacement, source, flags=re.S)
+            if n == 1:
+                name = f"heli_nn_law_{tag}_cut{k}"
+                (dest / f"{name}.py").write_text(cut + _ABLATED, encoding="utf-8")
+                out[piece] = importlib.import_module(name)
+                break
+    return out
 
 
 def controller_sources(rev=None) -> dict:
@@ -178,10 +233,12 @@ def law_timer(module, inputs, **changes):
     return run
 
 
-def bench_laws(modules: dict, inputs: list, reps: int) -> dict:
-    """{(law, mode): median µs per step}, every law and mode interleaved."""
+def bench_laws(modules: dict, cuts: dict, inputs: list, reps: int) -> dict:
+    """{(law, mode or piece cut out): median µs per step}, all interleaved."""
     timers = {(name, mode): law_timer(mod, inputs, **changes)
               for name, mod in modules.items() for mode, changes in MODES}
+    timers.update({(name, piece): law_timer(mod, inputs)
+                   for name, pieces in cuts.items() for piece, mod in pieces.items()})
     times = {key: [] for key in timers}
     for _ in range(reps):
         for key, run in timers.items():
@@ -198,7 +255,9 @@ def nn_breakdown(module, inputs: list, reps: int) -> list:
         law.step(*x, 1e-3)
     basis_matrix, features, left, right, slots = law._nn_arrays
     a, b, c, d, e, f, g, h, i, j = inputs[5000]
-    basis = np.exp(basis_matrix.dot(features, out=slots[0]), out=slots[0])
+    exponents = basis_matrix.dot(features)
+    scratch = np.empty_like(exponents)  # the law's own L is only read: its state stays valid
+    basis = np.exp(exponents, out=slots[0])
     products = basis.dot(left)
     pair = products.dot(right)
     pack, pack_pair = module._PACK_FEATURES, module._PACK_PAIR
@@ -207,8 +266,8 @@ def nn_breakdown(module, inputs: list, reps: int) -> list:
          lambda: pack(features, 0, a, b, c, d, e, f, g, h, i, j,
                       a * a, b * b, c * c, d * d, e * e, f * f, g * g, h * h, i * i, j * j)),
         (f"exponents: basis_matrix ({basis_matrix.shape[0]}x{basis_matrix.shape[1]}).dot(features, out=H)",
-         lambda: basis_matrix.dot(features, out=slots[1])),
-        ("H = np.exp(H, out=H), H a column of L", lambda: np.exp(slots[1], out=slots[1])),
+         lambda: basis_matrix.dot(features, out=scratch)),
+        ("H = np.exp(exponents, out=H)", lambda: np.exp(exponents, out=scratch)),
         (f"L^T H: H.dot(L ({left.shape[0]}x{left.shape[1]}))", lambda: basis.dot(left)),
         (f"R^T (L^T H): .dot(R ({right.shape[0]}x{right.shape[1]}))", lambda: products.dot(right)),
         ("two floats out: .tolist()", lambda: pair.tolist()),
@@ -237,6 +296,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     sys.path[:0] = [str(ROOT / d) for d in FMU_DIRS]
     modules = {"this tree": importlib.import_module("heli_nn_law")}
+    law_files = {"this tree": ROOT / "fmu_src" / "controller" / "heli_nn_law.py"}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         write_renamed(controller_sources(), "_null", tmp / "null_src", law_tail=NULL_LAW)
@@ -251,14 +311,17 @@ def main(argv=None):
             paths[rev] = build_controller_at(tmp / "rev_src", "_rev", tmp / "rev")
             sys.path.insert(0, str(tmp / "rev_src"))
             modules[rev] = importlib.import_module("heli_nn_law_rev")
+            law_files[rev] = tmp / "rev_src" / "heli_nn_law_rev.py"
+        cuts = {name: ablated_laws(law_files[name], tmp / "cuts", f"c{k}") for k, name in enumerate(modules)}
         fmu_times = bench_fmus(paths, inputs, args.steps, args.reps)
-        law_times = bench_laws(modules, inputs, 3 * args.reps)
+        law_times = bench_laws(modules, cuts, inputs, 3 * args.reps)
         pieces = nn_breakdown(modules["this tree"], inputs, 5)
 
     floor = fmu_times["floor"]
     print(f"# NN controller cost ({platform.processor() or platform.machine()}, Python {platform.python_version()}, "
           f"numpy {np.__version__}; {args.reps} interleaved repetitions of {args.steps} steps; "
           f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores)\n")
+    print("`python bench/bench_law.py " + " ".join(argv if argv is not None else sys.argv[1:]) + "`\n")
     print("| FMU step (set 10, doStep, get 10) | median | range of the repetitions' medians | ratio to the floor "
           "(median, range) |\n|---|---|---|---|")
     for name, t in fmu_times.items():
@@ -275,6 +338,17 @@ def main(argv=None):
                         ("NN: (13), (15), W^T H, (35)", "NN + observer", "observer only")):
         print(f"| {label} | " + " | ".join(
             f"{law_times[(name, a)] - (law_times[(name, b)] if b else 0.0):.2f}" for name in modules) + " |")
+    print("\n| NN part, in place (the whole law less a copy without the piece), µs | " + " | ".join(modules)
+          + " |\n|---|" + "---|" * len(modules))
+    for piece, _ in ABLATIONS:
+        print(f"| {piece} | " + " | ".join(
+            f"{law_times[(name, 'NN + observer')] - law_times[(name, piece)]:.2f}" if piece in cuts[name] else "n/a"
+            for name in modules) + " |")
+    print("| sum of the pieces (they overlap: a cut also saves some of its neighbours' cache misses) | "
+          + " | ".join(f"{sum(law_times[(name, 'NN + observer')] - law_times[(name, piece)] for piece in cuts[name]):.2f}"
+                       for name in modules) + " |")
+    print("| NN block as a whole (NN + observer less observer only) | " + " | ".join(
+        f"{law_times[(name, 'NN + observer')] - law_times[(name, 'observer only')]:.2f}" for name in modules) + " |")
     print("\n| NN part of this tree's law, each call alone | ns (best of 5) |\n|---|---|")
     for label, ns in pieces:
         print(f"| {label} | {ns:.0f} |")
