@@ -394,8 +394,9 @@ class AdaptiveNNLaw:
         self._basis_slots = [self._left_factor[:, 2 + k] for k in range(_PENDING)]
         m = p.nominal
         mal2 = m.Ma * m.la * m.la
-        jp = m.Jp + mal2  # J_p + M_a l_a^2 does not depend on the state, nor do the first row of P (7)
-        p11, p12 = m.Kpp / jp, m.Kpy / jp  # and M_11 = (P P^T + gamma I)_11
+        # J_p + M_a l_a^2, the first row of P (7) and M_11 = (P P^T + gamma I)_11 do not depend on the state.
+        jp = m.Jp + mal2
+        p11, p12 = m.Kpp / jp, m.Kpy / jp
         # The hot path unpacks this tuple instead of ~40 attribute lookups.
         self._constants = (p.k1_pitch, p.k1_yaw, p.k2_pitch, p.k2_yaw, p.gamma, p.F_pitch, p.F_yaw,
                            p.Gamma_w, p.Gamma_w * p.sigma_1, p.S_max, bool(p.use_nn), bool(p.use_observer),
