@@ -37,7 +37,7 @@ from heli_cosim.scenario import load_scenario  # noqa: E402
 def build_floor(dest: Path) -> Path:
     src = ROOT / "bench" / "floor_fmu" / "heli_floor_fmu.py"
     subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", str(src), "-d", str(dest),
-                    str(ROOT / "fmu_src" / "controller" / "heli_controller_fmu.py"),
+                    str(ROOT / "fmu_src" / "controller" / "heli_controller_interface.py"),
                     str(ROOT / "fmu_src" / "controller" / "heli_nn_law.py"),
                     str(ROOT / "fmu_src" / "common" / "heli_fmu_common.py"),
                     str(ROOT / "fmu_src" / "common" / "heli_nominal.py")],

@@ -1,18 +1,25 @@
-"""Build the FMU artifacts from ``fmu_src/``.
+"""Build the FMU artifacts from ``fmu_src/``, as FMI 2.0 FMUs in the build
+folder and their FMI 3.0 twins, under the same file names, in its ``fmi3/``
+subfolder.
 
-* ``HeliPlant.fmu``: a C source FMU (sources plus the FMI 2.0 headers that
-  fmpy ships), compiled for this platform with ``fmpy.build``.  It keeps its
-  sources, so any platform can recompile it.
+* ``HeliPlant.fmu``: a C source FMU (sources plus the FMI headers that fmpy
+  ships), compiled for this platform with fmpy's CMake project (and for
+  Windows x64 when mingw-w64 is installed).  It keeps its sources, so any
+  platform can recompile it.  Both versions compile the same model and
+  variable table (``model.h``) with the version's glue (``fmu_src/c_common``).
 * ``HeliSignals.fmu``: the same kind of C FMU, producing references and
   disturbances, so that an exported SSP system is self-contained.
-* ``HeliController.fmu``: built by pythonfmu from the adapter
-  ``heli_controller_fmu.py``, the law ``heli_nn_law.py`` and the shared
-  ``heli_fmu_common.py``, with a ``requirements.txt`` resource.
+* ``HeliController.fmu``: built by pythonfmu (FMI 2.0) or pythonfmu3 (FMI 3.0)
+  from the version's adapter (``heli_controller_fmu.py`` /
+  ``heli_controller_fmu3.py``), the shared interface, the law
+  ``heli_nn_law.py`` and the shared life cycle, with a ``requirements.txt``
+  resource.
 * ``HeliLQRI.fmu``: the LQR + integral baseline, built the same way.  pythonfmu runs in a child process so that
   building never imports the FMU's modules into the caller.
 
-Each artifact is written to a temporary name and renamed into place, so a
-failed build leaves the previous artifact untouched.
+The FMUs build in parallel (each build is a child process: CMake, the
+cross compiler, pythonfmu).  Each artifact is written to a temporary name and
+renamed into place, so a failed build leaves the previous artifact untouched.
 """
 
 from __future__ import annotations
@@ -24,14 +31,16 @@ import sys
 import tempfile
 import zipfile
 from pathlib import Path
-from typing import Callable, Dict, Optional
+from concurrent.futures import ThreadPoolExecutor
+from typing import Callable, Dict, Optional, Tuple, Union
 
 from .errors import BuildError
 from .fileio import atomic_copy, atomic_write
 from .names import FMU_NAMES
 
-__all__ = ["SOURCE_ROOT", "SCENARIO_ROOT", "DEFAULT_BUILD_DIR", "CHECKOUT", "build_all", "build_plant",
-           "build_controller", "build_signals", "build_lqri", "ensure_built"]
+__all__ = ["SOURCE_ROOT", "SCENARIO_ROOT", "DEFAULT_BUILD_DIR", "CHECKOUT", "FMI_VERSIONS", "FMI_CHOICES",
+           "fmi_versions", "version_dir", "build_all", "build_plant", "build_controller", "build_signals",
+           "build_lqri", "ensure_built"]
 
 _PACKAGE = Path(__file__).resolve().parent
 REPO_ROOT = _PACKAGE.parent
@@ -57,8 +66,33 @@ DEFAULT_BUILD_DIR = _default_build_dir()
 _PLANT_DIR = SOURCE_ROOT / "plant"
 _CONTROLLER_DIR = SOURCE_ROOT / "controller"
 _COMMON_DIR = SOURCE_ROOT / "common"
-_GLUE = SOURCE_ROOT / "c_common" / "fmi2_glue.c"
-_FMI2_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
+_C_COMMON_DIR = SOURCE_ROOT / "c_common"
+_C_HEADERS = ("model_api.h", "glue_core.h")  # the shared glue's headers, beside its GLUE_SOURCES
+_FMI_HEADERS = {2: ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"),
+                3: ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")}
+# Where each version puts a Windows x64 binary (FMI 3.0 uses platform tuples).
+_WIN64_BINARIES = {2: "win64", 3: "x86_64-windows"}
+# -fvisibility=hidden: a binary exports its FMI functions only, so that two C FMUs loaded
+# into one process with RTLD_GLOBAL cannot bind each other's model_step or variable table.
+_C_FLAGS = "-O2 -Wall -fvisibility=hidden"
+
+FMI_VERSIONS = (2, 3)
+FMI_CHOICES = ("2", "3", "both")  # what --fmi accepts
+_FMI3_DIR = "fmi3"
+
+
+def fmi_versions(fmi: Union[int, str]) -> Tuple[int, ...]:
+    """The FMI versions of a ``--fmi`` choice: 2, 3 or "both" (ValueError otherwise)."""
+    if str(fmi) not in FMI_CHOICES:
+        raise ValueError(f"FMI version must be one of {', '.join(FMI_CHOICES)}, got {fmi!r}")
+    return FMI_VERSIONS if str(fmi) == "both" else (int(fmi),)
+
+
+def version_dir(build_dir: Path, fmi_version: int) -> Path:
+    """Where the FMUs of ``fmi_version`` are: the build folder (FMI 2.0) or its ``fmi3/`` (FMI 3.0)."""
+    if fmi_version not in FMI_VERSIONS:
+        raise ValueError(f"FMI version must be 2 or 3, got {fmi_version!r}")
+    return Path(build_dir) if fmi_version == 2 else Path(build_dir) / _FMI3_DIR
 
 
 def _require_sources() -> None:
@@ -91,19 +125,21 @@ def nominal_table1() -> Dict[str, float]:
         sys.modules.pop(name, None)
 
 
-def _assemble_c_sources(source_dir: Path, unzip: Path) -> Path:
-    """Copy a C model's sources, the shared glue, table1.h and the FMI headers
-    into ``unzip/sources``; returns that folder."""
+def _assemble_c_sources(source_dir: Path, unzip: Path, fmi_version: int) -> Path:
+    """Copy a C model's files, the shared glue of ``fmi_version``, table1.h and
+    that version's FMI headers into ``unzip/sources``; returns that folder."""
     import fmpy
-    from .c_model import table1_header
+    from .c_model import GLUE_SOURCES, table1_header
     sources = unzip / "sources"
     sources.mkdir(parents=True)
-    for src in sorted(source_dir.iterdir()) + [_GLUE, _GLUE.with_name("fmi2_model.h")]:
+    for src in sorted(source_dir.iterdir()):
         if src.suffix in (".c", ".h"):
             shutil.copy2(src, sources / src.name)
+    for name in _C_HEADERS + GLUE_SOURCES[fmi_version]:
+        shutil.copy2(_C_COMMON_DIR / name, sources / name)
     (sources / "table1.h").write_text(table1_header(nominal_table1()), encoding="utf-8")
     header_dir = Path(fmpy.__file__).parent / "c-code"
-    for header in _FMI2_HEADERS:
+    for header in _FMI_HEADERS[fmi_version]:
         shutil.copy2(header_dir / header, sources / header)
     return sources
 
@@ -116,152 +152,186 @@ def win64_compiler() -> Optional[str]:
     return shutil.which(WIN64_CC)
 
 
-def _build_win64(unzip: Path, name: str, source_files) -> None:
-    """Cross-compile the FMU's sources into ``binaries/win64/NAME.dll``."""
-    target = unzip / "binaries" / "win64" / f"{name}.dll"
+def _run_quiet(cmd, what: str, quiet: bool) -> None:
+    """Run a build tool; its output is shown when not quiet and in the BuildError when it fails."""
+    proc = subprocess.run([str(c) for c in cmd], capture_output=True, text=True)
+    if not quiet:
+        print(proc.stdout + proc.stderr, end="")
+    if proc.returncode != 0:
+        raise BuildError(f"{what} failed:\n{(proc.stderr or proc.stdout).strip()[-3000:]}")
+
+
+def _build_win64(unzip: Path, name: str, source_files, fmi_version: int, quiet: bool) -> None:
+    """Cross-compile the FMU's sources into its Windows x64 binary."""
+    target = unzip / "binaries" / _WIN64_BINARIES[fmi_version] / f"{name}.dll"
     target.parent.mkdir(parents=True, exist_ok=True)
     sources = unzip / "sources"
-    cmd = [win64_compiler(), "-shared", "-O2", "-Wall", "-static-libgcc", f"-I{sources}",
-           *(str(sources / f) for f in source_files), "-o", str(target)]
-    proc = subprocess.run(cmd, capture_output=True, text=True)
-    if proc.returncode != 0:
-        raise BuildError(f"cross-compiling {name} for win64 failed:\n{proc.stderr.strip()}")
+    _run_quiet([win64_compiler(), "-shared", "-O2", "-Wall", "-static-libgcc", f"-I{sources}",
+                *(sources / f for f in source_files), "-o", target],
+               f"cross-compiling {name} (FMI {fmi_version}.0) for win64", quiet)
 
 
-def _build_c_fmu(name: str, source_dir: Path, build_dir: Path, quiet: bool) -> Path:
-    """Assemble a C source FMU (sources, shared glue, FMI headers, and the
-    modelDescription generated from the model's variable table), compile it
-    for this platform with fmpy.build (and for win64 when mingw-w64 is
-    installed) and zip it into build_dir."""
+def _build_native(unzip: Path, cmake_build: Path, name: str, fmi_version: int, quiet: bool) -> None:
+    """Compile the extracted source FMU for this platform with fmpy's CMake
+    project (what ``fmpy.build.build_platform_binary`` runs), the tools' output
+    captured rather than written to this process's descriptors, so that
+    several FMUs can build at once."""
     import fmpy
-    from fmpy.build import build_platform_binary
-    from .c_model import model_description, read_model
+    from fmpy.build import create_cmake_settings
+    create_cmake_settings(unzip, cmake_build,
+                          cmake_options={"CMAKE_C_STANDARD_LIBRARIES:STRING": "-lm",
+                                         "CMAKE_C_FLAGS:STRING": _C_FLAGS})
+    source_dir = Path(fmpy.__file__).parent / "c-code"
+    what = f"compiling {name} (FMI {fmi_version}.0)"
+    _run_quiet(["cmake", "-S", source_dir, "-B", cmake_build], what, quiet)
+    _run_quiet(["cmake", "--build", cmake_build, "--target", "install", "--config", "Release"], what, quiet)
+
+
+def _build_c_fmu(name: str, source_dir: Path, build_dir: Path, quiet: bool, fmi_version: int = 2) -> Path:
+    """Assemble a C source FMU of ``fmi_version`` (sources, shared glue, FMI
+    headers, and the modelDescription generated from the model's variable
+    table), compile it for this platform (and for win64 when mingw-w64 is
+    installed) and zip it into the version's folder of build_dir."""
+    import fmpy
+    from .c_model import build_description, model_description, model_description_fmi3, read_model
 
     _require_sources()
-    build_dir = Path(build_dir).resolve()
-    build_dir.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(prefix=f"{name.lower()}_") as tmp:
+    out_dir = version_dir(Path(build_dir).resolve(), fmi_version)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix=f"{name.lower()}_fmi{fmi_version}_") as tmp:
         unzip = Path(tmp) / "fmu"
-        sources = _assemble_c_sources(source_dir, unzip)
+        sources = _assemble_c_sources(source_dir, unzip, fmi_version)
         model = read_model([sources])
         if model.name != name:
             raise BuildError(f"{source_dir}/model.h declares MODEL_NAME {model.name!r}, expected {name!r}")
-        (unzip / "modelDescription.xml").write_text(model_description(model), encoding="utf-8")
+        if fmi_version == 2:
+            (unzip / "modelDescription.xml").write_text(model_description(model), encoding="utf-8")
+        else:
+            (unzip / "modelDescription.xml").write_text(model_description_fmi3(model), encoding="utf-8")
+            (sources / "buildDescription.xml").write_text(build_description(model), encoding="utf-8")
         cmake_build = Path(tmp) / "cmake"
         cmake_build.mkdir()
-        out = subprocess.DEVNULL if quiet else None
-        # fmpy.build runs cmake through check_call; silence it by redirecting
-        # this process's output descriptors for the duration when quiet.
         try:
-            with _redirect_fd(1, out), _redirect_fd(2, out):
-                build_platform_binary(unzip, cmake_build,
-                                      cmake_options={"CMAKE_C_STANDARD_LIBRARIES:STRING": "-lm",
-                                                     "CMAKE_C_FLAGS:STRING": "-O2 -Wall"})
-        except (subprocess.CalledProcessError, OSError) as exc:
-            raise BuildError(f"compiling {name} failed ({exc}); rerun 'heli-cosim build "
-                             "--verbose' to see the compiler output") from exc
+            _build_native(unzip, cmake_build, name, fmi_version, quiet)
+        except OSError as exc:  # no cmake
+            raise BuildError(f"compiling {name} failed ({exc}); building needs CMake and a C compiler") from exc
         if win64_compiler() and fmpy.platform != "win64":
-            _build_win64(unzip, name, model.source_files)
-        target = build_dir / f"{name}.fmu"
+            _build_win64(unzip, name, model.sources(fmi_version), fmi_version, quiet)
+        target = out_dir / f"{name}.fmu"
         _zip_dir(unzip, target)
     return target
 
 
-def build_plant(build_dir: Path = DEFAULT_BUILD_DIR, quiet: bool = True) -> Path:
-    """Build ``HeliPlant.fmu`` into ``build_dir``; returns its path."""
-    return _build_c_fmu("HeliPlant", _PLANT_DIR / "sources", build_dir, quiet)
+def build_plant(build_dir: Path = DEFAULT_BUILD_DIR, quiet: bool = True, fmi_version: int = 2) -> Path:
+    """Build ``HeliPlant.fmu`` of ``fmi_version`` (2 or 3) into the version's
+    folder of ``build_dir`` (:func:`version_dir`); returns its path."""
+    return _build_c_fmu("HeliPlant", _PLANT_DIR / "sources", build_dir, quiet, fmi_version)
 
 
-def build_signals(build_dir: Path = DEFAULT_BUILD_DIR, quiet: bool = True) -> Path:
-    """Build ``HeliSignals.fmu`` (reference / disturbance sources) into ``build_dir``."""
-    return _build_c_fmu("HeliSignals", SOURCE_ROOT / "signals" / "sources", build_dir, quiet)
+def build_signals(build_dir: Path = DEFAULT_BUILD_DIR, quiet: bool = True, fmi_version: int = 2) -> Path:
+    """Build ``HeliSignals.fmu`` (reference / disturbance sources) of ``fmi_version``."""
+    return _build_c_fmu("HeliSignals", SOURCE_ROOT / "signals" / "sources", build_dir, quiet, fmi_version)
 
 
-class _redirect_fd:
-    """Temporarily point a file descriptor at ``target`` (None: leave it)."""
-
-    def __init__(self, fd: int, target):
-        self.fd, self.target, self.saved = fd, target, None
-
-    def __enter__(self):
-        if self.target is subprocess.DEVNULL:
-            sys.stdout.flush()
-            sys.stderr.flush()
-            self.saved = os.dup(self.fd)
-            devnull = os.open(os.devnull, os.O_WRONLY)
-            os.dup2(devnull, self.fd)
-            os.close(devnull)
-        return self
-
-    def __exit__(self, *exc):
-        if self.saved is not None:
-            os.dup2(self.saved, self.fd)
-            os.close(self.saved)
-        return False
+# pythonfmu (FMI 2.0) and pythonfmu3 (FMI 3.0): the same command line.
+_PYTHON_FMU_TOOL = {2: "pythonfmu", 3: "pythonfmu3"}
 
 
-def _build_python_fmu(name: str, script: Path, project_files, build_dir: Path, quiet: bool) -> Path:
-    """Build a pythonfmu FMU in a child process (so that building never imports
-    the FMU's modules into the caller) and move it into build_dir atomically."""
+def _build_python_fmu(name: str, script: Path, project_files, build_dir: Path, quiet: bool,
+                      fmi_version: int = 2) -> Path:
+    """Build a pythonfmu (FMI 2.0) or pythonfmu3 (FMI 3.0) FMU in a child
+    process (so that building never imports the FMU's modules into the caller)
+    and move it into the version's folder of build_dir atomically."""
     _require_sources()
-    build_dir = Path(build_dir).resolve()
-    build_dir.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(prefix=f"{name.lower()}_") as tmp:
-        cmd = [sys.executable, "-m", "pythonfmu", "build", "-f", str(script), "-d", tmp,
+    out_dir = version_dir(Path(build_dir).resolve(), fmi_version)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    tool = _PYTHON_FMU_TOOL[fmi_version]
+    with tempfile.TemporaryDirectory(prefix=f"{name.lower()}_fmi{fmi_version}_") as tmp:
+        cmd = [sys.executable, "-m", tool, "build", "-f", str(script), "-d", tmp,
                "--handle-state", "--serialize-state", *map(str, project_files)]
-        # pythonfmu imports the script to read its interface: let it find the shared module.
-        env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(_COMMON_DIR), os.environ.get("PYTHONPATH", "")]))
+        # The builder imports the script to read its interface: let it find the shared modules.
+        env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(_COMMON_DIR), str(script.parent),
+                                                           os.environ.get("PYTHONPATH", "")]))
         proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
         built = Path(tmp) / f"{name}.fmu"
         if proc.returncode != 0 or not built.is_file():
-            raise BuildError(f"pythonfmu failed to build {name}:\n" + (proc.stderr.strip() or proc.stdout.strip()))
+            raise BuildError(f"{tool} failed to build {name}:\n" + (proc.stderr.strip() or proc.stdout.strip()))
         if not quiet and proc.stdout:
             print(proc.stdout, end="")
-        target = atomic_copy(built, build_dir / f"{name}.fmu")
+        target = atomic_copy(built, out_dir / f"{name}.fmu")
     return target
 
 
-def build_controller(build_dir: Path = DEFAULT_BUILD_DIR, quiet: bool = True) -> Path:
-    """Build ``HeliController.fmu`` with pythonfmu into ``build_dir``; returns its path."""
-    return _build_python_fmu("HeliController", _CONTROLLER_DIR / "heli_controller_fmu.py",
-                             [_CONTROLLER_DIR / "heli_nn_law.py", _COMMON_DIR / "heli_fmu_common.py",
-                              _COMMON_DIR / "heli_nominal.py", _CONTROLLER_DIR / "requirements.txt"],
-                             build_dir, quiet)
+# What each version's controller FMU is built from (the adapter first); the
+# law, the shared interface and life cycle are the same files for both.
+_SLAVE_MODULE = {2: "heli_fmi2_slave.py", 3: "heli_fmi3_slave.py"}
+_ADAPTER_SUFFIX = {2: "", 3: "3"}
 
 
-def build_lqri(build_dir: Path = DEFAULT_BUILD_DIR, quiet: bool = True) -> Path:
-    """Build the baseline ``HeliLQRI.fmu`` (LQR + integral) into ``build_dir``."""
-    lqri = SOURCE_ROOT / "lqri"
-    return _build_python_fmu("HeliLQRI", lqri / "heli_lqri_fmu.py",
-                             [lqri / "heli_lqri_law.py", _COMMON_DIR / "heli_fmu_common.py",
-                              _COMMON_DIR / "heli_nominal.py", lqri / "requirements.txt"], build_dir, quiet)
+def _controller_files(folder: Path, adapter: str, interface: str, law: str, fmi_version: int):
+    script = folder / f"{adapter}{_ADAPTER_SUFFIX[fmi_version]}.py"
+    return script, [folder / interface, folder / law, _COMMON_DIR / "heli_fmu_common.py",
+                    _COMMON_DIR / _SLAVE_MODULE[fmi_version], _COMMON_DIR / "heli_nominal.py",
+                    folder / "requirements.txt"]
+
+
+def build_controller(build_dir: Path = DEFAULT_BUILD_DIR, quiet: bool = True, fmi_version: int = 2) -> Path:
+    """Build ``HeliController.fmu`` of ``fmi_version`` (pythonfmu / pythonfmu3); returns its path."""
+    script, files = _controller_files(_CONTROLLER_DIR, "heli_controller_fmu", "heli_controller_interface.py",
+                                      "heli_nn_law.py", fmi_version)
+    return _build_python_fmu("HeliController", script, files, build_dir, quiet, fmi_version)
+
+
+def build_lqri(build_dir: Path = DEFAULT_BUILD_DIR, quiet: bool = True, fmi_version: int = 2) -> Path:
+    """Build the baseline ``HeliLQRI.fmu`` (LQR + integral) of ``fmi_version``."""
+    script, files = _controller_files(SOURCE_ROOT / "lqri", "heli_lqri_fmu", "heli_lqri_interface.py",
+                                      "heli_lqri_law.py", fmi_version)
+    return _build_python_fmu("HeliLQRI", script, files, build_dir, quiet, fmi_version)
+
+
+_BUILDERS = {"HeliPlant": build_plant, "HeliController": build_controller, "HeliSignals": build_signals,
+             "HeliLQRI": build_lqri}
 
 
 def build_all(build_dir: Path = DEFAULT_BUILD_DIR, quiet: bool = True,
-              notice: Callable[[str], None] = lambda text: print(text, file=sys.stderr)) -> Dict[str, Path]:
-    """Build every FMU; returns ``{model name: path}``.  ``notice`` receives one
-    line when the C FMUs can carry linux64 binaries only."""
+              notice: Callable[[str], None] = lambda text: print(text, file=sys.stderr),
+              fmi: Union[int, str] = "both") -> Dict[str, Path]:
+    """Build every FMU of the FMI versions ``fmi`` (2, 3 or "both"): the FMI 2.0
+    ones into ``build_dir``, the FMI 3.0 twins into ``build_dir/fmi3``, under
+    the same file names.  Returns ``{model name: path}`` of the FMI 2.0 set
+    when it was built, else of the FMI 3.0 set (:func:`ensure_built` returns
+    either).  ``notice`` receives one line when the C FMUs can carry linux
+    binaries only."""
+    versions = fmi_versions(fmi)
     if win64_compiler() is None:
         notice(f"notice: {WIN64_CC} not found: HeliPlant and HeliSignals get no win64 binary "
                "(install Debian's gcc-mingw-w64-x86-64 to add it)")
-    builders = {"HeliPlant": build_plant, "HeliController": build_controller, "HeliSignals": build_signals,
-                "HeliLQRI": build_lqri}
-    return {name: builders[name](build_dir, quiet) for name in FMU_NAMES}
+    jobs = [(name, v) for v in versions for name in FMU_NAMES]
+    # Every build is a child process (CMake, the cross compiler, pythonfmu): threads overlap them.
+    with ThreadPoolExecutor(max_workers=min(len(jobs), max(2, os.cpu_count() or 1))) as pool:
+        futures = {job: pool.submit(_BUILDERS[job[0]], build_dir, quiet, job[1]) for job in jobs}
+        built = {job: future.result() for job, future in futures.items()}
+    first = versions[0]
+    return {name: built[(name, first)] for name in FMU_NAMES}
 
 
 def _newest_source_mtime() -> float:
     return max(p.stat().st_mtime for p in SOURCE_ROOT.rglob("*") if p.is_file())
 
 
-def ensure_built(build_dir: Path = DEFAULT_BUILD_DIR) -> Dict[str, Path]:
-    """Return the FMU paths in ``build_dir``, building any that is missing or
-    older than the sources in ``fmu_src/``."""
-    build_dir = Path(build_dir)
-    paths = {name: build_dir / f"{name}.fmu" for name in FMU_NAMES}
+def ensure_built(build_dir: Path = DEFAULT_BUILD_DIR, fmi: int = 2) -> Dict[str, Path]:
+    """Return the paths of the FMI ``fmi`` (2 or 3) FMUs of ``build_dir``
+    (``{model name: path}``; the FMI 3.0 ones are in ``build_dir/fmi3``),
+    building that set when one is missing or older than the sources in
+    ``fmu_src/``."""
+    if fmi not in FMI_VERSIONS:
+        raise ValueError(f"FMI version must be 2 or 3, got {fmi!r}")
+    folder = version_dir(Path(build_dir), fmi)
+    paths = {name: folder / f"{name}.fmu" for name in FMU_NAMES}
     stale = not all(p.is_file() for p in paths.values())
     if not stale and SOURCE_ROOT.is_dir():
         newest = _newest_source_mtime()
         stale = any(p.stat().st_mtime < newest for p in paths.values())
     if stale:
-        return build_all(build_dir)
+        return build_all(build_dir, fmi=fmi)
     return paths

@@ -1,12 +1,15 @@
 """The C FMUs' contract, read from their variable tables.
 
 Each C model's ``model.h`` holds one table, ``MODEL_VARIABLES(X)`` (see
-``fmu_src/c_common/fmi2_model.h``).  :func:`read_model` expands it with the C
-preprocessor, exactly as the compiler sees it, and :func:`model_description`
-writes the FMI 2.0 ``modelDescription.xml`` from it, so that value
-references, defaults, types, units and ranges cannot disagree between the
-binary and its description.  :func:`table1_header` writes ``table1.h``, the
-plant's Table 1 defaults, from the controllers' nominal model.
+``fmu_src/c_common/model_api.h``).  :func:`read_model` expands it with the C
+preprocessor, exactly as the compiler sees it; :func:`model_description`
+writes the FMI 2.0 ``modelDescription.xml`` from it and
+:func:`model_description_fmi3` the FMI 3.0 one (with
+:func:`build_description`, the FMI 3.0 ``sources/buildDescription.xml``), so
+that value references, defaults, types, units and ranges cannot disagree
+between the binaries and their descriptions, nor between the two FMI
+versions.  :func:`table1_header` writes ``table1.h``, the plant's Table 1
+defaults, from the controllers' nominal model.
 """
 
 from __future__ import annotations
@@ -18,12 +21,13 @@ import subprocess
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Dict, List, Mapping, Sequence
+from typing import Dict, List, Mapping, Optional, Sequence
 from xml.sax.saxutils import quoteattr
 
 from .errors import BuildError
 
-__all__ = ["CVariable", "CModel", "read_model", "model_description", "table1_header", "UNIT_DEFINITIONS"]
+__all__ = ["CVariable", "CModel", "read_model", "model_description", "model_description_fmi3", "build_description",
+           "table1_header", "UNIT_DEFINITIONS", "GLUE_SOURCES", "FMI3_TYPES"]
 
 # SI base-unit exponents of every unit a C model may declare.
 UNIT_DEFINITIONS: Dict[str, Dict[str, int]] = {
@@ -33,6 +37,10 @@ UNIT_DEFINITIONS: Dict[str, Dict[str, int]] = {
     "N.m/V": {"s": 1, "A": 1},
 }
 _META = ("MODEL_NAME", "MODEL_GUID", "MODEL_DESCRIPTION", "MODEL_SOURCE_FILES")
+# The shared glue each FMI version compiles beside a model's own files (fmu_src/c_common/).
+GLUE_SOURCES: Dict[int, tuple] = {2: ("glue_core.c", "fmi2_glue.c"), 3: ("glue_core.c", "fmi3_glue.c")}
+# The FMI 3.0 type of each table type (scalars only).
+FMI3_TYPES: Dict[str, str] = {"Real": "Float64", "Integer": "Int32"}
 
 
 @dataclass(frozen=True)
@@ -54,10 +62,14 @@ class CVariable:
 @dataclass(frozen=True)
 class CModel:
     name: str
-    guid: str
+    guid: str  # the FMI 2.0 guid and the FMI 3.0 instantiationToken
     description: str
-    source_files: tuple
+    source_files: tuple  # the model's own C files (MODEL_SOURCE_FILES)
     variables: tuple  # CVariable, in value-reference order
+
+    def sources(self, fmi_version: int) -> tuple:
+        """Every C file the FMU of ``fmi_version`` (2 or 3) compiles: the model's and the shared glue."""
+        return self.source_files + GLUE_SOURCES[fmi_version]
 
 
 def _compiler() -> str:
@@ -78,7 +90,7 @@ MODEL_VARIABLES(HC_ROW)
 
 
 def read_model(include_dirs: Sequence[Path]) -> CModel:
-    """Expand ``model.h`` (found in ``include_dirs``, with ``fmi2_model.h`` and,
+    """Expand ``model.h`` (found in ``include_dirs``, with ``model_api.h`` and,
     for the plant, ``table1.h``) and return its table."""
     with tempfile.TemporaryDirectory(prefix="heli_cmodel_") as tmp:
         stub = Path(tmp) / "table.c"
@@ -104,30 +116,56 @@ def _number_text(x: float, integer: bool) -> str:
     return str(int(x)) if integer or float(x).is_integer() else repr(float(x))
 
 
+def _units(model: CModel, extra=()) -> List[str]:
+    return sorted({v.unit for v in model.variables if v.unit} | set(extra), key=list(UNIT_DEFINITIONS).index)
+
+
+def _unit_definitions(model: CModel, extra=()) -> str:
+    return "\n".join(f'    <Unit name="{u}"><BaseUnit '
+                     + " ".join(f'{k}="{e}"' for k, e in UNIT_DEFINITIONS[u].items()) + "/></Unit>"
+                     for u in _units(model, extra))
+
+
+def _default_experiment(default_experiment: Optional[Mapping[str, float]]) -> str:
+    exp = {"startTime": 0, "stopTime": 40, "stepSize": 0.001, **(default_experiment or {})}
+    return " ".join(f'{k}="{v}"' for k, v in exp.items())
+
+
+def _log_categories(version: int) -> str:
+    return "\n".join(f'    <Category name="{name}" description="Messages with status fmi{version}{status}"/>'
+                      for name, status in (("logStatusWarning", "Warning"), ("logStatusDiscard", "Discard"),
+                                           ("logStatusError", "Error"), ("logStatusFatal", "Fatal"))) \
+        + '\n    <Category name="logAll" description="All messages"/>'
+
+
+def _typed_attributes(v: CVariable) -> str:
+    """start (not for outputs: initial="calculated"), unit, min, max, as the table gives them."""
+    attrs = "" if v.causality == "output" else f' start="{_number_text(v.start, v.type == "Integer")}"'
+    attrs += f' unit="{v.unit}"' if v.unit else ""
+    attrs += f' min="{v.min}"' if v.min else ""
+    attrs += f' max="{v.max}"' if v.max else ""
+    return attrs
+
+
+def _causality_attributes(v: CVariable) -> str:
+    variability = "fixed" if v.causality == "parameter" else "continuous"
+    initial = {"parameter": ' initial="exact"', "output": ' initial="calculated"'}.get(v.causality, "")
+    return f'causality="{v.causality}" variability="{variability}"{initial}'
+
+
 def model_description(model: CModel, default_experiment: Mapping[str, float] = None) -> str:
     """The FMI 2.0 Co-Simulation ``modelDescription.xml`` of ``model``."""
     index = {v.name: i for i, v in enumerate(model.variables, start=1)}
-    units = sorted({v.unit for v in model.variables if v.unit}, key=list(UNIT_DEFINITIONS).index)
     rows: List[str] = []
     for v in model.variables:
-        variability = "fixed" if v.causality == "parameter" else "continuous"
-        initial = {"parameter": ' initial="exact"', "output": ' initial="calculated"'}.get(v.causality, "")
-        attrs = "" if v.causality == "output" else f' start="{_number_text(v.start, v.type == "Integer")}"'
-        attrs += f' unit="{v.unit}"' if v.unit else ""
-        attrs += f' min="{v.min}"' if v.min else ""
-        attrs += f' max="{v.max}"' if v.max else ""
         rows.append(f'    <ScalarVariable name="{v.name}" valueReference="{v.value_reference}" '
-                    f'causality="{v.causality}" variability="{variability}"{initial} '
-                    f'description={quoteattr(v.description)}><{v.type}{attrs}/></ScalarVariable>')
+                    f'{_causality_attributes(v)} '
+                    f'description={quoteattr(v.description)}><{v.type}{_typed_attributes(v)}/></ScalarVariable>')
     outputs = [v for v in model.variables if v.causality == "output"]
     out_xml = "\n".join(f'      <Unknown index="{index[v.name]}" dependencies=""/>' for v in outputs)
     init_xml = "\n".join(f'      <Unknown index="{index[v.name]}" dependencies="'
                          + " ".join(str(index[d]) for d in v.depends_on) + '"/>' for v in outputs)
-    unit_xml = "\n".join(f'    <Unit name="{u}"><BaseUnit '
-                         + " ".join(f'{k}="{e}"' for k, e in UNIT_DEFINITIONS[u].items()) + "/></Unit>"
-                         for u in units)
-    sources = "\n".join(f'      <File name="{f}"/>' for f in model.source_files)
-    exp = {"startTime": 0, "stopTime": 40, "stepSize": 0.001, **(default_experiment or {})}
+    sources = "\n".join(f'      <File name="{f}"/>' for f in model.sources(2))
     nl = "\n"
     return f'''<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription fmiVersion="2.0" modelName="{model.name}" guid="{model.guid}"
@@ -144,16 +182,12 @@ def model_description(model: CModel, default_experiment: Mapping[str, float] = N
     </SourceFiles>
   </CoSimulation>
   <UnitDefinitions>
-{unit_xml}
+{_unit_definitions(model)}
   </UnitDefinitions>
   <LogCategories>
-    <Category name="logStatusWarning" description="Messages with status fmi2Warning"/>
-    <Category name="logStatusDiscard" description="Messages with status fmi2Discard"/>
-    <Category name="logStatusError" description="Messages with status fmi2Error"/>
-    <Category name="logStatusFatal" description="Messages with status fmi2Fatal"/>
-    <Category name="logAll" description="All messages"/>
+{_log_categories(2)}
   </LogCategories>
-  <DefaultExperiment {" ".join(f'{k}="{v}"' for k, v in exp.items())}/>
+  <DefaultExperiment {_default_experiment(default_experiment)}/>
   <ModelVariables>
 {nl.join(rows)}
   </ModelVariables>
@@ -166,6 +200,70 @@ def model_description(model: CModel, default_experiment: Mapping[str, float] = N
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>
+'''
+
+
+def model_description_fmi3(model: CModel, default_experiment: Mapping[str, float] = None) -> str:
+    """The FMI 3.0 Co-Simulation ``modelDescription.xml`` of ``model``: the same
+    variables, value references, defaults, units and ranges as
+    :func:`model_description`, as FMI 3.0 scalars (:data:`FMI3_TYPES`), and
+    the independent variable FMI 3.0 requires, ``time`` [s], with the value
+    reference after the table's (``fmi3_glue.c`` serves it).  The
+    ModelStructure refers to value references, not indices, as FMI 3.0 does."""
+    by_name = {v.name: v for v in model.variables}
+    rows: List[str] = [f'    <Float64 name="time" valueReference="{len(model.variables)}" causality="independent" '
+                       'variability="continuous" description="Simulation time" unit="s"/>']
+    for v in model.variables:
+        if v.type not in FMI3_TYPES:
+            raise BuildError(f"{model.name}: variable {v.name} has type {v.type}, which the C glue does not serve")
+        rows.append(f'    <{FMI3_TYPES[v.type]} name="{v.name}" valueReference="{v.value_reference}" '
+                    f'{_causality_attributes(v)} description={quoteattr(v.description)}{_typed_attributes(v)}/>')
+    outputs = [v for v in model.variables if v.causality == "output"]
+    out_xml = "\n".join(f'    <Output valueReference="{v.value_reference}" dependencies=""/>' for v in outputs)
+    init_xml = "\n".join(f'    <InitialUnknown valueReference="{v.value_reference}" dependencies="'
+                         + " ".join(str(by_name[d].value_reference) for d in v.depends_on) + '"/>' for v in outputs)
+    nl = "\n"
+    return f'''<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="3.0" modelName="{model.name}" instantiationToken="{model.guid}"
+  description={quoteattr(model.description)}
+  author="heli-cosim" version="1.0" generationTool="heli-cosim" variableNamingConvention="structured">
+  <CoSimulation modelIdentifier="{model.name}" needsExecutionTool="false"
+    canBeInstantiatedOnlyOncePerProcess="false" canGetAndSetFMUState="true" canSerializeFMUState="true"
+    providesDirectionalDerivatives="false" providesAdjointDerivatives="false" providesPerElementDependencies="false"
+    canHandleVariableCommunicationStepSize="true" maxOutputDerivativeOrder="0" providesIntermediateUpdate="false"
+    mightReturnEarlyFromDoStep="false" canReturnEarlyAfterIntermediateUpdate="false" hasEventMode="false"
+    providesEvaluateDiscreteStates="false"/>
+  <UnitDefinitions>
+{_unit_definitions(model, ("s",))}
+  </UnitDefinitions>
+  <LogCategories>
+{_log_categories(3)}
+  </LogCategories>
+  <DefaultExperiment {_default_experiment(default_experiment)}/>
+  <ModelVariables>
+{nl.join(rows)}
+  </ModelVariables>
+  <ModelStructure>
+{out_xml}
+{init_xml}
+  </ModelStructure>
+</fmiModelDescription>
+'''
+
+
+def build_description(model: CModel) -> str:
+    """The FMI 3.0 ``sources/buildDescription.xml`` of ``model`` (FMI 3.0 lists
+    a source FMU's files there, not in the modelDescription)."""
+    files = "\n".join(f'      <SourceFile name="{f}"/>' for f in model.sources(3))
+    return f'''<?xml version="1.0" encoding="UTF-8"?>
+<fmiBuildDescription fmiVersion="3.0">
+  <BuildConfiguration modelIdentifier="{model.name}">
+    <SourceFileSet language="C99">
+{files}
+    </SourceFileSet>
+    <Library name="m" external="true" description="the C maths library (libm; part of the C runtime on Windows)"/>
+  </BuildConfiguration>
+</fmiBuildDescription>
 '''
 
 

@@ -40,10 +40,14 @@ def create_parser() -> argparse.ArgumentParser:
 
 def _fmu_commands(sub) -> None:
     """The sub-parsers of build, info, export-ssp."""
+    from .build import FMI_CHOICES
     p = sub.add_parser("build", help="build the FMUs (plant, controller, baseline, signal source)",
                        description="Build HeliPlant.fmu and HeliSignals.fmu (C, compiled here) and "
-                                   "HeliController.fmu and HeliLQRI.fmu (pythonfmu).")
+                                   "HeliController.fmu and HeliLQRI.fmu (pythonfmu / pythonfmu3), as FMI 2.0 "
+                                   "FMUs in BUILD_DIR and their FMI 3.0 twins in BUILD_DIR/fmi3.")
     _add_build_dir(p, "output folder")
+    p.add_argument("--fmi", choices=FMI_CHOICES, default="both",
+                   help="the FMI version(s) to build: 2, 3 or both (default: %(default)s)")
     p.add_argument("--verbose", action="store_true", help="show compiler and pythonfmu output")
     p.set_defaults(command="build")
     p = sub.add_parser("info", help="print an FMU's interface with units",

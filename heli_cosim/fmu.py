@@ -1,19 +1,25 @@
-"""Loading FMUs with fmpy: extraction, the interface by name, typed setters.
+"""Loading FMUs with fmpy: extraction, the interface by name, typed setters,
+for FMI 2.0 and FMI 3.0 Co-Simulation FMUs alike.
 
-An :class:`FmuFile` is extracted once and can create any number of
-:class:`FmuInstance` objects.  Value references are always looked up by name
-from the model description.  FMI failures become :class:`CosimError` with the
+An :class:`FmuFile` is extracted once, knows its FMI version, and can create
+any number of :class:`FmuInstance` objects (:class:`Fmi3Instance` for an
+FMI 3.0 FMU), which share one version-neutral surface: the life cycle
+(:meth:`~FmuInstance.setup_experiment`, :meth:`~FmuInstance.do_step`, ...),
+setting by name, reading Reals, the FMU state, and :meth:`~FmuInstance.fast_calls`
+for a master's hot loop.  Value references are always looked up by name from
+the model description.  FMI failures become :class:`CosimError` with the
 messages the FMU logged, raised in one place (:meth:`FmuInstance.call`).
 """
 
 from __future__ import annotations
 
+import ctypes
 import functools
 import itertools
 import re
 import shutil
 import tempfile
-from ctypes import byref
+from ctypes import byref, c_double, c_int, c_void_p
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Dict, List, NamedTuple, Optional, Sequence
@@ -26,14 +32,15 @@ from fmpy.fmi2 import fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE
 
 from .errors import CosimError, FmuLoadError
 
-__all__ = ["FmuFile", "FmuInstance", "Variable", "FastCalls"]
+__all__ = ["FmuFile", "FmuInstance", "Fmi3Instance", "Variable", "FastCalls"]
 
 
 class FastCalls(NamedTuple):
     """The three FMI functions of a master's hot loop, bound to one instance,
     with one signature whatever the FMI version.  Each returns the FMI status
     (0 OK, 1 warning, > 1 a failure the caller raises on); ``names`` are the
-    FMI functions behind them, for that message.
+    FMI functions behind them, for that message (fmi2SetReal, fmi2DoStep,
+    fmi2GetReal or fmi3SetFloat64, fmi3DoStep, fmi3GetFloat64).
 
     * ``set_reals(vrs, n, values)``: set ``n`` Real / Float64 inputs from ctypes arrays;
     * ``do_step(t, h, no_set_prior)``: one communication step from ``t`` [s] over ``h`` [s];
@@ -48,7 +55,12 @@ class FastCalls(NamedTuple):
 
 @dataclass(frozen=True)
 class Variable:
-    """One model variable as the model description declares it."""
+    """One model variable as the model description declares it.
+
+    ``type`` is the kind of value, named as FMI 2.0 names it for both
+    versions ("Real", "Integer", "Boolean", "String"), so that checks of a
+    value read the same for both twins; ``fmi_type`` is the declared type
+    itself (FMI 3.0: "Float64", "Int32", ...; FMI 2.0: the same as ``type``)."""
 
     name: str
     valueReference: int
@@ -60,13 +72,24 @@ class Variable:
     min: Optional[float]
     max: Optional[float]
     description: str
+    fmi_type: str = ""
 
 
 _IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]{0,199}")
+# FMI 3.0's types by the FMI 2.0 kind of value they hold.
+_KIND = {"Float32": "Real", "Float64": "Real", "Int8": "Integer", "UInt8": "Integer", "Int16": "Integer",
+         "UInt16": "Integer", "Int32": "Integer", "UInt32": "Integer", "Int64": "Integer", "UInt64": "Integer"}
 
 
 def _number(text) -> Optional[float]:
     return None if text is None else float(text)
+
+
+def _version_major(text: Optional[str]) -> Optional[int]:
+    try:
+        return int(str(text).split(".")[0])
+    except ValueError:
+        return None
 
 
 class FmuFile:
@@ -77,10 +100,17 @@ class FmuFile:
     path : path to the ``.fmu`` file.
     model_name : optional expected ``modelIdentifier``; a mismatch is an
         :class:`FmuLoadError` naming the file.
+    fmi_version : the FMI version expected, 2 (default) or 3, or None for
+        either; an FMU of the other version is an :class:`FmuLoadError`
+        naming the file and both versions.
+
+    ``fmi_version`` (2 or 3) is then the FMU's version, and the file's
+    :meth:`instantiate` returns an instance of that version.
     """
 
-    def __init__(self, path, model_name: Optional[str] = None):
+    def __init__(self, path, model_name: Optional[str] = None, fmi_version: Optional[int] = 2):
         self.path = Path(path)
+        self._tmp = None
         if not self.path.is_file():
             raise FmuLoadError(f"{self.path}: no such FMU file (run 'heli-cosim build')")
         try:
@@ -88,32 +118,50 @@ class FmuFile:
         except Exception as exc:  # a bad zip, a missing or invalid modelDescription, ...
             raise FmuLoadError(f"{self.path}: not a readable FMU ({exc})") from exc
         md = self.model_description
+        found = _version_major(md.fmiVersion)
+        if found not in (2, 3):
+            raise FmuLoadError(f"{self.path}: an FMI {md.fmiVersion} FMU; heli-cosim loads FMI 2.0 and 3.0 FMUs")
+        if fmi_version is not None and found != fmi_version:
+            raise FmuLoadError(f"{self.path}: an FMI {md.fmiVersion} FMU where an FMI {fmi_version}.0 FMU is "
+                               "expected")
+        self.fmi_version: int = found
         if md.coSimulation is None:
             raise FmuLoadError(f"{self.path}: not a Co-Simulation FMU")
         self.model_identifier = md.coSimulation.modelIdentifier
         if not _IDENTIFIER.fullmatch(self.model_identifier or ""):
             raise FmuLoadError(f"{self.path}: modelIdentifier {self.model_identifier!r} is not a C identifier "
-                               "(FMI 2.0 requires one)")
+                               f"(FMI {md.fmiVersion} requires one)")
         if model_name is not None and self.model_identifier != model_name:
             raise FmuLoadError(f"{self.path}: model identifier is {self.model_identifier!r}, "
                                f"expected {model_name!r}")
         self.variables: Dict[str, Variable] = {}
         for v in md.modelVariables:
             self.variables[v.name] = Variable(
-                name=v.name, valueReference=v.valueReference, type=v.type, causality=v.causality,
+                name=v.name, valueReference=v.valueReference, type=_KIND.get(v.type, v.type), causality=v.causality,
                 variability=v.variability, start=v.start, unit=v.unit or (v.declaredType.unit if v.declaredType else None),
-                min=_number(v.min), max=_number(v.max), description=v.description or "")
+                min=_number(v.min), max=_number(v.max), description=v.description or "", fmi_type=v.type)
         self._tmp = tempfile.mkdtemp(prefix=f"{self.model_identifier}_")
         try:
             self.unzip_dir = fmpy.extract(str(self.path), unzipdir=self._tmp)
         except Exception as exc:
             shutil.rmtree(self._tmp, ignore_errors=True)
             raise FmuLoadError(f"{self.path}: cannot extract ({exc})") from exc
-        binary = Path(self.unzip_dir) / "binaries" / fmpy.platform / (self.model_identifier + fmpy.sharedLibraryExtension)
-        if not binary.is_file():
+        if not self.binary.is_file():
             self.close()
-            raise FmuLoadError(f"{self.path}: no binary for this platform ({fmpy.platform}); "
+            raise FmuLoadError(f"{self.path}: no binary for this platform ({self.platform}); "
                                "rebuild it with 'heli-cosim build'")
+
+    @property
+    def platform(self) -> str:
+        """The binaries folder of this platform: FMI 2.0's name (``linux64``) or
+        FMI 3.0's platform tuple (``x86_64-linux``)."""
+        return fmpy.platform if self.fmi_version == 2 else fmpy.platform_tuple
+
+    @property
+    def binary(self) -> Path:
+        """This platform's shared library in the extracted FMU."""
+        return Path(self.unzip_dir) / "binaries" / self.platform / (self.model_identifier
+                                                                    + fmpy.sharedLibraryExtension)
 
     def require(self, names: Sequence[str]) -> None:
         """:class:`FmuLoadError` naming the file and every variable of ``names`` it lacks."""
@@ -136,9 +184,11 @@ class FmuFile:
         return out
 
     def instantiate(self, instance_name: Optional[str] = None, logging_on: bool = True) -> "FmuInstance":
-        """A new instance.  Logging is on by default: pythonfmu passes an FMU's
-        messages (errors included) to the logger only when it is."""
-        return FmuInstance(self, instance_name or self.model_identifier, logging_on)
+        """A new instance of the FMU's version.  Logging is on by default:
+        pythonfmu and pythonfmu3 pass an FMU's messages (errors included) to the
+        logger only when it is."""
+        cls = FmuInstance if self.fmi_version == 2 else Fmi3Instance
+        return cls(self, instance_name or self.model_identifier, logging_on)
 
     def close(self) -> None:
         """Delete the extracted files (instances must be freed first)."""
@@ -154,32 +204,52 @@ class FmuFile:
         return False
 
 
-class FmuInstance:
-    """One instantiated Co-Simulation slave.
+def _raw(fmu, name: str, argtypes, restype=c_int):
+    """A private ctypes function object for the FMU's function ``name`` (fmpy's
+    own stay untouched)."""
+    f = fmu.dll._FuncPtr((name, fmu.dll))
+    f.argtypes = argtypes
+    f.restype = restype
+    return f
 
-    ``fmu`` is the raw :class:`fmpy.fmi2.FMU2Slave`; the master uses its
-    ``fmi2*`` methods directly with preallocated ctypes arrays on the hot
-    path.  ``messages`` collects every message the FMU logs, as
-    ``(status, text)``.
+
+class FmuInstance:
+    """One instantiated FMI 2.0 Co-Simulation slave.
+
+    ``fmu`` is the raw :class:`fmpy.fmi2.FMU2Slave`.  ``messages`` collects
+    every message the FMU logs, as ``(status, text)``.  The life-cycle methods
+    (``setup_experiment`` ... ``reset``), :meth:`set`, :meth:`get_real`, the
+    FMU-state methods and :meth:`fast_calls` are the same for
+    :class:`Fmi3Instance`; :meth:`call` reaches any method of fmpy's slave.
     """
+
+    fmi_version = 2
 
     def __init__(self, file: FmuFile, instance_name: str, logging_on: bool):
         self.file = file
         self.name = instance_name
         self.messages: List[tuple] = []
-        self.fmu = FMU2Slave(guid=file.model_description.guid, unzipDirectory=file.unzip_dir,
-                             modelIdentifier=file.model_identifier, instanceName=instance_name)
+        self._freed = False
+        self.fmu = self._slave(file, instance_name)
+        self._instantiate(logging_on)
+
+    # -- creation, messages, errors -------------------------------------------------
+    def _slave(self, file: FmuFile, instance_name: str):
+        return FMU2Slave(guid=file.model_description.guid, unzipDirectory=file.unzip_dir,
+                         modelIdentifier=file.model_identifier, instanceName=instance_name)
+
+    def _instantiate(self, logging_on: bool) -> None:
         self._env = next(_ENV_IDS)
         _MESSAGES[self._env] = self.messages
         self._callbacks = _callbacks(self._env)
-        self._freed = False
         self.call("instantiate", callbacks=self._callbacks, loggingOn=logging_on)
 
     def last_messages(self, n: int = 3) -> str:
         return " | ".join(text for _, text in self.messages[-n:])
 
     def call(self, method: str, *args, time: Optional[float] = None, **kwargs):
-        """Call an FMU2Slave method; an FMI failure becomes a CosimError."""
+        """Call a method of fmpy's slave; an FMI failure becomes a CosimError
+        naming the instance, the FMI function and the messages it logged."""
         try:
             return getattr(self.fmu, method)(*args, **kwargs)
         except FMICallException as exc:
@@ -194,6 +264,33 @@ class FmuInstance:
         logged = self.last_messages()
         return CosimError(f"{self.name}: {str(exc).rstrip('.')}{where}" + (f": {logged}" if logged else ""), time)
 
+    # -- life cycle (version-neutral) -------------------------------------------------
+    def setup_experiment(self, start_time: float = 0.0, stop_time: Optional[float] = None) -> None:
+        """The experiment's start and optional stop time [s] (before initialisation)."""
+        self.call("setupExperiment", startTime=start_time, stopTime=stop_time)
+
+    def enter_initialization_mode(self) -> None:
+        self.call("enterInitializationMode")
+
+    def exit_initialization_mode(self) -> None:
+        self.call("exitInitializationMode")
+
+    def do_step(self, t: float, h: float) -> None:
+        """One communication step from ``t`` over ``h`` [s]."""
+        self.call("doStep", currentCommunicationPoint=t, communicationStepSize=h, time=t)
+
+    def terminate(self) -> None:
+        self.call("terminate")
+
+    def reset(self) -> None:
+        self.call("reset")
+
+    # -- values -----------------------------------------------------------------------
+    # fmpy's typed setters and getters of this version, by kind of value
+    _SETTERS = {"Real": ("setReal", float), "Integer": ("setInteger", int), "Boolean": ("setBoolean", bool),
+                "String": ("setString", str)}
+    _GET_REAL = "getReal"
+
     def set(self, values: Dict[str, Any]) -> None:
         """Set variables by name, dispatching on their declared type."""
         by_type: Dict[str, tuple] = {}
@@ -203,22 +300,38 @@ class FmuInstance:
             vrs.append(var.valueReference)
             vals.append(value)
         for typ, (vrs, vals) in by_type.items():
-            if typ == "Real":
-                self.call("setReal", vrs, [float(v) for v in vals])
-            elif typ == "Integer":
-                self.call("setInteger", vrs, [int(v) for v in vals])
-            elif typ == "Boolean":
-                self.call("setBoolean", vrs, [bool(v) for v in vals])
-            else:
-                self.call("setString", vrs, [str(v) for v in vals])
+            method, convert = self._SETTERS.get(typ, self._SETTERS["String"])
+            self.call(method, vrs, [convert(v) for v in vals])
 
     def get_real(self, names: Sequence[str]) -> List[float]:
-        return self.call("getReal", self.file.vr(names))
+        return self.call(self._GET_REAL, self.file.vr(names))
 
+    # -- FMU state ----------------------------------------------------------------------
+    _STATE_CALLS = ("getFMUstate", "setFMUstate", "freeFMUstate", "serializeFMUstate", "deSerializeFMUstate")
+
+    def get_state(self):
+        """A copy of the instance's complete state (an opaque FMU state)."""
+        return self.call(self._STATE_CALLS[0])
+
+    def set_state(self, state) -> None:
+        self.call(self._STATE_CALLS[1], state)
+
+    def free_state(self, state) -> None:
+        self.call(self._STATE_CALLS[2], state)
+
+    def serialize_state(self, state) -> bytes:
+        return self.call(self._STATE_CALLS[3], state)
+
+    def deserialize_state(self, blob: bytes):
+        """The FMU state ``blob`` (from :meth:`serialize_state`) describes."""
+        return self.call(self._STATE_CALLS[4], blob)
+
+    # -- the hot loop ------------------------------------------------------------------------
     def fast_calls(self) -> FastCalls:
         """The hot loop's calls: fmpy's ctypes functions bound to this
         instance, without fmpy's Python wrappers (two frames and a status
-        check each; the master checks the status itself)."""
+        check each; the master checks the status itself).  Here, for FMI 2.0:
+        ``functools.partial`` of fmi2SetReal, fmi2DoStep and fmi2GetReal."""
         raw, component = self.fmu._functions, self.fmu.component
         names = ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal")
         return FastCalls(*(functools.partial(raw[n], component) for n in names), names=names)
@@ -230,11 +343,86 @@ class FmuInstance:
                 self.fmu.freeInstance()
             except Exception:
                 pass
-            _MESSAGES.pop(self._env, None)
+            _MESSAGES.pop(getattr(self, "_env", None), None)
 
 
-# fmpy's native logger proxy (which formats the variadic message) keeps ONE
-# Python logger in a C global, so every instance shares the single logger
+class Fmi3Instance(FmuInstance):
+    """One instantiated FMI 3.0 Co-Simulation slave (:class:`fmpy.fmi3.FMU3Slave`),
+    with the surface of :class:`FmuInstance`.
+
+    FMI 3.0 has no setupExperiment: :meth:`setup_experiment` keeps the times
+    for :meth:`enter_initialization_mode`, which passes them.  Values are set
+    as Float64 / Int32 / Boolean / String by their kind; :meth:`get_real`
+    reads Float64.  The instance is created without event mode, early return
+    or intermediate update, so it enters Step Mode at the end of
+    initialisation."""
+
+    fmi_version = 3
+    _SETTERS = {"Real": ("setFloat64", float), "Integer": ("setInt32", int), "Boolean": ("setBoolean", bool),
+                "String": ("setString", str)}
+    _GET_REAL = "getFloat64"
+    _STATE_CALLS = ("getFMUState", "setFMUState", "freeFMUState", "serializeFMUState", "deserializeFMUState")
+
+    def _slave(self, file: FmuFile, instance_name: str):
+        from fmpy.fmi3 import FMU3Slave
+        self._start_time, self._stop_time = 0.0, None
+        return FMU3Slave(guid=file.model_description.guid, unzipDirectory=file.unzip_dir,
+                         modelIdentifier=file.model_identifier, instanceName=instance_name)
+
+    def _instantiate(self, logging_on: bool) -> None:
+        # FMI 3.0's logMessage is not variadic: each instance gets its own callback.
+        messages = self.messages
+
+        def log_message(env, status, category, message):
+            messages.append((int(status), message.decode("utf-8", "replace") if message else ""))
+
+        self.call("instantiate", loggingOn=logging_on, logMessage=log_message)
+
+    def setup_experiment(self, start_time: float = 0.0, stop_time: Optional[float] = None) -> None:
+        self._start_time, self._stop_time = float(start_time), None if stop_time is None else float(stop_time)
+
+    def enter_initialization_mode(self) -> None:
+        self.call("enterInitializationMode", startTime=self._start_time, stopTime=self._stop_time)
+
+    def fast_calls(self) -> FastCalls:
+        """As :meth:`FmuInstance.fast_calls`, with fmi3SetFloat64, fmi3DoStep and
+        fmi3GetFloat64.  Their extra arguments make each a small closure
+        (nValues = n; fmi3DoStep's four results land in buffers of this
+        instance, ``step_results``: eventHandlingNeeded, terminateSimulation,
+        earlyReturn, lastSuccessfulTime), one Python frame more per call than
+        FMI 2.0's partials (bench/bench_fmi3.py measures it)."""
+        from fmpy.fmi3 import fmi3Boolean, fmi3Float64
+        raw, c = self.fmu._functions, self.fmu.component
+        set_f64, get_f64 = raw["fmi3SetFloat64"], raw["fmi3GetFloat64"]
+        self.step_results = (fmi3Boolean(), fmi3Boolean(), fmi3Boolean(), fmi3Float64())
+        # The results as plain addresses: ctypes converts an int for a c_void_p faster than a
+        # pointer object for fmpy's POINTER(...) argument types (about a fifth of the call).
+        step = _raw(self.fmu, "fmi3DoStep", [c_void_p, c_double, c_double, fmi3Boolean] + [c_void_p] * 4)
+        event, terminate, early, last = (ctypes.addressof(x) for x in self.step_results)
+
+        def set_reals(vrs, n, values):
+            return set_f64(c, vrs, n, values, n)
+
+        def do_step(t, h, no_set_prior):
+            return step(c, t, h, no_set_prior, event, terminate, early, last)
+
+        def get_reals(vrs, n, values):
+            return get_f64(c, vrs, n, values, n)
+
+        names = ("fmi3SetFloat64", "fmi3DoStep", "fmi3GetFloat64")
+        return FastCalls(set_reals, do_step, get_reals, names=names)
+
+    def free(self) -> None:
+        if not self._freed:
+            self._freed = True
+            try:
+                self.fmu.freeInstance()
+            except Exception:
+                pass
+
+
+# fmpy's native logger proxy (which formats FMI 2.0's variadic message) keeps ONE
+# Python logger in a C global, so every FMI 2.0 instance shares the single logger
 # below, which routes each message by the componentEnvironment it was given.
 _ENV_IDS = itertools.count(1)
 _MESSAGES: Dict[int, List[tuple]] = {}

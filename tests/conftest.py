@@ -13,9 +13,16 @@ for _path in LAW_PATHS:  # the laws' modules, importable by the tests as the FMU
 
 @pytest.fixture(scope="session")
 def fmus(tmp_path_factory):
-    """Paths of freshly built HeliController.fmu and HeliPlant.fmu."""
+    """Paths of the freshly built FMI 2.0 FMUs ({model name: path})."""
     from heli_cosim.build import build_all
-    return build_all(tmp_path_factory.mktemp("build"))
+    return build_all(tmp_path_factory.mktemp("build"), fmi=2)
+
+
+@pytest.fixture(scope="session")
+def fmus3(fmus):
+    """Paths of their FMI 3.0 twins, built into the same build folder's fmi3/."""
+    from heli_cosim.build import build_all
+    return build_all(next(iter(fmus.values())).parent, fmi=3)
 
 
 @pytest.fixture(scope="session")

@@ -38,7 +38,7 @@ def test_table1_is_written_once(fmus, controller_file):
 
 def test_a_changed_row_changes_enum_defaults_and_description_together(tmp_path):
     """Edit one row of a copy of the plant's table: the description follows."""
-    for src in list((SOURCE_ROOT / "plant" / "sources").iterdir()) + [SOURCE_ROOT / "c_common" / "fmi2_model.h"]:
+    for src in list((SOURCE_ROOT / "plant" / "sources").iterdir()) + [SOURCE_ROOT / "c_common" / "model_api.h"]:
         shutil.copy2(src, tmp_path / src.name)
     (tmp_path / "table1.h").write_text(table1_header(nominal_table1()))
     text = (tmp_path / "model.h").read_text()

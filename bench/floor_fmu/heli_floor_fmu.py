@@ -4,7 +4,7 @@ floor of one pythonfmu step through fmpy, for bench/bench_core.py."""
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
 from pythonfmu.enums import Fmi2Initial
 
-from heli_controller_fmu import REAL_PARAMETERS
+from heli_controller_interface import REAL_PARAMETERS
 from heli_fmu_common import INPUTS, OUTPUTS
 
 

@@ -1,19 +1,26 @@
-"""What every heli-cosim Python controller FMU shares: the interface (the
-names are a contract: a scenario switches controllers with one key), units,
-the modelDescription post-processing, and :class:`ControllerSlave`, the FMI
-life cycle with fast Real access and the checks of every call.
+"""What every heli-cosim Python controller FMU shares, whatever its FMI
+version: the interface (the names are a contract: a scenario switches
+controllers with one key), units, the modelDescription post-processing, and
+:class:`ControllerCore`, the life cycle with fast Float access, the checks
+of every call, the refusals and the FMU state.
 
-This module is shipped inside each controller FMU.  Every copy is built from
-this one file, so FMUs sharing one interpreter (one ``sys.modules``) also
-share one identical module.  No FMI import beyond pythonfmu's variables.
+The FMI 2.0 and FMI 3.0 slaves (``heli_fmi2_slave``, ``heli_fmi3_slave``)
+mix :class:`ControllerCore` into pythonfmu's ``Fmi2Slave`` and pythonfmu3's
+``Fmi3Slave``; they only name their FMI version's variable classes, status
+codes and functions.  So the two twins of a controller refuse the same calls
+for the same reasons and keep the same state.
+
+This module is shipped inside each controller FMU, of either version.  Every
+copy is built from this one file, so FMUs sharing one interpreter (one
+``sys.modules``, FMI 2.0 and FMI 3.0 twins alike) also share one identical
+module.  It imports neither pythonfmu nor pythonfmu3: an FMI 3.0 FMU carries
+only pythonfmu3, an FMI 2.0 FMU only pythonfmu.
 """
 
+import json
 import math
 from operator import attrgetter
 from xml.etree.ElementTree import Element, SubElement
-
-from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
-from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
 INPUTS = (
     ("theta", "rad", "Measured pitch angle"),
@@ -63,6 +70,7 @@ UNITS = {
     "rad": {"rad": "1"},
     "rad/s": {"rad": "1", "s": "-1"},
     "rad/s2": {"rad": "1", "s": "-2"},
+    "s": {"s": "1"},
     "V": {"kg": "1", "m": "2", "s": "-3", "A": "-1"},
     "1/s": {"s": "-1"},
     "1": {},
@@ -78,48 +86,37 @@ UNITS = {
     "1/(rad2.s2)": {"rad": "-2", "s": "-2"},
 }
 
-
-def register_interface(slave, real_parameters) -> None:
-    """Create the attributes and register the inputs, outputs and Real
-    parameters (``(name, unit, description, min, max)`` rows; their attributes
-    must already hold the defaults)."""
-    for name, _, desc in INPUTS + OUTPUTS:
-        setattr(slave, name, 0.0)
-    for name, _, desc in INPUTS:
-        slave.register_variable(Real(name, causality=Fmi2Causality.input,
-                                     variability=Fmi2Variability.continuous, description=desc))
-    for name, _, desc in OUTPUTS:
-        slave.register_variable(Real(name, causality=Fmi2Causality.output,
-                                     variability=Fmi2Variability.continuous,
-                                     initial=Fmi2Initial.exact, description=desc))
-    for name, _, desc, _, _ in real_parameters:
-        slave.register_variable(Real(name, causality=Fmi2Causality.parameter,
-                                     variability=Fmi2Variability.fixed, description=desc))
+# The element holding a Real's attributes, by FMI version: FMI 2.0 nests it in
+# a ScalarVariable, FMI 3.0 names the variable after its type.
+_REAL_TAG = {2: "Real", 3: "Float64"}
 
 
-def add_units_and_bounds(root: Element, real_parameters, integer_bounds) -> Element:
-    """Write the units, min and max pythonfmu cannot write, and the
-    UnitDefinitions, into a modelDescription tree."""
+def add_units_and_bounds(root: Element, real_parameters, integer_bounds, fmi_version: int = 2) -> Element:
+    """Write the units, min and max pythonfmu and pythonfmu3 do not write, and
+    the UnitDefinitions, into a modelDescription tree of ``fmi_version``."""
     units = {n: u for n, u, _ in INPUTS + OUTPUTS}
+    if fmi_version == 3:
+        units["time"] = "s"  # the independent variable FMI 3.0 requires
     bounds = dict(integer_bounds)
     for name, unit, _, lo, hi in real_parameters:
         units[name] = unit
         bounds[name] = (lo, hi)
+    real_tag = _REAL_TAG[fmi_version]
     for sv in root.find("ModelVariables"):
         name = sv.get("name")
-        typ = sv[0]
+        typ = sv[0] if fmi_version == 2 else sv
         if name in units and units[name] != "1":
             typ.set("unit", units[name])
         lo, hi = bounds.get(name, (None, None))
         if lo is not None:
-            typ.set("min", repr(lo) if typ.tag == "Real" else str(lo))
+            typ.set("min", repr(lo) if typ.tag == real_tag else str(lo))
         if hi is not None:
-            typ.set("max", repr(hi) if typ.tag == "Real" else str(hi))
+            typ.set("max", repr(hi) if typ.tag == real_tag else str(hi))
     defs = Element("UnitDefinitions")
     for unit_name in sorted({u for u in units.values() if u != "1"}):
         unit = SubElement(defs, "Unit", {"name": unit_name})
         SubElement(unit, "BaseUnit", UNITS[unit_name])
-    # UnitDefinitions must follow the CoSimulation element (FMI 2.0 schema order).
+    # UnitDefinitions must follow the CoSimulation element (the schema order of both versions).
     root.insert(list(root).index(root.find("CoSimulation")) + 1, defs)
     return root
 
@@ -130,53 +127,81 @@ MAX_STEP = 1.0  # [s] longest communication step: a sampled-data controller of m
 _INPUT_VALUES = attrgetter(*(name for name, _, _ in INPUTS))
 
 
-class ControllerSlave(Fmi2Slave):
-    """The FMI side every controller adapter shares: fast Real access, the life cycle, the checks of every step,
-    the FMU state, and the rule that no Python exception escapes a callback.
+class ControllerCore:
+    """The FMI side every controller adapter shares, in both FMI versions: fast
+    Float access, the life cycle, the checks of every step, the FMU state, and
+    the rule that no Python exception escapes a callback.
 
-    pythonfmu turns an escaped exception into fmi2Fatal, and pythonfmu 0.7 does
-    not survive freeing a fatal instance; so a failure is logged as an error
-    and the instance refuses its steps (fmi2Discard, the refusal pythonfmu
-    lets a Python FMU return) until it is reset.  A subclass provides
-    ``REAL_PARAMETERS``, ``INTEGER_BOUNDS``, ``_make_law()`` and
+    pythonfmu and pythonfmu3 turn an escaped exception into a fatal status, and
+    pythonfmu 0.7 does not survive freeing a fatal instance; so a failure is
+    logged as an error and the instance refuses its steps (Discard, the
+    refusal a Python FMU can return) until it is reset.
+
+    The version's slave (``heli_fmi2_slave.ControllerSlave``,
+    ``heli_fmi3_slave.ControllerSlave``) provides ``ERROR`` (its error
+    status), ``FN`` (its FMI function names, for the messages),
+    ``REAL_CLASS`` and ``REAL_TYPE`` (its Real variable class and type name)
+    and ``_register_variable(kind, name, causality, description)``.  A controller
+    provides ``REAL_PARAMETERS``, ``INTEGER_BOUNDS``, ``_make_law()`` and
     ``_step(values, step_size)``, which sets the outputs.
-
-    An adapter imports it under the name ``Fmi2Slave`` and declares
-    ``class Name(Fmi2Slave):`` literally: pythonfmu's export library finds the
-    slave class with a regular expression on that line.
     """
 
     REAL_PARAMETERS = ()
     INTEGER_BOUNDS = {}
+    ERROR = 3  # both versions' error status; each slave names its own enum member
+    FN = {}
+    REAL_CLASS = None
+    REAL_TYPE = "Real"
 
     def _init_state(self) -> None:
         self._law = None  # None until initialised, or after a failure (reason in _init_error)
         self._init_error = None
-        self._time = 0.0  # the communication point the next step must start from [s]
+        # The communication point the next step must start from [s]; None until the
+        # first step when the host gives no start time (pythonfmu3 passes none).
+        self._time = None
         self._stop_time = None
+        self.time = 0.0  # [s] FMI 3.0's independent variable: the last communication point
 
     def _fail(self, message: str) -> None:
-        """Log an error and refuse every later step until fmi2Reset."""
+        """Log an error and refuse every later step until reset."""
         self._law = None
         self._init_error = message
-        self.log(message, Fmi2Status.error)
+        self.log(message, self.ERROR)
 
-    # -- modelDescription: units, bounds ------------------------------------------
-    def to_xml(self, model_options=dict()):
-        return add_units_and_bounds(super().to_xml(model_options), self.REAL_PARAMETERS, self.INTEGER_BOUNDS)
+    def register_interface(self, real_parameters, other_parameters=()) -> None:
+        """Create the attributes and register the inputs, outputs and Real
+        parameters (``(name, unit, description, min, max)`` rows; their
+        attributes must already hold the defaults), then ``other_parameters``
+        (``(kind, name, description)``, kind "integer" or "boolean"), then the
+        version's independent variable, if it declares one.  The order is the
+        value references' (the same in both FMI versions)."""
+        for name, _, desc in INPUTS + OUTPUTS:
+            setattr(self, name, 0.0)
+        for name, _, desc in INPUTS:
+            self._register_variable("real", name, "input", desc)
+        for name, _, desc in OUTPUTS:
+            self._register_variable("real", name, "output", desc)
+        for name, _, desc, _, _ in real_parameters:
+            self._register_variable("real", name, "parameter", desc)
+        for kind, name, desc in other_parameters:
+            self._register_variable(kind, name, "parameter", desc)
+        self._register_independent()
+
+    def _register_independent(self) -> None:
+        """FMI 2.0 declares no independent variable; the FMI 3.0 slave registers ``time``."""
 
     # -- values ---------------------------------------------------------------------
-    # pythonfmu's get_real/set_real dispatch every value through a lambda and an
+    # pythonfmu's getters and setters dispatch every value through a lambda and an
     # isinstance check; on a 1 kHz loop that costs more than a control law.
     # These do the same lookups straight on the instance dictionary.
     def _real_names(self):
         names = self.__dict__.get("_real_by_vr")
         if names is None:
-            names = {vr: v.name for vr, v in self.vars.items() if isinstance(v, Real)}
+            names = {vr: v.name for vr, v in self.vars.items() if isinstance(v, self.REAL_CLASS)}
             self._real_by_vr = names
         return names
 
-    def set_real(self, vrs, values):
+    def _set_reals(self, vrs, values):
         names = self._real_names()
         d = self.__dict__
         try:
@@ -184,55 +209,38 @@ class ControllerSlave(Fmi2Slave):
                 d[names[vr]] = value
         except KeyError:
             bad = next(vr for vr in vrs if vr not in names)
-            self._fail(f"fmi2SetReal: value reference {bad} is not a Real variable; the call was ignored "
-                       "from there on and the instance refuses its steps until reset")
+            self._fail(f"{self.FN['set_real']}: value reference {bad} is not a {self.REAL_TYPE} variable; the call "
+                       "was ignored from there on and the instance refuses its steps until reset")
 
-    def get_real(self, vrs):
+    def _get_reals(self, vrs):
         names = self._real_names()
         d = self.__dict__
         try:
             return [float(d[names[vr]]) for vr in vrs]
         except KeyError:
             bad = next(vr for vr in vrs if vr not in names)
-            self._fail(f"fmi2GetReal: value reference {bad} is not a Real variable (read as NaN); "
-                       "the instance refuses its steps until reset")
+            self._fail(f"{self.FN['get_real']}: value reference {bad} is not a {self.REAL_TYPE} variable (read as "
+                       "NaN); the instance refuses its steps until reset")
             return [float(d[names[vr]]) if vr in names else math.nan for vr in vrs]
 
     def _guarded(self, what: str, call, fallback):
         try:
             return call()
-        except Exception as exc:  # a wrong type or reference: never fmi2Fatal
+        except Exception as exc:  # a wrong type or reference: never a fatal status
             self._fail(f"{what}: {exc}; the instance refuses its steps until reset")
             return fallback
 
-    def get_integer(self, vrs):
-        return self._guarded("fmi2GetInteger", lambda: super(ControllerSlave, self).get_integer(vrs), [0] * len(vrs))
-
-    def get_boolean(self, vrs):
-        return self._guarded("fmi2GetBoolean", lambda: super(ControllerSlave, self).get_boolean(vrs),
-                             [False] * len(vrs))
-
-    def get_string(self, vrs):
-        return self._guarded("fmi2GetString", lambda: super(ControllerSlave, self).get_string(vrs), [""] * len(vrs))
-
-    def set_integer(self, vrs, values):
-        self._guarded("fmi2SetInteger", lambda: super(ControllerSlave, self).set_integer(vrs, values), None)
-
-    def set_boolean(self, vrs, values):
-        self._guarded("fmi2SetBoolean", lambda: super(ControllerSlave, self).set_boolean(vrs, values), None)
-
-    def set_string(self, vrs, values):
-        self._guarded("fmi2SetString", lambda: super(ControllerSlave, self).set_string(vrs, values), None)
-
     # -- life cycle -------------------------------------------------------------------
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
-        # pythonfmu 0.7's export library passes the start time only.
+        # pythonfmu 0.7's export library passes the start time only (FMI 2.0);
+        # pythonfmu3 0.3.4 never calls this (its fmi3EnterInitializationMode drops
+        # the times), so there the first step sets the time base.
         self._time = float(start_time)
         self._stop_time = None if stop_time is None else float(stop_time)
 
     def exit_initialization_mode(self):
         """Build the law from the parameters.  A bad parameter is logged as an
-        error and the first step is refused with fmi2Discard."""
+        error and the first step is refused with Discard."""
         try:
             self._law = self._make_law()
             self._init_error = None
@@ -246,8 +254,9 @@ class ControllerSlave(Fmi2Slave):
         if not (0.0 < h <= MAX_STEP):
             return (f"communication step size {h!r} s refused: it must be > 0 and at most {MAX_STEP:g} s "
                     "(a sampled-data controller)")
-        if not math.isfinite(t) or abs(t - self._time) > 1e-9 * max(1.0, abs(self._time)):
-            return f"communication point {t!r} s refused: the instance is at {self._time!r} s"
+        now = t if self._time is None else self._time
+        if not math.isfinite(t) or abs(t - now) > 1e-9 * max(1.0, abs(now)):
+            return f"communication point {t!r} s refused: the instance is at {now!r} s"
         if self._stop_time is not None and t + h > self._stop_time + 1e-9 * max(1.0, abs(self._stop_time)):
             return f"step to {t + h!r} s refused: it passes the stop time {self._stop_time!r} s"
         return None
@@ -257,16 +266,18 @@ class ControllerSlave(Fmi2Slave):
         bad = [name for (name, _, _), v in zip(INPUTS, values)
                if not isinstance(v, (int, float)) or not abs(v) <= MAX_INPUT]
         self.log(f"input {', '.join(bad) or '(their norm)'} at t = {t:.6g} s is not finite or beyond "
-                 f"{MAX_INPUT:g}; step refused, state unchanged", Fmi2Status.error)
+                 f"{MAX_INPUT:g}; step refused, state unchanged", self.ERROR)
 
     def do_step(self, current_time, step_size):
         # The checks of every step, cheapest first: they run at 1 kHz.
         now = self._time
+        if now is None:  # the first step sets the time base; a NaN fails the check below
+            now = current_time
         if (self._law is None or not 0.0 < step_size <= MAX_STEP
                 or not abs(current_time - now) <= 1e-9 * (abs(now) if abs(now) > 1.0 else 1.0)
                 or (self._stop_time is not None and self._refusal(current_time, step_size))):
             reason = self._refusal(current_time, step_size) or "step refused"  # _refusal states the same checks
-            self.log(reason + "; state unchanged", Fmi2Status.error)
+            self.log(reason + "; state unchanged", self.ERROR)
             return False
         values = _INPUT_VALUES(self)
         try:  # one C call: the norm bounds every input, and is inf or NaN when one is
@@ -282,7 +293,7 @@ class ControllerSlave(Fmi2Slave):
             self._fail(f"the control law failed at t = {current_time:.6g} s ({type(exc).__name__}: {exc}); "
                        "the instance refuses its steps until reset")
             return False
-        self._time = current_time + step_size
+        self.time = self._time = current_time + step_size
         return True
 
     # -- FMU state: registered variables plus the law's internal state ------------
@@ -294,20 +305,35 @@ class ControllerSlave(Fmi2Slave):
             state["__time__"] = [self._time, self._stop_time]
             return state
         except Exception as exc:
-            self._fail(f"fmi2GetFMUstate: {exc}")
+            self._fail(f"{self.FN['get_state']}: {exc}")
             return {"__law__": None, "__init_error__": self._init_error, "__time__": [self._time, self._stop_time]}
 
     def _set_fmu_state(self, state):
         try:
+            if not isinstance(state, dict) or "__invalid__" in state:
+                raise ValueError(state.get("__invalid__") if isinstance(state, dict) else "not a state object")
             for v in self.vars.values():
                 if v.name in state and v.setter is not None:
                     v.setter(state[v.name])
             self._init_error = state.get("__init_error__")
-            self._time, self._stop_time = state.get("__time__", [0.0, None])
+            self._time, self._stop_time = state.get("__time__", [None, None])
             law_state = state.get("__law__")
             self._law = None
             if law_state is not None:
                 self._law = self._make_law()
                 self._law.set_state(law_state)
         except Exception as exc:
-            self._fail(f"fmi2SetFMUstate: not a state of this FMU ({exc})")
+            self._fail(f"{self.FN['set_state']}: not a state of this FMU ({exc})")
+
+    # A serialized state is JSON (pythonfmu's format).  Bytes that are not a state
+    # become a marker that _set_fmu_state refuses, instead of an escaped exception.
+    @staticmethod
+    def _fmu_state_to_bytes(state) -> bytes:
+        return json.dumps(state).encode("utf-8")
+
+    @staticmethod
+    def _fmu_state_from_bytes(state: bytes):
+        try:
+            return json.loads(state.decode("utf-8"))
+        except Exception as exc:
+            return {"__invalid__": f"the serialized state does not decode ({type(exc).__name__})"}

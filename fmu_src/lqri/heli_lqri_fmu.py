@@ -1,47 +1,17 @@
 """FMI 2.0 Co-Simulation adapter around :mod:`heli_lqri_law` (pythonfmu).
 
-Same inputs and outputs as HeliController, so a scenario switches
-controllers with one key; the outputs it does not have (the observer
-estimate and the NN term) read 0.
+The interface is ``heli_lqri_interface.LQRIController``, shared with the
+FMI 3.0 twin ``heli_lqri_fmu3``; the life cycle is
+``heli_fmu_common.ControllerCore`` as pythonfmu's slave in
+``heli_fmi2_slave``.
 """
 
-# ControllerSlave under the name pythonfmu's export library looks for (see its docstring).
-from heli_fmu_common import ControllerSlave as Fmi2Slave
-from heli_fmu_common import NOMINAL_NAMES, NOMINAL_PARAMETERS, register_interface
-from heli_lqri_law import LQRILaw, LQRIParameters, Nominal
+# ControllerSlave under the name pythonfmu looks for (see heli_fmi2_slave's docstring).
+from heli_fmi2_slave import ControllerSlave as Fmi2Slave, pin_globals
+from heli_lqri_interface import LQRIController
 
-REAL_PARAMETERS = (
-    ("q_angle", "1/rad2", "LQR weight on each angle error; default: tuned (scenarios/tuning/lqri_robust.toml)", 1e-12, None),
-    ("q_rate", "s2/rad2", "LQR weight on each rate error; default: tuned (scenarios/tuning/lqri_robust.toml)", 1e-12, None),
-    ("q_int", "1/(rad2.s2)", "LQR weight on each integrated angle error; default: tuned (scenarios/tuning/lqri_robust.toml)", 1e-12, None),
-    ("r", "1/V2", "LQR weight on each input voltage; default: tuned (scenarios/tuning/lqri_robust.toml)", 1e-12, None),
-    ("S_max", "V", "Saturation bound of the applied voltages", 1e-12, None),
-) + NOMINAL_PARAMETERS
+pin_globals(globals())  # pythonfmu 0.7 releases this module's globals once per instantiation
 
 
-class HeliLQRI(Fmi2Slave):
-    """LQR with integral action, gravity feed-forward and anti-windup (baseline)."""
-
-    author = "heli-cosim"
-    description = ("LQR + integral baseline for the 2-DOF helicopter, designed on the linearisation "
-                   "at theta = 0 from its nominal parameters; same interface as HeliController. Default "
-                   "weights: the robust design tuned by scenarios/tuning/lqri_robust.toml")
-
-    def __init__(self, **kwargs):
-        super().__init__(**kwargs)
-        defaults = LQRIParameters()
-        for name, _, _, _, _ in REAL_PARAMETERS:
-            source = defaults.nominal if name.endswith("_nom") else defaults
-            setattr(self, name, float(getattr(source, name[:-4] if name.endswith("_nom") else name)))
-        self._init_state()
-        register_interface(self, REAL_PARAMETERS)
-
-    REAL_PARAMETERS = REAL_PARAMETERS
-
-    def _make_law(self) -> LQRILaw:
-        nominal = Nominal(**{n: getattr(self, n + "_nom") for n in NOMINAL_NAMES})
-        return LQRILaw(LQRIParameters(q_angle=self.q_angle, q_rate=self.q_rate, q_int=self.q_int, r=self.r,
-                                      S_max=self.S_max, nominal=nominal))
-
-    def _step(self, values, step_size):
-        (self.Vp, self.Vy, self.u_pitch, self.u_yaw, self.e_pitch, self.e_yaw) = self._law.step(*values, step_size)
+class HeliLQRI(LQRIController, Fmi2Slave):
+    """LQR with integral action, gravity feed-forward and anti-windup (baseline, FMI 2.0)."""

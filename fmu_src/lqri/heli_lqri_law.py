@@ -18,7 +18,7 @@ from the controller's own nominal parameters, when the law is created:
 * anti-windup: the integrators are frozen while either input saturates
   (conditional integration); they integrate by explicit Euler otherwise.
 
-No FMI import here (the adapter is ``heli_lqri_fmu``).
+No FMI import here (the adapters are ``heli_lqri_fmu``, FMI 2.0, and ``heli_lqri_fmu3``, FMI 3.0).
 """
 
 from __future__ import annotations

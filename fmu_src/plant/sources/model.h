@@ -2,8 +2,9 @@
  *
  * The variable table (value references in order, types, defaults, units,
  * ranges, descriptions), the model data and the physics hooks.  The FMI glue
- * (fmu_src/c_common/fmi2_glue.c, copied next to this file by the build) is
- * generic over this header; heli_plant.c holds only the equations of motion
+ * (fmu_src/c_common/: glue_core.c with fmi2_glue.c or fmi3_glue.c, copied next
+ * to this file by the build) is generic over this header, so the FMI 2.0 and
+ * FMI 3.0 twins share it; heli_plant.c holds only the equations of motion
  * (1)-(2), the sensors and their integration.  The Table 1 defaults TABLE1_*
  * come from table1.h, which the build writes from the controllers' nominal
  * model (fmu_src/common/heli_nominal.py), the one place Table 1 is kept.
@@ -17,7 +18,7 @@
 #define MODEL_GUID "{6b2f3c1e-7d4a-4f0e-9a51-2d8c5e0b7a13}"
 #define MODEL_DESCRIPTION "2-DOF helicopter (pitch, yaw) of eqs (1)-(2) with acceleration-level disturbance, " \
     "24 V amplifier clipping, sensor models and fixed-step RK4"
-#define MODEL_SOURCE_FILES "heli_plant.c fmi2_glue.c"
+#define MODEL_SOURCE_FILES "heli_plant.c"
 #define MODEL_STATE_MAGIC 0x48504c54u /* "HPLT" */
 
 /* X(name, causality, type, start, unit, min, max, initial_dependencies, description) */
@@ -98,7 +99,7 @@
     X(pitch_min, PARAMETER, REAL, -0.65, "rad", "", "", "", "Lower pitch stop (with pitch_stops = 1)") \
     X(pitch_max, PARAMETER, REAL, 0.65, "rad", "", "", "", "Upper pitch stop (with pitch_stops = 1)")
 
-#include "fmi2_model.h"
+#include "model_api.h"
 
 /* Everything the future of an instance depends on besides time; plain data,
  * so that the FMU state is a byte copy of it. */

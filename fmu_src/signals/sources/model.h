@@ -4,8 +4,9 @@
  * Outputs: the pitch / yaw references with their first two derivatives and
  * the two disturbances.  Each of the four channels is configured by 14
  * parameters (kind, offset, three sine terms, smoothed-step shape); the same
- * kinds and formulas as heli_cosim/signals.py.  The FMI glue is
- * fmu_src/c_common/fmi2_glue.c; fmi2_model.h documents the variable table.
+ * kinds and formulas as heli_cosim/signals.py.  The FMI glue is in
+ * fmu_src/c_common/ (glue_core.c with fmi2_glue.c or fmi3_glue.c);
+ * model_api.h documents the variable table.
  */
 #ifndef MODEL_H
 #define MODEL_H
@@ -14,7 +15,7 @@
 #define MODEL_GUID "{0e6f4c2a-93b1-4d57-8a2e-5c1f7b9d3e60}"
 #define MODEL_DESCRIPTION "Reference (value, rate, acceleration) and disturbance sources for the 2-DOF " \
     "helicopter: constant, up to three sines, or a smoothed quintic step per channel"
-#define MODEL_SOURCE_FILES "heli_signals.c fmi2_glue.c"
+#define MODEL_SOURCE_FILES "heli_signals.c"
 #define MODEL_STATE_MAGIC 0x48534947u /* "HSIG" */
 
 /* The parameters an output of channel ch starts from. */
@@ -59,7 +60,7 @@
     CHANNEL_PARAMETERS(X, d_pitch, "rad/s2") \
     CHANNEL_PARAMETERS(X, d_yaw, "rad/s2")
 
-#include "fmi2_model.h"
+#include "model_api.h"
 
 enum { CH_THETA_REF, CH_PHI_REF, CH_D_PITCH, CH_D_YAW, N_CHANNELS };
 

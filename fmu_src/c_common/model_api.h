@@ -1,13 +1,18 @@
-/* What every C model of heli-cosim provides to the shared FMI glue
- * (fmi2_glue.c), and what the glue derives from it.
+/* What every C model of heli-cosim provides to the shared FMI glue, and what
+ * the glue derives from it.  The glue is version-independent in glue_core.c;
+ * fmi2_glue.c and fmi3_glue.c are the FMI 2.0 and FMI 3.0 APIs over it, so
+ * one model.h serves both FMI versions.
  *
- * A model's model.h defines MODEL_NAME, MODEL_GUID, MODEL_DESCRIPTION,
+ * A model's model.h defines MODEL_NAME, MODEL_GUID (the FMI 2.0 guid and the
+ * FMI 3.0 instantiationToken), MODEL_DESCRIPTION, MODEL_SOURCE_FILES (the
+ * model's own C files; the build adds the glue of each FMI version),
  * MODEL_STATE_MAGIC and its variable table MODEL_VARIABLES(X), one row per
  * variable in value-reference order:
  *
  *     X(name, causality, type, start, unit, min, max, initial_dependencies, description)
  *
- * causality: INPUT, OUTPUT or PARAMETER; type: REAL or INTEGER; start: a C
+ * causality: INPUT, OUTPUT or PARAMETER; type: REAL or INTEGER (FMI 2.0 Real /
+ * Integer, FMI 3.0 Float64 / Int32; scalars only); start: a C
  * constant expression; unit, min, max: string literals ("" for none);
  * initial_dependencies: the names of the parameters an output's initial
  * value depends on, space-separated.  From this one table come the
@@ -17,17 +22,17 @@
  *
  * Then the model defines struct ModelData (its physics state; the glue keeps
  * time and the FMI state machine itself) and includes this header last. */
-#ifndef FMI2_MODEL_H
-#define FMI2_MODEL_H
+#ifndef MODEL_API_H
+#define MODEL_API_H
 
 #include <stddef.h>
 
 enum { CAUSALITY_INPUT, CAUSALITY_OUTPUT, CAUSALITY_PARAMETER };
 enum { TYPE_REAL, TYPE_INTEGER }; /* every value is stored as a double; Integers exactly */
 
-#define FMI2_MODEL_VR(name, causality, type, start, unit, min, max, deps, description) VR_##name,
-typedef enum { MODEL_VARIABLES(FMI2_MODEL_VR) N_VARIABLES } ValueReference;
-#undef FMI2_MODEL_VR
+#define MODEL_API_VR(name, causality, type, start, unit, min, max, deps, description) VR_##name,
+typedef enum { MODEL_VARIABLES(MODEL_API_VR) N_VARIABLES } ValueReference;
+#undef MODEL_API_VR
 
 typedef struct ModelData ModelData;
 
@@ -37,7 +42,7 @@ extern const double DEFAULT_VALUES[N_VARIABLES];
 extern const int VARIABLE_CAUSALITY[N_VARIABLES];
 extern const int VARIABLE_TYPE[N_VARIABLES];
 
-/* The most internal substeps one fmi2DoStep may take (see model_substeps). */
+/* The most internal substeps one doStep call may take (see model_substeps). */
 #define MODEL_MAX_SUBSTEPS 1e6
 
 /* Writes a message naming the first invalid parameter into msg and returns 0,
