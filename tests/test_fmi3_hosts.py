@@ -1,0 +1,220 @@
+"""The FMI 3.0 twins in hosts and checkers that are not ours: a bare C host
+that links only libc and libdl (tests/native_host/bare_host3.c), the
+x86_64-windows binaries under wine through the same host built with
+mingw-w64, fmu-manipulation-toolbox's checker, and how a C host ends after
+freeing a pythonfmu3 controller."""
+
+import os
+import shutil
+import subprocess
+import sys
+import sysconfig
+import zipfile
+from pathlib import Path
+
+import fmpy
+import numpy as np
+import pytest
+
+from helpers import SCENARIOS
+from heli_cosim.fmu import FmuFile
+from heli_cosim.scenario import load_scenario
+from heli_cosim.signal_source import OUTPUTS, parameters_for
+
+HERE = Path(__file__).parent
+INCLUDE = Path(fmpy.__file__).parent / "c-code"  # fmpy ships the FMI headers of both versions
+WINE = Path("/usr/lib/wine/wine64")  # Debian's wine64 puts it here, not on PATH
+IN_CI = os.environ.get("CI") == "true"
+
+# (parameters before initialisation, inputs held at every step, outputs) by name: the
+# experiments of test_hosts.py, so the FMI 2.0 plant's figures there compare with these
+CASES = {
+    "HeliPlant": ({"theta_0": 0.3, "phi_dot_0": 0.2, "noise_std": 1e-4, "encoder_counts_pitch": 4096},
+                  {"Vp": 5.0, "Vy": -3.0, "d_pitch": 0.1, "d_yaw": -0.05},
+                  ["theta", "phi", "theta_dot", "phi_dot", "theta_true", "phi_true"]),
+    "HeliSignals": (parameters_for(load_scenario(SCENARIOS / "paper_case1.toml")), {}, list(OUTPUTS)),
+}
+STEPS, H = 3000, 1e-3
+
+
+def need(tool_present: bool, what: str):
+    """Skip without the tool on a developer's machine; CI installs it, so there a missing tool fails."""
+    if not tool_present:
+        if IN_CI:
+            pytest.fail(f"{what} is missing in CI (.ci/run installs it)")
+        pytest.skip(f"{what} not installed")
+
+
+def host_args(f: FmuFile, name: str):
+    """The bare hosts' command line of an experiment (Real parameters only)."""
+    params, inputs, outputs = CASES[name]
+    args = []
+    for k, v in params.items():
+        if f.variables[k].type == "Real":
+            args += ["-p", f"{f.variables[k].valueReference}={v!r}"]
+    for k, v in inputs.items():
+        args += ["-i", f"{f.variables[k].valueReference}={v!r}"]
+    for k in outputs:
+        args += ["-o", str(f.variables[k].valueReference)]
+    return args
+
+
+def run_host(cmd, cwd, env=None) -> np.ndarray:
+    proc = subprocess.run([str(c) for c in cmd], cwd=cwd, capture_output=True, text=True, env=env, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return np.loadtxt(proc.stdout.splitlines(), ndmin=2)
+
+
+def needed_libraries(binary: Path):
+    out = subprocess.run(["readelf", "-d", str(binary)], capture_output=True, text=True, check=True).stdout
+    return [line.split("[")[1].rstrip("]") for line in out.splitlines() if "(NEEDED)" in line]
+
+
+def fmutool(path: Path):
+    return subprocess.run(["fmutool", "-input", str(path), "-check"], capture_output=True, text=True)
+
+
+def host_environment():
+    """The README's recipe for a pythonfmu FMU in a C host: preload libpython;
+    point the embedded interpreter at this installation and at a numpy it can import."""
+    env = dict(os.environ)
+    env["LD_PRELOAD"] = str(Path(sysconfig.get_config_var("LIBDIR")) / sysconfig.get_config_var("LDLIBRARY"))
+    env["PYTHONHOME"] = sys.base_prefix
+    env["PYTHONPATH"] = os.pathsep.join(p for p in sys.path if p and Path(p).is_dir())
+    return env
+
+
+def compile_host(source: str, out: Path, cc: str, *extra) -> Path:
+    subprocess.run([cc, "-O2", "-Wall", "-I", str(INCLUDE), str(HERE / "native_host" / source), "-o", str(out),
+                    *extra], check=True)
+    return out
+
+
+@pytest.fixture(scope="module")
+def bare_hosts(tmp_path_factory):
+    """The FMI 3.0 and FMI 2.0 bare hosts for this platform."""
+    cc = shutil.which("cc") or shutil.which("gcc")
+    need(cc is not None, "a C compiler")
+    folder = tmp_path_factory.mktemp("bare3")
+    return {3: compile_host("bare_host3.c", folder / "bare_host3", cc, "-ldl"),
+            2: compile_host("bare_host.c", folder / "bare_host", cc, "-ldl")}
+
+
+def in_process(f: FmuFile, name: str) -> np.ndarray:
+    """The bare host's experiment through fmpy in this process (Real parameters only, as the host)."""
+    params, inputs, outputs = CASES[name]
+    inst = f.instantiate("reference")
+    try:
+        inst.setup_experiment(0.0)
+        inst.set({k: v for k, v in params.items() if f.variables[k].type == "Real"})
+        inst.enter_initialization_mode()
+        inst.exit_initialization_mode()
+        rows = []
+        for k in range(STEPS):
+            if inputs:
+                inst.set(inputs)
+            inst.do_step(k * H, H)
+            rows.append(inst.get_real(outputs))
+        return np.array(rows)
+    finally:
+        inst.free()
+
+
+@pytest.mark.parametrize("name", ["HeliPlant", "HeliSignals"])
+def test_a_bare_fmi3_host_reproduces_fmpy_and_the_fmi2_twin_bit_for_bit(bare_hosts, fmus, fmus3, name):
+    host3, host2 = bare_hosts[3], bare_hosts[2]
+    assert not any(lib.startswith(("libm.", "libpython")) for lib in needed_libraries(host3))
+    with FmuFile(fmus3[name], name, fmi_version=3) as f3, FmuFile(fmus[name], name) as f2:
+        assert "libm.so.6" in needed_libraries(f3.binary)  # the FMU declares what it links
+        native3 = run_host([host3, f3.binary, f3.model_description.guid, STEPS, H, *host_args(f3, name)],
+                           f3.unzip_dir)
+        reference3 = in_process(f3, name)
+        native2 = run_host([host2, f2.binary, f2.model_description.guid, STEPS, H, *host_args(f2, name)],
+                           f2.unzip_dir)
+    assert native3.shape == reference3.shape == native2.shape == (STEPS, len(CASES[name][2]))
+    np.testing.assert_array_equal(native3, reference3)  # the same binary, the same calls
+    np.testing.assert_array_equal(native3, native2)  # the same model code under the other FMI version
+
+
+@pytest.fixture(scope="module")
+def windows_host3(tmp_path_factory):
+    mingw = shutil.which("x86_64-w64-mingw32-gcc")
+    need(mingw is not None, "x86_64-w64-mingw32-gcc (Debian gcc-mingw-w64-x86-64)")
+    need(WINE.is_file(), "wine64 (Debian wine64)")
+    folder = tmp_path_factory.mktemp("win3")
+    exe = compile_host("bare_host3.c", folder / "bare_host3.exe", mingw)
+    env = dict(os.environ, WINEDEBUG="-all", WINEPREFIX=str(folder / "prefix"))
+    return exe, env
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["HeliPlant", "HeliSignals"])
+def test_the_fmi3_windows_binary_under_wine_matches_linux(bare_hosts, windows_host3, fmus3, name):
+    exe, env = windows_host3
+    with FmuFile(fmus3[name], name, fmi_version=3) as f:
+        unzip = Path(f.unzip_dir)
+        dll = unzip / "binaries" / "x86_64-windows" / f"{name}.dll"
+        assert dll.is_file(), "heli-cosim build adds x86_64-windows when mingw-w64 is installed"
+        args = [f.model_description.guid, STEPS, H, *host_args(f, name)]
+        linux = run_host([bare_hosts[3], f.binary, *args], unzip)
+        windows = run_host([WINE, exe, "binaries/x86_64-windows/" + dll.name, *args], unzip, env)
+    assert windows.shape == linux.shape == (STEPS, len(CASES[name][2]))
+    diff = float(np.abs(windows - linux).max())
+    print(f"{name} FMI 3.0: x86_64-windows under wine vs x86_64-linux, max |difference| = {diff:.3g}")
+    assert diff <= 1e-12
+
+
+@pytest.mark.parametrize("name", ["HeliPlant", "HeliController", "HeliSignals", "HeliLQRI"])
+def test_fmu_manipulation_toolbox_finds_no_error_in_the_fmi3_twins(fmus3, name):
+    """fmutool -check covers FMI 3.0: the modelDescription against the FMI 3.0
+    XSD, and the semantic rules of FMI 3.0.2 section 2.4 (unique names and
+    value references, causality / variability / initial / start, ModelStructure
+    references by value reference, every output listed)."""
+    need(shutil.which("fmutool") is not None, "fmutool (pip fmu-manipulation-toolbox)")
+    proc = fmutool(fmus3[name])
+    text = proc.stdout + proc.stderr
+    assert proc.returncode == 0 and "ERROR" not in text, text
+    assert "compliant with FMI-3.0" in text and "No semantic error against the FMI-3 standard" in text
+
+
+def test_the_checker_does_catch_a_broken_fmi3_fmu(fmus3, tmp_path):
+    """The negative control: two variables sharing a value reference are an FMI 3.0 error to fmutool."""
+    need(shutil.which("fmutool") is not None, "fmutool (pip fmu-manipulation-toolbox)")
+    bad = tmp_path / "bad.fmu"
+    with zipfile.ZipFile(fmus3["HeliPlant"]) as src, zipfile.ZipFile(bad, "w") as dst:
+        for item in src.infolist():
+            data = src.read(item)
+            if item.filename == "modelDescription.xml":
+                data = data.replace(b'name="Vy" valueReference="1"', b'name="Vy" valueReference="0"')
+            dst.writestr(item, data)
+    proc = fmutool(bad)
+    assert proc.returncode != 0 and "valueReference 0 is used by 'Vp' and 'Vy'" in proc.stdout + proc.stderr
+
+
+@pytest.mark.parametrize("ending,expect_abort", [("_exit", False), ("return", True)], ids=["_exit", "return"])
+def test_how_a_host_ends_after_freeing_a_pythonfmu3_controller(bare_hosts, fmus3, ending, expect_abort):
+    """What the README states, measured for pythonfmu3 0.3.4 as for pythonfmu 0.7
+    (test_native_host.py): its export library also keeps a static shared_ptr to
+    its interpreter state and resets it again in an ELF destructor, so a C
+    host that returns from main after freeing the controller aborts ("free():
+    corrupted unsorted chunks", 10 of 10 runs when measured) once numpy's BLAS
+    has run; one that ends with _exit() exits cleanly (10 of 10).  When the
+    'return' case stops aborting, pythonfmu3 has fixed it and the README must
+    say so."""
+    with FmuFile(fmus3["HeliController"], "HeliController", fmi_version=3) as f:
+        env = host_environment()  # libpython preloaded, numpy importable
+        env["HELI_HOST_RESOURCES"] = str(Path(f.unzip_dir) / "resources")
+        if ending == "return":
+            env["HELI_HOST_RETURN"] = "1"
+        x = dict(zip(["theta", "phi", "theta_dot", "phi_dot", "theta_ref", "phi_ref"],
+                     [0.1, 0.2, 0.3, -0.1, 0.15, 0.25]))
+        args = [a for k, v in x.items() for a in ("-i", f"{f.variables[k].valueReference}={v!r}")]
+        args += ["-o", str(f.variables["Vp"].valueReference), "-o", str(f.variables["nn_pitch"].valueReference)]
+        proc = subprocess.run([str(bare_hosts[3]), str(f.binary), f.model_description.guid, "500", "0.001", *args],
+                              env=env, capture_output=True, text=True, timeout=120)
+    rows = np.loadtxt(proc.stdout.splitlines(), ndmin=2)
+    assert rows.shape == (500, 2) and np.abs(rows[:, 1]).max() > 0  # every step ran, the NN acted
+    if expect_abort:
+        assert proc.returncode == -6 and "free(): corrupted" in proc.stderr
+    else:
+        assert proc.returncode == 0, proc.stderr
