@@ -143,7 +143,7 @@ def main(argv=None):
     ap.add_argument("--runs", type=int, default=5)
     args = ap.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
-        paths = build_all(Path(tmp))
+        paths = build_all(Path(tmp), fmi=2)
         ctrl, floor, plant = bench_steps(paths, build_floor(Path(tmp)), args.steps)
         wall = statistics.median(bench_run(paths, args.runs))
     rows = [("controller step (set 10, doStep, get 10)", fmt_us(np.median(ctrl)), fmt_us(np.percentile(ctrl, 99))),
