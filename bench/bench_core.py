@@ -39,7 +39,7 @@ from heli_cosim.scenario import load_scenario  # noqa: E402
 def build_floor(dest: Path) -> Path:
     src = ROOT / "bench" / "floor_fmu" / "heli_floor_fmu.py"
     subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", str(src), "-d", str(dest),
-                    str(ROOT / "fmu_src" / "controller" / "heli_controller_fmu.py"),
+                    str(ROOT / "fmu_src" / "controller" / "heli_controller_interface.py"),
                     str(ROOT / "fmu_src" / "controller" / "heli_nn_law.py"),
                     str(ROOT / "fmu_src" / "common" / "heli_fmu_common.py"),
                     str(ROOT / "fmu_src" / "common" / "heli_nominal.py")],
@@ -159,7 +159,7 @@ def main(argv=None):
     ap.add_argument("--runs", type=int, default=5)
     args = ap.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
-        paths = build_all(Path(tmp))
+        paths = build_all(Path(tmp), fmi=2)
         ctrl, floor, plant = bench_steps(paths, build_floor(Path(tmp)), args.steps)
         wall = statistics.median(bench_run(paths, args.runs))
     rows = [("controller step (set 10, doStep, get 10)", fmt_us(np.median(ctrl)), fmt_us(np.percentile(ctrl, 99))),
