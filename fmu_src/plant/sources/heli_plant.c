@@ -145,31 +145,51 @@ static void derivatives(const double *v, double Vp, double Vy, const double *x, 
             / (v[VR_Jy] + mal2 * c * c) + v[VR_d_yaw];
 }
 
-/* The rig's extras, kept apart so that the paper's model above runs the very
- * same arithmetic when they are off: the thrust lag (two more states, the
- * effective voltages, integrated in the same RK4) and the pitch stops
- * (applied after each substep: the angle held at the stop, an outward rate
- * zeroed). */
-static void step_rig(ModelData *m, double Vp, double Vy, double *x, long n, double dt) {
+/* The right-hand side of one integration: the plant parameters and the voltages held
+ * over the step.  The paper's model has the four states x; the rig's thrust lag adds
+ * the two effective voltages (first-order lag of the clipped commands). */
+typedef struct {
+    const double *v;
+    double Vp, Vy, tau;
+} Rhs;
+
+static void rhs_paper(const Rhs *r, const double *x, double *dx) {
+    derivatives(r->v, r->Vp, r->Vy, x, dx);
+}
+
+static void rhs_rig(const Rhs *r, const double *y, double *dy) {
+    derivatives(r->v, y[4], y[5], y, dy);
+    dy[4] = r->tau > 0.0 ? (r->Vp - y[4]) / r->tau : 0.0;
+    dy[5] = r->tau > 0.0 ? (r->Vy - y[5]) / r->tau : 0.0;
+}
+
+/* One classical RK4 step of dt on the first dim (<= 6) states of y. */
+static void rk4_step(void (*f)(const Rhs *, const double *, double *), const Rhs *r, double *y, int dim,
+                     double dt) {
+    static const double c[4] = {0.0, 0.5, 0.5, 1.0};
+    double k[4][6], tmp[6];
+    int s, j;
+    for (s = 0; s < 4; s++) {
+        for (j = 0; j < dim; j++) tmp[j] = s == 0 ? y[j] : y[j] + c[s] * dt * k[s - 1][j];
+        f(r, tmp, k[s]);
+    }
+    for (j = 0; j < dim; j++) y[j] += dt / 6.0 * (k[0][j] + 2.0 * k[1][j] + 2.0 * k[2][j] + k[3][j]);
+}
+
+/* The rig's extras, kept apart so that the paper's model runs the very same
+ * arithmetic when they are off: the thrust lag (two more states, integrated in
+ * the same RK4) and the pitch stops (applied after each substep: the angle held
+ * at the stop, an outward rate zeroed). */
+static void step_rig(ModelData *m, const Rhs *r, double *x, long n, double dt) {
     const double *v = m->v;
-    const double tau = v[VR_thrust_time_constant];
-    double y[6], k1[6], k2[6], k3[6], k4[6], tmp[6];
+    double y[6];
     long i;
     int j;
     for (j = 0; j < 4; j++) y[j] = x[j];
-    y[4] = tau > 0.0 ? m->v_eff[0] : Vp;
-    y[5] = tau > 0.0 ? m->v_eff[1] : Vy;
+    y[4] = r->tau > 0.0 ? m->v_eff[0] : r->Vp;
+    y[5] = r->tau > 0.0 ? m->v_eff[1] : r->Vy;
     for (i = 0; i < n; i++) {
-        double *ks[4] = {k1, k2, k3, k4};
-        const double c[4] = {0.0, 0.5, 0.5, 1.0};
-        int s;
-        for (s = 0; s < 4; s++) {
-            for (j = 0; j < 6; j++) tmp[j] = s == 0 ? y[j] : y[j] + c[s] * dt * ks[s - 1][j];
-            derivatives(v, tmp[4], tmp[5], tmp, ks[s]);
-            ks[s][4] = tau > 0.0 ? (Vp - tmp[4]) / tau : 0.0;
-            ks[s][5] = tau > 0.0 ? (Vy - tmp[5]) / tau : 0.0;
-        }
-        for (j = 0; j < 6; j++) y[j] += dt / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]);
+        rk4_step(rhs_rig, r, y, 6, dt);
         if (v[VR_pitch_stops] == 1.0) {
             if (y[0] < v[VR_pitch_min]) {
                 y[0] = v[VR_pitch_min];
@@ -181,7 +201,7 @@ static void step_rig(ModelData *m, double Vp, double Vy, double *x, long n, doub
         }
     }
     for (j = 0; j < 4; j++) x[j] = y[j];
-    if (tau > 0.0) {
+    if (r->tau > 0.0) {
         m->v_eff[0] = y[4];
         m->v_eff[1] = y[5];
     }
@@ -193,9 +213,8 @@ double model_substeps(const ModelData *m, double h) {
 
 int model_step(ModelData *m, double time, double h) {
     double *v = m->v;
-    const double Vp = clip(v[VR_Vp], v[VR_V_max]);
-    const double Vy = clip(v[VR_Vy], v[VR_V_max]);
-    double x[4], k1[4], k2[4], k3[4], k4[4], tmp[4];
+    const Rhs r = {v, clip(v[VR_Vp], v[VR_V_max]), clip(v[VR_Vy], v[VR_V_max]), v[VR_thrust_time_constant]};
+    double x[4];
     long n, i;
     int j;
     double dt;
@@ -209,23 +228,10 @@ int model_step(ModelData *m, double time, double h) {
     dt = h / (double)n;
 
     for (j = 0; j < 4; j++) x[j] = v[VR_theta_true + j];
-    if (v[VR_thrust_time_constant] > 0.0 || v[VR_pitch_stops] == 1.0) {
-        step_rig(m, Vp, Vy, x, n, dt);
-        for (j = 0; j < 4; j++) {
-            if (!isfinite(x[j])) return 0;
-        }
-        measure(m, x, h, 1);
-        return 1;
-    }
-    for (i = 0; i < n; i++) {
-        derivatives(v, Vp, Vy, x, k1);
-        for (j = 0; j < 4; j++) tmp[j] = x[j] + 0.5 * dt * k1[j];
-        derivatives(v, Vp, Vy, tmp, k2);
-        for (j = 0; j < 4; j++) tmp[j] = x[j] + 0.5 * dt * k2[j];
-        derivatives(v, Vp, Vy, tmp, k3);
-        for (j = 0; j < 4; j++) tmp[j] = x[j] + dt * k3[j];
-        derivatives(v, Vp, Vy, tmp, k4);
-        for (j = 0; j < 4; j++) x[j] += dt / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]);
+    if (r.tau > 0.0 || v[VR_pitch_stops] == 1.0) {
+        step_rig(m, &r, x, n, dt);
+    } else {
+        for (i = 0; i < n; i++) rk4_step(rhs_paper, &r, x, 4, dt);
     }
     for (j = 0; j < 4; j++) {
         if (!isfinite(x[j])) return 0;
