@@ -321,19 +321,36 @@ def _newest_source_mtime() -> float:
     return max(p.stat().st_mtime for p in SOURCE_ROOT.rglob("*") if p.is_file())
 
 
-def ensure_built(build_dir: Path = DEFAULT_BUILD_DIR, fmi: int = 2) -> Dict[str, Path]:
+def ensure_built(build_dir: Path = DEFAULT_BUILD_DIR, fmi: int = 2,
+                 notice: Callable[[str], None] = lambda text: print(text, file=sys.stderr),
+                 what: str = "build folder") -> Dict[str, Path]:
     """Return the paths of the FMI ``fmi`` (2 or 3) FMUs of ``build_dir``
     (``{model name: path}``; the FMI 3.0 ones are in ``build_dir/fmi3``),
     building that set when one is missing or older than the sources in
-    ``fmu_src/``."""
+    ``fmu_src/`` (``notice`` says so first: it takes seconds).
+
+    Only a build needs to write: current FMUs in a read-only folder (a
+    read-only checkout, a CI image, a shared prebuilt cache) are used as they
+    are.  A build that is needed where nothing can be written is an
+    :class:`~heli_cosim.errors.InputError` naming ``what`` (the folder's
+    name in messages, e.g. ``--build-dir`` when the user gave one)."""
     if fmi not in FMI_VERSIONS:
         raise ValueError(f"FMI version must be 2 or 3, got {fmi!r}")
     folder = version_dir(Path(build_dir), fmi)
     paths = {name: folder / f"{name}.fmu" for name in FMU_NAMES}
-    stale = not all(p.is_file() for p in paths.values())
-    if not stale and SOURCE_ROOT.is_dir():
+    missing = [name for name, p in paths.items() if not p.is_file()]
+    stale = []
+    if not missing and SOURCE_ROOT.is_dir():
         newest = _newest_source_mtime()
-        stale = any(p.stat().st_mtime < newest for p in paths.values())
-    if stale:
-        return build_all(build_dir, fmi=fmi)
-    return paths
+        stale = [name for name, p in paths.items() if p.stat().st_mtime < newest]
+    if not missing and not stale:
+        return paths
+    from .errors import InputError
+    from .fileio import check_folder
+    why = (f"{', '.join(missing)} missing" if missing else
+           f"{', '.join(stale)} older than {SOURCE_ROOT}")
+    problems = check_folder(Path(build_dir), what)
+    if problems:
+        raise InputError([f"{problems[0]}; the FMUs there must be built ({why})"])
+    notice(f"building the FMI {fmi}.0 FMUs into {folder} ({why}; this takes a few seconds) ...")
+    return build_all(build_dir, fmi=fmi)

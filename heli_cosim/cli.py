@@ -29,11 +29,22 @@ def _require(problems: List[str]) -> None:
 
 
 def _build_dir(args) -> Path:
-    """The --build-dir, checked to be a folder we can write (exit 2 otherwise)."""
+    """The --build-dir of `build`, checked to be a folder we can write (exit 2 otherwise)."""
     from .fileio import check_folder
     path = Path(args.build_dir)
     _require(check_folder(path, "--build-dir"))
     return path
+
+
+def _fmus(args, fmi: int = 2):
+    """The FMU paths of the build folder, built first if needed (only then must
+    the folder be writable; ensure_built says that it builds)."""
+    from .build import DEFAULT_BUILD_DIR, ensure_built
+    path = Path(args.build_dir)
+    given = Path(args.build_dir) != DEFAULT_BUILD_DIR
+    what = "--build-dir" if given else "build folder"
+    _require([f"{what} {path}: is not a folder"] if path.exists() and not path.is_dir() else [])
+    return ensure_built(path, fmi=fmi, notice=_notice, what=what)
 
 
 def _stopped(what: str) -> Interrupted:
@@ -52,7 +63,6 @@ def cmd_build(args) -> int:
 
 
 def cmd_run(args) -> int:
-    from .build import ensure_built
     from .fileio import check_folder
     from .fmuset import FmuSet
     from .progress import Progress
@@ -63,7 +73,7 @@ def cmd_run(args) -> int:
     out = Path(args.out) if args.out else Path("results") / scenario.name
     _require(check_folder(out, "--out"))
     progress = Progress(not args.quiet)
-    with FmuSet(ensure_built(_build_dir(args))) as fmus:
+    with FmuSet(_fmus(args)) as fmus:
         record = run_to_folder(fmus, scenario, out, plot=not args.no_plot, progress=progress, notice=_notice)
     progress.close()
     result = record.result
@@ -132,21 +142,19 @@ def cmd_compare(args) -> int:
 
 
 def cmd_export_ssp(args) -> int:
-    from .build import ensure_built
     from .fileio import check_file_target
     from .scenario import load_scenario
     from .ssp import export_ssp
     scenario = load_scenario(args.scenario)
     out = Path(args.out) if args.out else Path(args.build_dir) / f"{scenario.name}.ssp"
     _require(check_file_target(out, "--out"))
-    paths = ensure_built(_build_dir(args))
+    paths = _fmus(args)
     export_ssp(scenario, paths, out)
     print(out)
     return EXIT_OK
 
 
 def cmd_sweep(args) -> int:
-    from .build import ensure_built
     from .fileio import check_folder
     from .sweep import expand_with_fmus, load_sweep, run_sweep
     from .cluster import check_scheduler
@@ -154,7 +162,7 @@ def cmd_sweep(args) -> int:
     out = Path(args.out) if args.out else Path("results") / "sweeps" / spec.name
     _require(check_folder(out, "--out"))
     check_scheduler(args.scheduler)
-    paths = ensure_built(_build_dir(args))
+    paths = _fmus(args)
     runs = expand_with_fmus(spec, paths)
     summary = run_sweep(spec, runs, paths, out, workers=args.workers, scheduler=args.scheduler,
                         progress=not args.quiet, notice=_notice)
@@ -178,7 +186,6 @@ def _summary(args, out: Path, done: str) -> None:
 
 
 def cmd_tune(args) -> int:
-    from .build import ensure_built
     from .fileio import check_folder
     from .fmuset import FmuSet
     from .tune import check_against_fmus, load_tune, plant_overrides, run_tune
@@ -189,7 +196,7 @@ def cmd_tune(args) -> int:
     _require(check_folder(out, "--out"))
     from .cluster import check_scheduler
     check_scheduler(args.scheduler)
-    paths = ensure_built(_build_dir(args))
+    paths = _fmus(args)
     with FmuSet(paths) as fmus:
         files = fmus.sections(spec.controller_fmu)
         check_against_fmus(spec, files)
@@ -205,12 +212,11 @@ def cmd_tune(args) -> int:
 
 
 def cmd_reproduce(args) -> int:
-    from .build import ensure_built
     from .fileio import check_folder
     from .reproduce import reproduce
     _require(check_folder(Path(args.out), "--out")
              + ([] if args.no_docs or not args.docs else check_folder(Path(args.docs), "--docs")))
-    paths = ensure_built(_build_dir(args))
+    paths = _fmus(args)
     log = (lambda msg: None) if args.quiet else print
     docs = None if args.no_docs or not args.docs else Path(args.docs)
     reproduce(paths, Path(args.out), Path(args.scenarios), log=log, docs_dir=docs, workers=args.workers)
