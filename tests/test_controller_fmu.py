@@ -63,9 +63,9 @@ def test_defaults_are_the_tuned_design_and_the_paper_case_is_explicit(controller
     law = LawParameters()
     for name in PRINTED:
         assert float(v[name].start) == getattr(law, name), name
-    tuned = [k for x in load_tune(SCENARIOS / "tuning" / "nn_robust.toml").parameters for k in x.keys]
+    tuned = [k for x in load_tune(SCENARIOS / "tuning" / "nn_rig.toml").parameters for k in x.keys]
     for name in tuned:
-        assert "nn_robust.toml" in v[name].description and float(v[name].start) != PRINTED[name], name
+        assert "nn_rig.toml" in v[name].description and float(v[name].start) != PRINTED[name], name
     nominal = dict(Jp_nom=0.0215, Jy_nom=0.0237, Ma_nom=1.075, Dp_nom=0.0071, Dy_nom=0.022, la_nom=0.002,
                    Kpp_nom=0.0011, Kpy_nom=0.0021, Kyp_nom=-0.0027, Kyy_nom=0.0022, g_nom=9.81)
     for name, value in nominal.items():

@@ -89,14 +89,20 @@ def test_an_unreachable_scheduler_is_bad_input_within_seconds(tune_file, tmp_pat
 def test_the_shipped_tuning_files_are_valid(fmus):
     from heli_cosim.fmuset import FmuSet
     from heli_cosim.tune import check_against_fmus, load_tune
+    names = ("nn_rig", "lqri_rig", "quanser_2dof", "nn_robust", "lqri_robust")
     with FmuSet(fmus) as s:
-        specs = [load_tune(SCENARIOS / "tuning" / f"{n}.toml") for n in ("nn_robust", "lqri_robust")]
-        for spec in specs:
+        specs = {n: load_tune(SCENARIOS / "tuning" / f"{n}.toml") for n in names}
+        for spec in specs.values():
             check_against_fmus(spec, s.sections(spec.controller_fmu))
-    nn, lqri = specs
     # tuned against tuned: the same scenarios, plants, objective and budget
-    assert [d for _, d, _ in nn.scenarios] == [d for _, d, _ in lqri.scenarios] and nn.plant_spec == lqri.plant_spec
-    assert (nn.trials, nn.effort_weight, nn.failed_score) == (lqri.trials, lqri.effort_weight, lqri.failed_score)
+    for a, b in (("nn_rig", "lqri_rig"), ("nn_robust", "lqri_robust")):
+        nn, lqri = specs[a], specs[b]
+        assert [d for _, d, _ in nn.scenarios] == [d for _, d, _ in lqri.scenarios]
+        assert nn.plant_spec == lqri.plant_spec and nn.objective == lqri.objective
+        assert (nn.trials, nn.sampler, nn.seed, nn.pruner) == (lqri.trials, lqri.sampler, lqri.seed, lqri.pruner)
+    rig = specs["nn_rig"]
+    assert rig.plant_spec.count == 10 and rig.plant_spec.ranges["thrust_time_constant"] == (0.0, 0.1)
+    assert rig.objective.form == "targets" and len(rig.scenarios) == 3
 
 
 @pytest.mark.slow
@@ -206,3 +212,40 @@ def test_a_second_study_into_a_tune_folder_is_refused(tune_file, tmp_path, fmus)
     claim_folder(tmp_path / "run", "run", "x") if (tmp_path / "run").mkdir() is None else None
     proc = cli("tune", tune_file(), "--out", tmp_path / "run", "--quiet", "--build-dir", build)
     assert proc.returncode == 2 and "holds the output of heli-cosim run" in proc.stderr
+
+
+def test_fixed_scenarios_run_first_on_their_own_plant_with_their_own_target():
+    from heli_cosim.tune import load_tune
+    from heli_cosim.tune.run import planned_runs
+    from heli_cosim.tune.spec import Objective
+    spec = load_tune(SCENARIOS / "tuning" / "nn_rig.toml")
+    plants = [{}] + [{"thrust_time_constant": 0.01 * k} for k in range(1, spec.plant_spec.count)]
+    runs = planned_runs(spec, plants)
+    assert len(runs) == spec.runs_per_trial == 1 + 3 * 10
+    label, _, _, plant, k, target = runs[0]
+    assert (label, plant, k, target) == ("paper_references", {}, None, 0.1)
+    assert [r[0] for r in runs[1:11]] == ["rig_realism"] * 10 and [r[4] for r in runs[1:11]] == list(range(10))
+    # the targets score: the worst ratio to each run's own target
+    o = Objective(form="targets")
+    worst = dict(rms_deg=0.15, rms_ratio=0.09 / 0.1, effort_v=0, saturated=0.0, chatter_v=0.0, peak_v=0.0,
+                 peak_excess_v=0.0)
+    assert o.score(worst) == pytest.approx(0.9 + 0.1 * 0.9)
+    worst["saturated"] = 0.03  # 3 % against the 2 % target
+    assert o.score(worst) == pytest.approx(1.5 + 0.09)
+
+
+@pytest.mark.parametrize("extra,expect", [
+    ('fixed_scenarios = [{ file = "base.toml", rms_target_deg = 0.1 }]\n',
+     'fixed_scenarios: an rms_target_deg of its own needs objective.form = "targets"'),
+    ('fixed_scenarios = [{ file = "base.toml", colour = 1 }]\n', "fixed_scenarios[0].colour: unknown key"),
+    ('fixed_scenarios = ["base.toml"]\n', "fixed_scenarios[0]: must be a table"),
+    ('fixed_scenarios = [{ file = "nope.toml" }]\n', "fixed_scenarios[0]: no such scenario file"),
+], ids=["own target, weighted", "unknown key", "not a table", "missing file"])
+def test_bad_fixed_scenarios_are_named(tune_file, extra, expect):
+    from heli_cosim.errors import InputError
+    from heli_cosim.tune import load_tune
+    path = tune_file()
+    path.write_text(path.read_text().replace('name = "small"\n', 'name = "small"\n' + extra))
+    with pytest.raises(InputError) as info:
+        load_tune(path)
+    assert any(expect in m for m in info.value.problems), info.value.problems

@@ -17,7 +17,7 @@ __all__ = ["NNController", "REAL_PARAMETERS", "INTEGER_BOUNDS", "AUTHOR", "DESCR
 
 
 def _tuned(description: str, printed: float) -> str:
-    return f"{description}; default: the tuned design (scenarios/tuning/nn_robust.toml), printed: {printed:g}"
+    return f"{description}; default: the rig-tuned design (scenarios/tuning/nn_rig.toml), printed: {printed:g}"
 
 
 # name, unit, description, min, max; then the nominal model.
@@ -40,8 +40,8 @@ REAL_PARAMETERS = (
 INTEGER_BOUNDS = {"nn_nodes": (1, 100000), "nn_seed": (0, None)}
 AUTHOR = "heli-cosim"
 DESCRIPTION = ("Adaptive RBF neural-network control with disturbance observer and input "
-               "saturation for a 2-DOF helicopter (pitch, yaw). Defaults: the robust design tuned by "
-               "scenarios/tuning/nn_robust.toml; the paper's printed values are scenarios/paper_case1.toml")
+               "saturation for a 2-DOF helicopter (pitch, yaw). Defaults: the design tuned on rig-like plants by "
+               "scenarios/tuning/nn_rig.toml; the paper's printed values are scenarios/paper_case1.toml")
 
 
 class NNController:

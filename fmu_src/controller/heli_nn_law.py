@@ -140,12 +140,13 @@ class LawParameters:
     """Design parameters of the law.
 
     The defaults of the design parameters (``k1_*``, ``k2_*``, ``gamma``,
-    ``F_*``, ``Gamma_w``, ``sigma_1``) are the best-scoring design of
-    ``scenarios/tuning/nn_robust.toml`` (worst steady RMS error over the
-    nominal plant and nine within +-20 %) that also keeps every plant of
-    ``scenarios/sweeps/robustness_defaults.toml`` bounded, rounded to three
-    digits (scenarios/tuning/README.md); the
-    paper's printed Section 4 values are in ``PRINTED`` and in
+    ``F_*``, ``Gamma_w``, ``sigma_1``) are the best design of
+    ``scenarios/tuning/nn_rig.toml`` (the rig targets on the worst of three
+    scenarios on ten rig-like plants: encoders, angle noise, a thrust lag of
+    0-100 ms, pitch stops, +-20 % physical parameters), rounded to three
+    digits (scenarios/tuning/README.md).  The previous release's defaults,
+    tuned on ideal plants, are ``scenarios/ideal_tuned.toml``; the paper's
+    printed Section 4 values are in ``PRINTED`` and in
     ``scenarios/paper_case1.toml``.  ``S_max`` and the NN structure are the
     paper's (the structure is the reproduction's choice, the paper gives none).
 
@@ -156,15 +157,15 @@ class LawParameters:
     ``S_max`` [V] the saturation bound of (8).
     """
 
-    k1_pitch: float = 3.92
-    k1_yaw: float = 3.92
-    k2_pitch: float = 38.4
-    k2_yaw: float = 38.4
-    gamma: float = 0.00191
-    F_pitch: float = 52.7
-    F_yaw: float = 52.7
-    Gamma_w: float = 17.9
-    sigma_1: float = 0.0289
+    k1_pitch: float = 7.01
+    k1_yaw: float = 7.01
+    k2_pitch: float = 2.66
+    k2_yaw: float = 2.66
+    gamma: float = 0.000481
+    F_pitch: float = 0.892
+    F_yaw: float = 0.892
+    Gamma_w: float = 4.72
+    sigma_1: float = 0.0628
     S_max: float = 24.0
     use_observer: bool = True
     use_nn: bool = True

@@ -60,7 +60,8 @@ def write_report(spec: TuneSpec, study, plants, out: Path) -> Dict[str, Any]:
     best = min(ok, key=lambda r: r["score"]) if ok else None
     summary: Dict[str, Any] = {
         "tune": spec.name, "source": str(spec.source), "controller_fmu": spec.controller_fmu,
-        "scenarios": [label for label, _, _ in spec.scenarios], "plants": len(plants), "pruner": spec.pruner,
+        "scenarios": [label for label, _, _ in spec.scenarios], "fixed_scenarios": [x[0] for x in spec.fixed],
+        "plants": len(plants), "pruner": spec.pruner,
         "runs_per_trial": spec.runs_per_trial, "trials": len(rows), "budget": spec.trials, "sampler": spec.sampler,
         "ok": len(ok), "statuses": {s: sum(r["status"] == s for r in rows) for s in sorted({str(r["status"]) for r in rows})},
         "objective": {"worst steady RMS error [deg] over scenarios x plants x axes": True,
@@ -121,7 +122,8 @@ def _markdown(spec: TuneSpec, s: Dict[str, Any]) -> str:
     lines = [f"# Tuning {spec.name}", "", spec.description, "",
              f"{s['trials']} trials ({s['ok']} ok; " + ", ".join(f"{k}: {v}" for k, v in s["statuses"].items())
              + f"), sampler {spec.sampler}, {s['runs_per_trial']} runs per trial "
-             f"({len(spec.scenarios)} scenario(s) x {s['plants']} plant(s)); median trial "
+             f"({len(spec.scenarios)} scenario(s) x {s['plants']} plant(s)"
+             + (f" + {len(spec.fixed)} on their own plant" if spec.fixed else "") + "); median trial "
              f"{s['trial_seconds_median'] or 0:.2f} s.", ""]
     if s["best"]:
         b = s["best"]

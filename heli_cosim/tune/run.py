@@ -70,37 +70,37 @@ def _evaluate(spec_payload, master, controller, after_run) -> Dict[str, Any]:
                 "worst_rms_deg": worst["rms_deg"] if score is not None else None,
                 "saturated_pct": 100.0 * worst["saturated"] if score is not None else None}
 
-    for label, data, folder in spec_payload["scenarios"]:
-        for k, plant in enumerate(spec_payload["plants"]):
-            where = f"{label}, plant {k}"
-            try:
-                scenario = derive(data, controller_fmu=spec_payload["controller_fmu"], controller=controller,
-                                  plant=plant, angle_limit=spec_payload["angle_limit"], where=where,
-                                  base_dir=Path(folder), default_name=label)
-                result = master.run(scenario)
-            except Exception as exc:  # a refused design is a data point
-                return outcome(RunStatus.FAILED, f"{where}: {type(exc).__name__}: {exc}")
-            runs += 1
-            m = compute_metrics(result.data, scenario.settle_time)
-            if not result.complete or m["pitch"]["rms_error"] is None:
-                return outcome(result.status if not result.complete else RunStatus.FAILED,
-                               f"{where}: {result.error or 'no sample after the settle time'}")
-            s_max = master.s_max(scenario)
-            rms = math.degrees(max(m["pitch"]["rms_error"], m["yaw"]["rms_error"]))
-            axes = (m["pitch"], m["yaw"])
-            figures = {"rms_deg": rms, "effort_v": max(a["rms_voltage"] for a in axes),
-                       "saturated": max(a["saturated_fraction"] for a in axes),
-                       "chatter_v": max(a["chatter"] for a in axes),
-                       "peak_v": max(a["peak_abs_u"] for a in axes),
-                       "peak_excess_v": max(0.0, max(a["peak_abs_u"] for a in axes) - s_max)}
-            if rms >= worst["rms_deg"]:
-                worst_run = where
-            for key, value in figures.items():
-                worst[key] = max(worst[key], value)
-            by_scenario[label] = max(by_scenario.get(label, 0.0), rms)
-            total = len(spec_payload["scenarios"]) * len(spec_payload["plants"])
-            if after_run is not None and runs < total and after_run(runs, scoring.score(worst)):
-                return outcome(RunStatus.PRUNED, f"pruned after {runs} of {total} runs")
+    runs_planned = spec_payload["runs"]
+    for label, data, folder, plant, k, target in runs_planned:
+        where = f"{label}, plant {k}" if k is not None else f"{label}, its own plant"
+        try:
+            scenario = derive(data, controller_fmu=spec_payload["controller_fmu"], controller=controller,
+                              plant=plant, angle_limit=spec_payload["angle_limit"], where=where,
+                              base_dir=Path(folder), default_name=label)
+            result = master.run(scenario)
+        except Exception as exc:  # a refused design is a data point
+            return outcome(RunStatus.FAILED, f"{where}: {type(exc).__name__}: {exc}")
+        runs += 1
+        m = compute_metrics(result.data, scenario.settle_time)
+        if not result.complete or m["pitch"]["rms_error"] is None:
+            return outcome(result.status if not result.complete else RunStatus.FAILED,
+                           f"{where}: {result.error or 'no sample after the settle time'}")
+        s_max = master.s_max(scenario)
+        rms = math.degrees(max(m["pitch"]["rms_error"], m["yaw"]["rms_error"]))
+        axes = (m["pitch"], m["yaw"])
+        figures = {"rms_deg": rms, "rms_ratio": rms / (target or scoring.rms_target_deg),
+                   "effort_v": max(a["rms_voltage"] for a in axes),
+                   "saturated": max(a["saturated_fraction"] for a in axes),
+                   "chatter_v": max(a["chatter"] for a in axes),
+                   "peak_v": max(a["peak_abs_u"] for a in axes),
+                   "peak_excess_v": max(0.0, max(a["peak_abs_u"] for a in axes) - s_max)}
+        if figures["rms_ratio"] >= worst["rms_ratio"]:
+            worst_run = where
+        for key, value in figures.items():
+            worst[key] = max(worst[key], value)
+        by_scenario[label] = max(by_scenario.get(label, 0.0), rms)
+        if after_run is not None and runs < len(runs_planned) and after_run(runs, scoring.score(worst)):
+            return outcome(RunStatus.PRUNED, f"pruned after {runs} of {len(runs_planned)} runs")
     return outcome(RunStatus.OK)
 
 
@@ -144,7 +144,7 @@ class Objective:
             trial.set_user_attr(key, out[key])
         for label, rms in out["rms_deg_by_scenario"].items():
             trial.set_user_attr(f"rms_deg {label}", rms)
-        if out["worst_run"]:
+        if out["worst_run"] and not out["worst_run"].endswith("its own plant"):
             k = int(out["worst_run"].rsplit(" ", 1)[-1])
             trial.set_user_attr("worst_plant", self.spec["plants"][k] or "the scenarios' own plant")
         if out["status"] == RunStatus.PRUNED.value:
@@ -152,12 +152,22 @@ class Objective:
         return out["score"]
 
 
+def planned_runs(spec: TuneSpec, plants: List[Dict[str, Any]]) -> List[tuple]:
+    """A trial's runs in their fixed order (the pruners' steps mean the same run in
+    every trial): the fixed scenarios first (one run each: a design that fails the
+    ideal plant is pruned after one run), then every scenario on every plant:
+    (label, data, folder, plant overlay, plant index or None, RMS target or None)."""
+    runs = [(label, data, str(folder), {}, None, target) for label, data, folder, target in spec.fixed]
+    runs += [(label, data, str(folder), plant, k, None) for label, data, folder in spec.scenarios
+             for k, plant in enumerate(plants)]
+    return runs
+
+
 def payload(spec: TuneSpec, plants: List[Dict[str, Any]], angle_limit: float) -> Dict[str, Any]:
     """What a worker needs of the spec (plain data, picklable)."""
     return {"controller_fmu": spec.controller_fmu, "angle_limit": angle_limit,
-            "scenarios": [(label, data, str(folder)) for label, data, folder in spec.scenarios],
-            "plants": plants, "objective": dict(spec.objective.__dict__), "pruner": spec.pruner,
-            "parameters": [x.__dict__ for x in spec.parameters]}
+            "runs": planned_runs(spec, plants), "plants": plants, "objective": dict(spec.objective.__dict__),
+            "pruner": spec.pruner, "parameters": [x.__dict__ for x in spec.parameters]}
 
 
 def _sampler(spec: TuneSpec, worker: int):

@@ -21,8 +21,8 @@ __all__ = ["TuneSpec", "Parameter", "Objective", "load_tune", "check_against_fmu
 SAMPLERS = ("tpe", "cmaes")
 PRUNERS = ("median", "hopeless", "none")
 PLANT_PARAMETERS = PHYSICAL_PARAMETERS
-_TOP_KEYS = {"name", "description", "controller_fmu", "scenarios", "stop_time", "settle_time", "plants",
-             "parameters", "objective", "budget"}
+_TOP_KEYS = {"name", "description", "controller_fmu", "scenarios", "fixed_scenarios", "stop_time", "settle_time",
+             "plants", "parameters", "objective", "budget"}
 MAX_TRIALS = 100_000
 
 
@@ -66,9 +66,11 @@ class Objective:
     failed_score: float = 1000.0  # a trial with a run that diverged or failed
 
     def score(self, worst: Dict[str, float]) -> float:
-        """The score of a trial's worst figures (keys as :data:`WORST_KEYS`)."""
+        """The score of a trial's worst figures (keys as :data:`WORST_KEYS`;
+        ``rms_ratio`` is the worst RMS error over its run's target, which is
+        ``rms_target_deg`` unless a fixed scenario sets its own)."""
         if self.form == "targets":
-            e = worst["rms_deg"] / self.rms_target_deg
+            e = worst["rms_ratio"]
             return max(e, worst["saturated"] / self.saturated_target, worst["chatter_v"] / self.chatter_target_v,
                        worst["peak_v"] / self.peak_target_v) + self.error_tiebreak * e
         return (worst["rms_deg"] + self.effort_weight * worst["effort_v"]
@@ -76,7 +78,7 @@ class Objective:
                 + self.peak_weight * worst["peak_excess_v"])
 
 
-WORST_KEYS = ("rms_deg", "effort_v", "saturated", "chatter_v", "peak_v", "peak_excess_v")
+WORST_KEYS = ("rms_deg", "rms_ratio", "effort_v", "saturated", "chatter_v", "peak_v", "peak_excess_v")
 OBJECTIVE_FORMS = ("weighted", "targets")
 
 
@@ -85,7 +87,7 @@ class TuneSpec:
     name: str
     source: Path
     controller_fmu: str
-    scenarios: List[Tuple[str, Dict[str, Any], Path]]  # (label, scenario data as tuned, folder)
+    scenarios: List[Tuple[str, Dict[str, Any], Path]]  # (label, scenario data as tuned, folder): on every plant
     plant_spec: PlantSpec
     parameters: List[Parameter]
     objective: Objective
@@ -96,10 +98,12 @@ class TuneSpec:
     description: str = ""
     stop_time: Optional[float] = None
     settle_time: Optional[float] = None
+    # (label, data, folder, its own RMS target [deg] or None): run once per trial on their own plant
+    fixed: List[Tuple[str, Dict[str, Any], Path, Optional[float]]] = field(default_factory=list)
 
     @property
     def runs_per_trial(self) -> int:
-        return len(self.scenarios) * self.plant_spec.count
+        return len(self.fixed) + len(self.scenarios) * self.plant_spec.count
 
     @property
     def effort_weight(self) -> float:
@@ -116,10 +120,27 @@ class TuneSpec:
         import hashlib
         import json
         text = json.dumps({"controller_fmu": self.controller_fmu, "scenarios": [d for _, d, _ in self.scenarios],
+                           "fixed": [(d, t) for _, d, _, t in self.fixed],
                            "plants": self.plant_spec.__dict__, "parameters": [x.__dict__ for x in self.parameters],
                            "objective": self.objective.__dict__, "sampler": self.sampler, "seed": self.seed,
                            "pruner": self.pruner}, sort_keys=True, default=list)
         return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def _read_scenario(p: Problems, where: str, path: Path, overlay: Dict[str, float]):
+    """(label, data as tuned, folder) of one scenario file, or None (problems recorded)."""
+    try:
+        scenario = read_toml(path, "scenario")
+    except InputError as exc:
+        p.add(where, exc.problems[0].split(": ", 1)[-1] + f" ({path})")
+        return None
+    try:
+        tuned = derive(scenario, simulation=overlay, where=f"{path} (as tuned)", base_dir=path.parent,
+                       default_name=path.stem)
+    except InputError as exc:
+        p.extend(exc.problems)
+        return None
+    return path.stem, tuned.data, path.parent
 
 
 def _scenarios(p: Problems, data, folder: Path, stop_time, settle_time):
@@ -127,28 +148,37 @@ def _scenarios(p: Problems, data, folder: Path, stop_time, settle_time):
     if not isinstance(raw, list) or not raw or not all(isinstance(x, str) and x for x in raw):
         p.add("scenarios", "must be a non-empty array of scenario file names (relative to the tuning file)")
         return []
-    out = []
     overlay = {k: v for k, v in (("stop_time", stop_time), ("settle_time", settle_time)) if v is not None}
-    for i, name in enumerate(raw):
-        path = folder / name
-        try:
-            scenario = read_toml(path, "scenario")
-        except InputError as exc:
-            p.add(f"scenarios[{i}]", exc.problems[0].split(": ", 1)[-1] + f" ({path})")
-            continue
-        try:
-            tuned = derive(scenario, simulation=overlay, where=f"{path} (as tuned)", base_dir=path.parent,
-                           default_name=path.stem)
-        except InputError as exc:
-            p.extend(exc.problems)
-            continue
-        out.append((path.stem, tuned.data, path.parent))
+    out = [x for x in (_read_scenario(p, f"scenarios[{i}]", folder / name, overlay) for i, name in enumerate(raw))
+           if x is not None]
     plants = [d.get("plant", {}) for _, d, _ in out]
     for i, plant in enumerate(plants[1:], start=1):
         differs = [n for n in PHYSICAL_PARAMETERS if plant.get(n) != plants[0].get(n)]
         if differs:
             p.add(f"scenarios[{i}]", f"sets plant {', '.join(differs)} differently from scenarios[0]: the plant "
                                      "samples of a tuning are drawn around one nominal plant")
+    return out
+
+
+def _fixed_scenarios(p: Problems, data, folder: Path, stop_time, settle_time):
+    """``fixed_scenarios = [{ file = "...", rms_target_deg = 0.1 }, ...]``: run once per trial, on
+    their own plant (no plant samples), each with its own RMS target if it sets one."""
+    raw = data.get("fixed_scenarios", [])
+    if not isinstance(raw, list):
+        p.add("fixed_scenarios", "must be an array of { file = NAME, rms_target_deg = X } tables")
+        return []
+    overlay = {k: v for k, v in (("stop_time", stop_time), ("settle_time", settle_time)) if v is not None}
+    out = []
+    for i, entry in enumerate(raw):
+        where = f"fixed_scenarios[{i}]"
+        if not isinstance(entry, dict) or not isinstance(entry.get("file"), str) or not entry["file"]:
+            p.add(where, "must be a table { file = NAME, rms_target_deg = X (optional) }")
+            continue
+        p.unknown_keys(entry, ("file", "rms_target_deg"), where)
+        target = p.number(entry, "rms_target_deg", where, positive=True)
+        read = _read_scenario(p, where, folder / entry["file"], overlay)
+        if read is not None:
+            out.append((*read, target))
     return out
 
 
@@ -202,6 +232,7 @@ def load_tune(path) -> TuneSpec:
     stop_time = p.number(data, "stop_time", "", positive=True)
     settle_time = p.number(data, "settle_time", "", nonnegative=True)
     scenarios = _scenarios(p, data, path.parent, stop_time, settle_time)
+    fixed = _fixed_scenarios(p, data, path.parent, stop_time, settle_time)
     plant_spec = parse_plants(p, data) or PlantSpec()
     params_table = p.table(data, "parameters", "", default=None) or {}
     if not params_table:
@@ -211,6 +242,8 @@ def load_tune(path) -> TuneSpec:
     if len(keys) != len(set(keys)):
         p.add("parameters", "a controller key is set by more than one tuned parameter")
     objective = _objective(p, data)
+    if objective.form != "targets" and any(t is not None for *_, t in fixed):
+        p.add("fixed_scenarios", "an rms_target_deg of its own needs objective.form = \"targets\"")
     budget = p.table(data, "budget", "", default={}) or {}
     p.unknown_keys(budget, ("trials", "sampler", "seed", "pruner"), "budget")
     trials = p.integer(budget, "trials", "budget", default=100, minimum=1, maximum=MAX_TRIALS)
@@ -221,7 +254,7 @@ def load_tune(path) -> TuneSpec:
     return TuneSpec(name=name, source=path, controller_fmu=controller, scenarios=scenarios, plant_spec=plant_spec,
                     parameters=parameters, objective=objective, trials=trials, sampler=sampler, seed=seed,
                     pruner=pruner, description=str(data.get("description", "")), stop_time=stop_time,
-                    settle_time=settle_time)
+                    settle_time=settle_time, fixed=fixed)
 
 
 def _objective(p: Problems, data) -> Objective:

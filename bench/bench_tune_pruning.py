@@ -1,0 +1,99 @@
+"""The shipped rig tuning with pruning and without it, side by side in one run.
+
+    python bench/bench_tune_pruning.py [--tune nn_rig] [--trials N] [--workers 2] [--out bench/results_pruning.md]
+
+Runs the same tuning file (same scenarios, plants, objective, sampler and
+seed) once per pruner (``none``, ``hopeless``, ``median``), each into its own
+temporary folder on a fresh local dask cluster, and prints the wall time,
+the trials that finished / were pruned, the runs actually simulated, the best
+score and the best trial's figures; ratios are against ``none`` measured in
+the same invocation.  About 30-40 minutes for the shipped budget (100 trials)
+on a 2-core machine: a benchmark, not a test.
+
+The sampler is seeded, but trials run on two workers in parallel and a
+pruned trial tells the sampler something else than a finished one, so the
+three studies propose different designs after the first few trials: the best
+scores are what each study reached with the budget, not the same designs
+scored three ways.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+
+def study(tune: str, pruner: str, trials: int, workers: int, build: Path, out: Path) -> dict:
+    from heli_cosim.build import ensure_built
+    from heli_cosim.fmuset import FmuSet
+    from heli_cosim.tune import check_against_fmus, load_tune, plant_overrides, run_tune
+    spec = load_tune(tune)
+    spec.pruner, spec.trials = pruner, trials
+    paths = ensure_built(build)
+    with FmuSet(paths) as fmus:
+        files = fmus.sections(spec.controller_fmu)
+        check_against_fmus(spec, files)
+        plants = plant_overrides(spec, files["plant"])
+    started = time.perf_counter()
+    summary = run_tune(spec, plants, paths, out, workers=workers, progress=False)
+    wall = time.perf_counter() - started
+    with open(out / "trials.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    runs = sum(int(r["runs"] or 0) for r in rows)
+    best = summary.get("best") or {}
+    return {"pruner": pruner, "wall_s": wall, "trials": len(rows),
+            "complete": sum(r["state"] == "complete" for r in rows),
+            "pruned": sum(r["state"] == "pruned" for r in rows), "runs": runs,
+            "full_runs": len(rows) * spec.runs_per_trial, "best_score": best.get("score"),
+            "best_trial": best.get("trial"), "best_rms_deg": best.get("worst_rms_deg"),
+            "best_saturated_pct": best.get("saturated_pct"), "best_chatter_v": best.get("chatter_v")}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--tune", default="nn_rig")
+    ap.add_argument("--trials", type=int, default=None, help="default: the file's budget")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--pruners", default="none,hopeless,median")
+    ap.add_argument("--out", default=str(ROOT / "bench" / "results_pruning.md"))
+    args = ap.parse_args()
+    from heli_cosim.tune import load_tune
+    trials = args.trials or load_tune(args.tune).trials
+    results = []
+    with tempfile.TemporaryDirectory(prefix="bench_pruning_") as tmp:
+        build = Path(tmp) / "build"
+        for pruner in args.pruners.split(","):
+            results.append(study(args.tune, pruner, trials, args.workers, build, Path(tmp) / pruner))
+            print(json.dumps(results[-1]), flush=True)
+    base = next((r for r in results if r["pruner"] == "none"), results[0])
+    load = os.getloadavg()
+    lines = [f"# Tuning with and without pruning: {args.tune}, {trials} trials, {args.workers} workers", "",
+             f"`python bench/bench_tune_pruning.py --tune {args.tune}`, one invocation "
+             f"(load average at the end {load[0]:.1f} / {load[1]:.1f} / {load[2]:.1f} on "
+             f"{os.cpu_count()} cores). Runs: the closed-loop runs simulated; a trial without pruning "
+             "runs every scenario on every plant.", "",
+             "| pruner | wall [s] | time / no pruning | trials (complete / pruned) | runs simulated | best score "
+             "| best: worst RMS [deg], saturated [%], chatter [V] |",
+             "|---|---|---|---|---|---|---|"]
+    for r in results:
+        fmt = lambda v, f: "-" if v is None else format(v, f)  # noqa: E731
+        lines.append(f"| {r['pruner']} | {r['wall_s']:.0f} | {r['wall_s'] / base['wall_s']:.2f} | "
+                     f"{r['trials']} ({r['complete']} / {r['pruned']}) | {r['runs']} of {r['full_runs']} | "
+                     f"{fmt(r['best_score'], '.4g')} (trial {r['best_trial']}) | {fmt(r['best_rms_deg'], '.3g')}, "
+                     f"{fmt(r['best_saturated_pct'], '.2g')}, {fmt(r['best_chatter_v'], '.3g')} |")
+    text = "\n".join(lines) + "\n"
+    Path(args.out).write_text(text)
+    print(text)
+
+
+if __name__ == "__main__":
+    main()
