@@ -143,8 +143,8 @@ class LawParameters:
     ``F_*``, ``Gamma_w``, ``sigma_1``) are the best design of
     ``scenarios/tuning/nn_rig.toml`` (the rig targets on the worst of three
     scenarios on ten rig-like plants: encoders, angle noise, a thrust lag of
-    0-100 ms, pitch stops, +-20 % physical parameters), rounded to three
-    digits (scenarios/tuning/README.md).  The previous release's defaults,
+    0-100 ms, pitch stops, +-20 % physical parameters; and 0.1 deg on the
+    ideal plant), rounded to three digits (scenarios/tuning/README.md).  The previous release's defaults,
     tuned on ideal plants, are ``scenarios/ideal_tuned.toml``; the paper's
     printed Section 4 values are in ``PRINTED`` and in
     ``scenarios/paper_case1.toml``.  ``S_max`` and the NN structure are the
@@ -157,15 +157,15 @@ class LawParameters:
     ``S_max`` [V] the saturation bound of (8).
     """
 
-    k1_pitch: float = 7.01
-    k1_yaw: float = 7.01
-    k2_pitch: float = 2.66
-    k2_yaw: float = 2.66
-    gamma: float = 0.000481
-    F_pitch: float = 0.892
-    F_yaw: float = 0.892
-    Gamma_w: float = 4.72
-    sigma_1: float = 0.0628
+    k1_pitch: float = 4.07
+    k1_yaw: float = 4.07
+    k2_pitch: float = 4.63
+    k2_yaw: float = 4.63
+    gamma: float = 0.00399
+    F_pitch: float = 5.24
+    F_yaw: float = 5.24
+    Gamma_w: float = 84.5
+    sigma_1: float = 0.0013
     S_max: float = 24.0
     use_observer: bool = True
     use_nn: bool = True

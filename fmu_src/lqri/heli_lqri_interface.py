@@ -15,16 +15,16 @@ from heli_lqri_law import LQRILaw, LQRIParameters, Nominal
 __all__ = ["LQRIController", "REAL_PARAMETERS", "AUTHOR", "DESCRIPTION"]
 
 REAL_PARAMETERS = (
-    ("q_angle", "1/rad2", "LQR weight on each angle error; default: tuned (scenarios/tuning/lqri_robust.toml)", 1e-12, None),
-    ("q_rate", "s2/rad2", "LQR weight on each rate error; default: tuned (scenarios/tuning/lqri_robust.toml)", 1e-12, None),
-    ("q_int", "1/(rad2.s2)", "LQR weight on each integrated angle error; default: tuned (scenarios/tuning/lqri_robust.toml)", 1e-12, None),
-    ("r", "1/V2", "LQR weight on each input voltage; default: tuned (scenarios/tuning/lqri_robust.toml)", 1e-12, None),
+    ("q_angle", "1/rad2", "LQR weight on each angle error; default: tuned on rig-like plants (scenarios/tuning/lqri_rig.toml)", 1e-12, None),
+    ("q_rate", "s2/rad2", "LQR weight on each rate error; default: tuned on rig-like plants (scenarios/tuning/lqri_rig.toml)", 1e-12, None),
+    ("q_int", "1/(rad2.s2)", "LQR weight on each integrated angle error; default: tuned on rig-like plants (scenarios/tuning/lqri_rig.toml)", 1e-12, None),
+    ("r", "1/V2", "LQR weight on each input voltage; default: tuned on rig-like plants (scenarios/tuning/lqri_rig.toml)", 1e-12, None),
     ("S_max", "V", "Saturation bound of the applied voltages", 1e-12, None),
 ) + NOMINAL_PARAMETERS
 AUTHOR = "heli-cosim"
 DESCRIPTION = ("LQR + integral baseline for the 2-DOF helicopter, designed on the linearisation "
                "at theta = 0 from its nominal parameters; same interface as HeliController. Default "
-               "weights: the robust design tuned by scenarios/tuning/lqri_robust.toml")
+               "weights: the design tuned on rig-like plants by scenarios/tuning/lqri_rig.toml")
 
 
 class LQRIController:

@@ -45,15 +45,18 @@ class LQRIParameters:
 
     ``q_angle`` [1/rad^2], ``q_rate`` [s^2/rad^2], ``q_int`` [1/(rad^2 s^2)],
     ``r`` [1/V^2], ``S_max`` [V].  The default weights are the best design of
-    ``scenarios/tuning/lqri_robust.toml`` (the same scenarios, plants,
+    ``scenarios/tuning/lqri_rig.toml`` (the same scenarios, rig-like plants,
     objective and budget as the NN controller's tuning), rounded to three
-    digits; ``BRYSON`` holds the Bryson's-rule weights of the first release.
+    digits, with r = 1/(24 V)^2 held fixed (only the ratios Q/r matter); the
+    previous release's weights, tuned on ideal plants, are
+    ``scenarios/ideal_tuned_lqri.toml``; ``BRYSON`` holds the Bryson's-rule
+    weights of the first release.
     """
 
-    q_angle: float = 6.15e6
-    q_rate: float = 1.96
-    q_int: float = 9.75e8
-    r: float = 1.04e-5
+    q_angle: float = 11.6
+    q_rate: float = 0.000106
+    q_int: float = 8600.0
+    r: float = 0.001736
     S_max: float = 24.0
     nominal: Nominal = field(default_factory=Nominal)
 
