@@ -346,3 +346,43 @@ def test_c_fmus_loaded_with_rtld_global_keep_their_own_tables(fmus, fmus3):
         print(json.dumps(got))
     """, fmus)
     assert out == {f"{n} {v}": [0, True] for v in (2, 3) for n in ("HeliPlant", "HeliSignals")}
+
+
+# Text a host may hand an FMU that an FMU quotes in its messages: printf conversions that read
+# arguments (%s, %n writes one) and a plain percentage.
+PERCENT_TEXT = "50% of %s, %d, %n, %%"
+
+
+@pytest.mark.parametrize("name", ["HeliController", "HeliLQRI"])
+def test_a_message_with_percent_reaches_the_host_intact_in_both_versions(fmus, fmus3, name):
+    """pythonfmu 0.7 passes a message to FMI 2.0's variadic logger as its
+    printf format, and fmpy's logger proxy formats it: unescaped, the text
+    below crashed the host (SIGSEGV).  State bytes whose law state holds that
+    text are refused with a message quoting it, and so is every later step;
+    each message arrives as the FMU wrote it, in both versions (FMI 3.0's
+    logMessage takes a plain string, so there nothing is escaped)."""
+    out = probe(fmus3, f"""
+        NAME, TEXT = {name!r}, {PERCENT_TEXT!r}
+        got = {{}}
+        for v in (2, 3):
+            f = FmuFile((paths2 if v == 2 else paths)[NAME], fmi_version=v)
+            inst = f.instantiate("c")
+            inst.setup_experiment(0.0, 1.0)
+            inst.enter_initialization_mode()
+            inst.exit_initialization_mode()
+            state = json.loads(inst.serialize_state(inst.get_state()))
+            law = state["__law__"]
+            law[next(k for k, x in law.items() if isinstance(x, list))] = [TEXT]  # not a number
+            inst.set_state(inst.deserialize_state(json.dumps(state).encode()))
+            step = status(lambda: inst.fmu.doStep(0.0, 1e-3))
+            got[v] = [step, [[s, m] for s, m in inst.messages]]
+            inst.free()
+            f.close()
+        print(json.dumps(got))
+    """, fmus)
+    for v in ("2", "3"):
+        step, messages = out[v]
+        assert step == "discard" and len(messages) == 2, (v, messages)
+        assert all(s == 3 and repr(PERCENT_TEXT) in m for s, m in messages), (v, messages)
+        assert "%%" not in messages[0][1].replace(PERCENT_TEXT, "")  # nothing doubled around it
+        assert messages[1][1].endswith("; state unchanged")

@@ -59,6 +59,16 @@ class ControllerSlave(ControllerCore, Fmi2Slave):
         self.register_variable(_VARIABLE[kind](name, causality=_CAUSALITY[causality], variability=variability,
                                                description=description, **extra))
 
+    # -- messages -------------------------------------------------------------------
+    def log(self, msg, status=Fmi2Status.ok, category=None, debug=None):
+        """Log ``msg`` with every '%' doubled.  FMI 2.0's logger is variadic:
+        its message is a printf format, and pythonfmu 0.7's export library
+        passes ``msg`` as that format with no arguments.  A '%' in it (a
+        value or text from the host, quoted in a refusal) makes a formatting
+        logger such as fmpy's read arguments that are not there and crash the
+        host (measured: SIGSEGV with '%s %n').  '%%' is printed as '%'."""
+        super().log(str(msg).replace("%", "%%"), status, category)
+
     # -- modelDescription: units, bounds ------------------------------------------
     def to_xml(self, model_options=dict()):
         return add_units_and_bounds(super().to_xml(model_options), self.REAL_PARAMETERS, self.INTEGER_BOUNDS, 2)

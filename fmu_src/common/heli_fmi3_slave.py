@@ -35,6 +35,10 @@ class ControllerSlave(ControllerCore, Fmi3Slave):
     time base from its first step and cannot refuse a step past the stop time;
     every later step must start where the previous one ended."""
 
+    # Messages go as they are: FMI 3.0's logMessage takes a plain string (not a
+    # format), and pythonfmu3 passes it through, so a '%' reaches the host intact;
+    # doubling it as the FMI 2.0 slave does would show '%%'.
+
     ERROR = Fmi3Status.error
     REAL_CLASS = Float64
     REAL_TYPE = "Float64"

@@ -135,7 +135,9 @@ class ControllerCore:
     pythonfmu and pythonfmu3 turn an escaped exception into a fatal status, and
     pythonfmu 0.7 does not survive freeing a fatal instance; so a failure is
     logged as an error and the instance refuses its steps (Discard, the
-    refusal a Python FMU can return) until it is reset.
+    refusal a Python FMU can return) until it is reset.  Every message goes
+    through the slave's ``log``, which passes it in the form the version's
+    logger takes (the FMI 2.0 slave doubles '%': there it is a printf format).
 
     The version's slave (``heli_fmi2_slave.ControllerSlave``,
     ``heli_fmi3_slave.ControllerSlave``) provides ``ERROR`` (its error
