@@ -36,7 +36,7 @@ from typing import Callable, Dict, Optional, Tuple, Union
 from . import scratch
 from .errors import BuildError
 from .fileio import atomic_copy, atomic_write
-from .names import FMU_NAMES
+from .names import FMI_VERSIONS, FMU_NAMES
 
 __all__ = ["SOURCE_ROOT", "SCENARIO_ROOT", "DEFAULT_BUILD_DIR", "CHECKOUT", "FMI_VERSIONS", "FMI_CHOICES",
            "fmi_versions", "version_dir", "build_all", "build_plant", "build_controller", "build_signals",
@@ -76,7 +76,6 @@ _WIN64_BINARIES = {2: "win64", 3: "x86_64-windows"}
 # into one process with RTLD_GLOBAL cannot bind each other's model_step or variable table.
 _C_FLAGS = "-O2 -Wall -fvisibility=hidden"
 
-FMI_VERSIONS = (2, 3)
 FMI_CHOICES = ("2", "3", "both")  # what --fmi accepts
 _FMI3_DIR = "fmi3"
 

@@ -43,11 +43,19 @@ def _stopped(what: str) -> Interrupted:
     return Interrupted(what, signum)
 
 
+def _fmi(args) -> Optional[int]:
+    """The --fmi of a command that runs one FMI version (None: not given)."""
+    return None if getattr(args, "fmi", None) is None else int(args.fmi)
+
+
 def cmd_build(args) -> int:
-    from .build import build_all
-    paths = build_all(_build_dir(args), quiet=not args.verbose)
-    for name, path in paths.items():
-        print(f"{name}: {path}")
+    from .build import build_all, fmi_versions, version_dir
+    from .names import FMU_NAMES
+    build_dir = _build_dir(args)
+    build_all(build_dir, quiet=not args.verbose, fmi=args.fmi)
+    for version in fmi_versions(args.fmi):  # FMI 2.0 in BUILD_DIR, FMI 3.0 in BUILD_DIR/fmi3
+        for name in FMU_NAMES:
+            print(f"{name}: {version_dir(build_dir, version) / f'{name}.fmu'}")
     return EXIT_OK
 
 
@@ -57,13 +65,16 @@ def cmd_run(args) -> int:
     from .fmuset import FmuSet
     from .progress import Progress
     from .results import run_to_folder
-    from .scenario import load_scenario
+    from .scenario import load_scenario, on_fmi_version
 
     scenario = load_scenario(args.scenario)  # bad input stops here, before any build or write
+    if _fmi(args) is not None:  # the option overrides the file
+        scenario = on_fmi_version(scenario, _fmi(args))
     out = Path(args.out) if args.out else Path("results") / scenario.name
     _require(check_folder(out, "--out"))
     progress = Progress(not args.quiet)
-    with FmuSet(ensure_built(_build_dir(args))) as fmus:
+    version = scenario.fmi_version
+    with FmuSet(ensure_built(_build_dir(args), fmi=version), version) as fmus:
         record = run_to_folder(fmus, scenario, out, plot=not args.no_plot, progress=progress, notice=_notice)
     progress.close()
     result = record.result
@@ -134,12 +145,14 @@ def cmd_compare(args) -> int:
 def cmd_export_ssp(args) -> int:
     from .build import ensure_built
     from .fileio import check_file_target
-    from .scenario import load_scenario
+    from .scenario import load_scenario, on_fmi_version
     from .ssp import export_ssp
     scenario = load_scenario(args.scenario)
+    if _fmi(args) is not None:
+        scenario = on_fmi_version(scenario, _fmi(args))
     out = Path(args.out) if args.out else Path(args.build_dir) / f"{scenario.name}.ssp"
     _require(check_file_target(out, "--out"))
-    paths = ensure_built(_build_dir(args))
+    paths = ensure_built(_build_dir(args), fmi=scenario.fmi_version)
     export_ssp(scenario, paths, out)
     print(out)
     return EXIT_OK
@@ -151,10 +164,11 @@ def cmd_sweep(args) -> int:
     from .sweep import expand_with_fmus, load_sweep, run_sweep
     from .cluster import check_scheduler
     spec = load_sweep(args.sweep)
+    spec.run_on(_fmi(args))
     out = Path(args.out) if args.out else Path("results") / "sweeps" / spec.name
     _require(check_folder(out, "--out"))
     check_scheduler(args.scheduler)
-    paths = ensure_built(_build_dir(args))
+    paths = ensure_built(_build_dir(args), fmi=spec.fmi_version)
     runs = expand_with_fmus(spec, paths)
     summary = run_sweep(spec, runs, paths, out, workers=args.workers, scheduler=args.scheduler,
                         progress=not args.quiet, notice=_notice)
@@ -183,14 +197,15 @@ def cmd_tune(args) -> int:
     from .fmuset import FmuSet
     from .tune import check_against_fmus, load_tune, plant_overrides, run_tune
     spec = load_tune(args.tunefile)
+    spec.run_on(_fmi(args))
     if args.trials:
         spec.trials = args.trials
     out = Path(args.out) if args.out else Path("results") / "tuning" / spec.name
     _require(check_folder(out, "--out"))
     from .cluster import check_scheduler
     check_scheduler(args.scheduler)
-    paths = ensure_built(_build_dir(args))
-    with FmuSet(paths) as fmus:
+    paths = ensure_built(_build_dir(args), fmi=spec.fmi_version)
+    with FmuSet(paths, spec.fmi_version) as fmus:
         files = fmus.sections(spec.controller_fmu)
         check_against_fmus(spec, files)
         plants = plant_overrides(spec, files["plant"])
@@ -219,7 +234,7 @@ def cmd_reproduce(args) -> int:
 
 def cmd_info(args) -> int:
     from .fmu import FmuFile
-    with FmuFile(args.fmu) as f:
+    with FmuFile(args.fmu, fmi_version=None) as f:  # either version
         md = f.model_description
         print(f"{md.modelName} (FMI {md.fmiVersion} Co-Simulation, {md.generationTool})")
         if md.description:

@@ -25,6 +25,16 @@ def _add_build_dir(p: argparse.ArgumentParser, help: str = "where the FMUs are")
     p.add_argument("--build-dir", default=str(DEFAULT_BUILD_DIR), help=f"{help} (default: %(default)s)")
 
 
+RUN_FMI_CHOICES = ("2", "3")  # what --fmi of run, export-ssp, sweep and tune accepts
+
+
+def _add_fmi(p: argparse.ArgumentParser, default_from: str) -> None:
+    """--fmi of a command that runs (or exports) one FMI version's FMUs."""
+    p.add_argument("--fmi", choices=RUN_FMI_CHOICES, default=None,
+                   help=f"the FMI version of the FMUs: 2 or 3, from BUILD_DIR or BUILD_DIR/fmi3 (default: {default_from}, "
+                        "else 2)")
+
+
 def create_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="heli-cosim",
@@ -56,10 +66,12 @@ def _fmu_commands(sub) -> None:
     p.set_defaults(command="info")
     p = sub.add_parser("export-ssp", help="export a scenario as a self-contained SSP 1.0 package",
                        description="Write an SSP 1.0 package (SystemStructure.ssd plus HeliController, "
-                                   "HeliPlant and HeliSignals FMUs) with the scenario's parameters as "
-                                   "parameter bindings, runnable by a third-party master such as libcosim.")
+                                   "HeliPlant and HeliSignals FMUs, FMI 2.0 or, with --fmi 3, their FMI 3.0 twins) "
+                                   "with the scenario's parameters as parameter bindings, runnable by a "
+                                   "third-party master such as libcosim (FMI 2.0 only) or Ecos (both).")
     p.add_argument("scenario", help="scenario TOML file (closed-form signals only)")
     p.add_argument("--out", help="output .ssp file (default: BUILD_DIR/<scenario name>.ssp)")
+    _add_fmi(p, "the scenario's simulation.fmi_version")
     _add_build_dir(p)
     p.set_defaults(command="export-ssp")
 
@@ -74,6 +86,7 @@ def _run_commands(sub) -> None:
     p.add_argument("--out", help="output folder (default: results/<scenario name>)")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors; no progress bar")
     p.add_argument("--no-plot", action="store_true", help="skip the PNG")
+    _add_fmi(p, "the scenario's simulation.fmi_version")
     _add_build_dir(p)
     p.set_defaults(command="run")
     p = sub.add_parser("plot", help="redraw the figure of a run folder",
@@ -108,6 +121,7 @@ def _study_commands(sub) -> None:
                                    "a local cluster of process workers, or an existing scheduler. Re-running "
                                    "the same sweep skips the runs already in OUT/runs.csv.")
     p.add_argument("sweep", help="sweep TOML file, e.g. scenarios/sweeps/robustness.toml")
+    _add_fmi(p, "the base scenario's simulation.fmi_version")
     _add_cluster_options(p, "results/sweeps/<sweep name>")
     p.set_defaults(command="sweep")
     p = sub.add_parser("tune", help="tune a controller robustly with Optuna on dask",
@@ -117,6 +131,7 @@ def _study_commands(sub) -> None:
                                    "the same command resumes an interrupted tune.")
     p.add_argument("tunefile", help="tuning TOML file, e.g. scenarios/tuning/nn_robust.toml")
     p.add_argument("--trials", type=positive_int, help="the budget (default: the file's budget.trials)")
+    _add_fmi(p, "the scenarios' simulation.fmi_version")
     _add_cluster_options(p, "results/tuning/<tuning name>")
     p.set_defaults(command="tune")
     p = sub.add_parser("reproduce", help="measure the paper's claims: report with figures and tables",

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any, Dict, Iterator, Mapping, Optional
 
 from .errors import CosimError, InputError
-from .names import CONTROLLER_FMUS, PLANT_FMU
+from .names import CONTROLLER_FMUS, DEFAULT_FMI_VERSION, PLANT_FMU
 
 __all__ = ["connect", "check_scheduler", "fmu_blobs", "worker_master", "SCHEDULER_TIMEOUT"]
 
@@ -36,15 +36,18 @@ def fmu_blobs(paths: Mapping[str, Path]) -> Dict[str, bytes]:
 _WORKER_FMUS: Dict[str, Any] = {}  # FmuSet per FMU content, created once per worker process
 
 
-def worker_master(blobs: Mapping[str, bytes], controller: str):
+def worker_master(blobs: Mapping[str, bytes], controller: str, fmi_version: int = DEFAULT_FMI_VERSION):
     """This worker process's :class:`~heli_cosim.master.Master` for
-    ``controller`` and the plant, created once per FMU content and reused
-    across runs (its instances are reset, not re-created)."""
+    ``controller`` and the plant, FMI ``fmi_version`` FMUs (an FMU of the
+    other version is an :class:`~heli_cosim.errors.FmuLoadError`), created
+    once per FMU content and reused across runs (its instances are reset, not
+    re-created)."""
     from .fmuset import FmuSet
-    digest = hashlib.sha256(blobs[controller] + blobs[PLANT_FMU]).hexdigest()
+    digest = hashlib.sha256(blobs[controller] + blobs[PLANT_FMU] + bytes([fmi_version])).hexdigest()
     fmus = _WORKER_FMUS.get(digest)
     if fmus is None:
-        fmus = _WORKER_FMUS[digest] = FmuSet.from_blobs({n: blobs[n] for n in (controller, PLANT_FMU)})
+        fmus = FmuSet.from_blobs({n: blobs[n] for n in (controller, PLANT_FMU)}, fmi_version=fmi_version)
+        _WORKER_FMUS[digest] = fmus
     return fmus.master(controller)
 
 

@@ -25,6 +25,11 @@ The divergence guard checks |theta| and |phi| after every step (not only on
 recorded rows), so the time it reports is that of the first state beyond
 ``angle_limit``, whatever the output interval.
 
+The master runs a pair of one FMI version, 2.0 or 3.0, with the same loop:
+:class:`~heli_cosim.fmu.FmuInstance` gives both versions one life cycle and
+the same three raw calls (``fast_calls``), and a scenario states the version
+it runs on (``simulation.fmi_version``).
+
 The hot loop calls fmpy's ctypes FMI functions with preallocated ctypes
 arrays whose layout is derived from :mod:`heli_cosim.names` (and asserted
 once, at import): the plant writes its outputs straight into the
@@ -42,6 +47,7 @@ from typing import Any, Callable, List, Optional, Protocol
 import numpy as np
 from fmpy.fmi1 import FMICallException
 
+from .errors import CosimError, FmuLoadError, InputError
 from .fmu import FmuFile, FmuInstance
 from .interrupts import Deferred, deferred_signals, signal_name
 from .names import (COLUMNS, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, DISTURBANCE_INPUTS, PLANT_INPUTS, PLANT_OUTPUTS,
@@ -150,17 +156,24 @@ _FMI_OK_OR_WARNING = 1  # a status above this is a failure (fmi2Warning = fmi3Wa
 
 
 class Master:
-    """Runs scenarios on one controller FMU and one plant FMU.
+    """Runs scenarios on one controller FMU and one plant FMU of one FMI
+    version (``fmi_version``: 2 or 3; a pair of two versions is an
+    :class:`~heli_cosim.errors.FmuLoadError` naming both files).
 
-    Instances are created on the first run and reused with ``fmi2Reset`` on
-    later runs (extraction and instantiation happen once).
+    Instances are created on the first run and reused with a reset
+    (fmi2Reset / fmi3Reset) on later runs (extraction and instantiation
+    happen once).
     """
 
     def __init__(self, controller: FmuFile, plant: FmuFile):
         controller.require(CONTROLLER_INPUTS + CONTROLLER_OUTPUTS + (S_MAX,))
         plant.require(PLANT_INPUTS + PLANT_OUTPUTS)
+        if controller.fmi_version != plant.fmi_version:
+            raise FmuLoadError(f"{controller.path} is an FMI {controller.fmi_version}.0 FMU and {plant.path} an "
+                               f"FMI {plant.fmi_version}.0 FMU: a master runs a pair of one FMI version")
         self.controller_file = controller
         self.plant_file = plant
+        self.fmi_version: int = controller.fmi_version
         self.controller: Optional[FmuInstance] = None
         self.plant: Optional[FmuInstance] = None
         self._used = False
@@ -176,6 +189,22 @@ class Master:
         """The saturation bound S_max [V] of a run of ``scenario``."""
         return float(self.controller_parameter(scenario, S_MAX))
 
+    def check(self, scenario: Scenario) -> None:
+        """:class:`~heli_cosim.errors.InputError` listing every reason these
+        FMUs cannot run ``scenario``: another FMI version than its
+        ``simulation.fmi_version``, bad parameter overrides."""
+        problems = []
+        if scenario.fmi_version != self.fmi_version:
+            problems.append(f"{scenario.location}: simulation.fmi_version: the scenario runs on FMI "
+                            f"{scenario.fmi_version}.0, and {self.controller_file.path} and {self.plant_file.path} "
+                            f"are FMI {self.fmi_version}.0 FMUs")
+        try:
+            check_overrides(scenario, {"plant": self.plant_file, "controller": self.controller_file})
+        except InputError as exc:
+            problems += exc.problems
+        if problems:
+            raise InputError(problems)
+
     # -- setup ----------------------------------------------------------------
     def _instances(self):
         if self.controller is None:
@@ -185,8 +214,8 @@ class Master:
             for name in ("controller", "plant"):
                 inst = getattr(self, name)
                 try:
-                    inst.fmu.reset()
-                except FMICallException:
+                    inst.reset()
+                except CosimError:
                     # A fatal error leaves an instance that cannot be reset: start afresh.
                     inst.free()
                     file = self.controller_file if name == "controller" else self.plant_file
@@ -219,14 +248,15 @@ class Master:
         holds them.  A streaming sink (``heli_cosim.results.CsvSink``) keeps a
         long run's memory flat; ``RunResult.data`` is ``sink.data()``.
 
-        Bad parameter overrides raise :class:`~heli_cosim.errors.InputError`
-        before any FMU call (``checked``: the caller has just checked them
-        with :func:`~heli_cosim.scenario.check_overrides`); a failure during
+        A scenario these FMUs cannot run (:meth:`check`: its FMI version,
+        bad parameter overrides) raises :class:`~heli_cosim.errors.InputError`
+        before any FMU call (``checked``: the caller has just called
+        :meth:`check`); a failure during
         initialisation raises :class:`CosimError`; a failure during stepping
         returns an incomplete :class:`RunResult`.
         """
         if not checked:
-            check_overrides(scenario, {"plant": self.plant_file, "controller": self.controller_file})
+            self.check(scenario)
         # SIGINT / SIGTERM / SIGHUP must not land inside an FMU: a pythonfmu FMU
         # runs in this very interpreter, and an exception raised in its code is
         # fmi2Fatal.  They are recorded; the loop stops between two steps.
@@ -246,11 +276,11 @@ class Master:
         t0 = scenario.start_time
         t_stop = t0 + scenario.n_steps * scenario.step_size
         for inst, overrides in ((ctrl, scenario.controller), (plant, scenario.plant)):
-            inst.call("setupExperiment", startTime=t0, stopTime=t_stop)
+            inst.setup_experiment(t0, t_stop)  # FMI 3.0: the times go with enterInitializationMode
             inst.set(overrides)
-            inst.call("enterInitializationMode")
+            inst.enter_initialization_mode()
         for inst in (plant, ctrl):
-            inst.call("exitInitializationMode")
+            inst.exit_initialization_mode()
         return ctrl, plant
 
 
@@ -296,7 +326,7 @@ class _Loop:
         try:
             self._steps(progress)
             for inst in (self.ctrl, self.plant):
-                inst.call("terminate")
+                inst.terminate()
         except FMICallException as exc:
             return RunStatus.FMI_ERROR, str(self.who.error(exc, t0 + self.n * h))
         except _Diverged as exc:

@@ -10,13 +10,17 @@ from __future__ import annotations
 __all__ = ["PLANT_FMU", "SIGNALS_FMU", "CONTROLLER_FMUS", "DEFAULT_CONTROLLER", "FMU_NAMES", "AXES", "ANGLES",
            "PLANT_INPUTS", "PLANT_OUTPUTS", "VOLTAGES", "DISTURBANCE_INPUTS", "REFERENCE_SIGNALS",
            "CONTROLLER_INPUTS", "CONTROLLER_OUTPUTS", "COLUMNS", "PHYSICAL_PARAMETERS", "TABLE1_PARAMETERS",
-           "SHARED_CONTROLLER_PARAMETERS", "S_MAX", "reference_channel"]
+           "SHARED_CONTROLLER_PARAMETERS", "S_MAX", "FMI_VERSIONS", "DEFAULT_FMI_VERSION", "reference_channel"]
 
 PLANT_FMU = "HeliPlant"
 SIGNALS_FMU = "HeliSignals"
 CONTROLLER_FMUS = ("HeliController", "HeliLQRI")  # interchangeable: the same inputs and outputs
 DEFAULT_CONTROLLER = CONTROLLER_FMUS[0]
 FMU_NAMES = (PLANT_FMU, "HeliController", SIGNALS_FMU, "HeliLQRI")  # build order
+# Every FMU exists as an FMI 2.0 and an FMI 3.0 twin (same names, variables and numbers);
+# a run, a sweep or a tune runs one of the two sets.
+FMI_VERSIONS = (2, 3)
+DEFAULT_FMI_VERSION = 2
 
 AXES = ("pitch", "yaw")  # the helicopter's two degrees of freedom
 ANGLES = ("theta", "phi")  # their angles, in the same order

@@ -120,11 +120,12 @@ def _versions() -> Dict[str, str]:
     import matplotlib
     out = {"python": platform.python_version(), "numpy": np.__version__, "fmpy": fmpy.__version__,
            "matplotlib": matplotlib.__version__}
-    try:
-        import pythonfmu
-        out["pythonfmu"] = pythonfmu.__version__
-    except Exception:  # pragma: no cover
-        pass
+    from importlib.metadata import PackageNotFoundError, version
+    for name in ("pythonfmu", "pythonfmu3"):  # read, not imported: an FMU may import its own copy
+        try:
+            out[name] = version(name)
+        except PackageNotFoundError:  # pragma: no cover
+            pass
     return out
 
 
@@ -147,6 +148,7 @@ def summary_dict(result: RunResult, metrics: Dict[str, Any], fmus: Dict[str, Any
         "wall_time_s": result.wall_time,
         "real_time_factor": simulated / result.wall_time if result.wall_time > 0 else None,
         "coupling": COUPLING_TEXT[sc.coupling],
+        "fmi_version": sc.fmi_version,  # the FMUs' own fmiVersion is in "fmus"
         "s_max": s_max,
         "metrics": metrics,
         "plant_overrides": sc.plant,
@@ -232,7 +234,8 @@ def run_to_folder(fmus, scenario, out_dir, *, plot: bool = True,
     """Run ``scenario`` on the :class:`~heli_cosim.fmuset.FmuSet` ``fmus`` into
     the run folder ``out_dir``, with the guarantees of ``heli-cosim run``:
 
-    * the parameters are checked against the FMUs before the folder is made;
+    * the scenario is checked against the FMUs (its FMI version, the
+      parameters) before the folder is made;
     * the folder has one writer at a time (:class:`~heli_cosim.fileio.FolderLock`)
       and holds runs only (not a sweep's or tune's output);
     * rows stream to ``results.csv`` as they are recorded (memory stays flat);
@@ -251,12 +254,11 @@ def run_to_folder(fmus, scenario, out_dir, *, plot: bool = True,
     """
     from .fileio import FolderLock, claim_folder
     from .names import PLANT_FMU
-    from .scenario import check_overrides
     from .verdict import verdict
     out = Path(out_dir)
     master = fmus.master(scenario.controller_fmu)
     cfile, pfile = master.controller_file, master.plant_file
-    check_overrides(scenario, {"plant": pfile, "controller": cfile})  # before the folder exists
+    master.check(scenario)  # before the folder exists
     _check_size(scenario, out, notice)
     out.mkdir(parents=True, exist_ok=True)
     with FolderLock(out):  # one writer per run folder

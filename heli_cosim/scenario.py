@@ -20,12 +20,13 @@ from typing import Any, Dict, List, Mapping, Optional, Union
 from .errors import InputError
 from . import keypaths
 from .errors import DeprecatedSpelling
-from .names import AXES, CONTROLLER_FMUS, DEFAULT_CONTROLLER, SHARED_CONTROLLER_PARAMETERS
+from .names import (AXES, CONTROLLER_FMUS, DEFAULT_CONTROLLER, DEFAULT_FMI_VERSION, FMI_VERSIONS,
+                    SHARED_CONTROLLER_PARAMETERS)
 from .signals import Constant, FilteredStep, Signal, Sine, SmoothStep, Table, Zero
 from .validation import Problems, check_parameters, read_toml
 
 __all__ = ["Scenario", "load_scenario", "parse_scenario", "derive", "check_overrides", "resolve_scenario_path",
-           "COUPLINGS"]
+           "COUPLINGS", "fmi_version_problem", "fmi_version_of", "with_fmi_version", "on_fmi_version"]
 
 REFERENCE_AXES = AXES  # [reference.pitch] and [reference.yaw], as [disturbance.pitch] and [disturbance.yaw]
 DISTURBANCE_AXES = AXES
@@ -34,7 +35,7 @@ _OLD_REFERENCE_AXES = {"theta": "pitch", "phi": "yaw"}
 _TOP_KEYS = {"name", "description", "controller_fmu", "simulation", "reference", "disturbance", "plant",
              "controller"}
 _SIM_KEYS = {"start_time", "stop_time", "step_size", "output_interval", "settle_time", "angle_limit",
-             "coupling"}
+             "coupling", "fmi_version"}
 COUPLINGS = ("gauss-seidel", "jacobi")
 _SIGNAL_KEYS = {
     "constant": ({"value"}, set()),
@@ -68,6 +69,7 @@ class Scenario:
     angle_limit: Optional[float] = DEFAULT_ANGLE_LIMIT  # [rad]; |theta| or |phi| beyond it stops the run
     controller_fmu: str = DEFAULT_CONTROLLER  # which controller FMU: HeliController or HeliLQRI
     coupling: str = "gauss-seidel"  # or "jacobi" (see heli_cosim.master)
+    fmi_version: int = DEFAULT_FMI_VERSION  # the FMI version of the FMUs it runs on: 2 or 3
     data: Dict[str, Any] = field(default_factory=dict)  # the file's content, for the summary
     where: str = ""  # what messages about it name: the file, and the run of a study
 
@@ -213,10 +215,56 @@ def _signal(p: Problems, spec: Any, path: str, base_dir: Path, allow_none: bool)
     return None if len(p.items) > n_before else Sine(tuple(terms), offset)
 
 
+def fmi_version_problem(value: Any) -> Optional[str]:
+    """Why ``value`` is not a ``simulation.fmi_version`` (the integer 2 or 3), or None."""
+    if isinstance(value, bool) or not isinstance(value, int) or value not in FMI_VERSIONS:
+        return (f"must be {' or '.join(map(str, FMI_VERSIONS))} (the FMI version of the FMUs to run), "
+                f"got {value!r}")
+    return None
+
+
+def fmi_version_of(data: Mapping[str, Any], where: str = "<scenario>") -> int:
+    """The FMI version a scenario's parsed TOML runs on: its
+    ``simulation.fmi_version``, else 2.  A bad value is an
+    :class:`~heli_cosim.errors.InputError` naming ``where`` and the key, as
+    the scenario's own validation names it."""
+    sim = data.get("simulation") if isinstance(data, Mapping) else None
+    if not isinstance(sim, Mapping) or "fmi_version" not in sim:
+        return DEFAULT_FMI_VERSION
+    problem = fmi_version_problem(sim["fmi_version"])
+    if problem:
+        raise InputError([f"{where}: simulation.fmi_version: {problem}"])
+    return sim["fmi_version"]
+
+
+def with_fmi_version(data: Mapping[str, Any], version: int) -> Dict[str, Any]:
+    """A scenario's parsed TOML made to run on FMI ``version`` (a ``--fmi``
+    option overriding the file).  The key is written only when the version
+    differs from the one the data states (or implies: 2), so a file run on
+    its own version keeps its content, and with it a sweep's run keys and a
+    study's fingerprint.  ``data`` is not changed."""
+    if fmi_version_problem(version):
+        raise ValueError(f"FMI version must be 2 or 3, got {version!r}")
+    out = dict(data)
+    sim = out.get("simulation")
+    stated = sim.get("fmi_version", DEFAULT_FMI_VERSION) if isinstance(sim, Mapping) else DEFAULT_FMI_VERSION
+    if stated != version:
+        out["simulation"] = {**(sim if isinstance(sim, Mapping) else {}), "fmi_version": version}
+    return out
+
+
+def on_fmi_version(scenario: Scenario, version: int) -> Scenario:
+    """``scenario`` to run on FMI ``version`` (2 or 3): a copy, its
+    ``fmi_version`` and its data (what summary.json records) set."""
+    import dataclasses
+    return dataclasses.replace(scenario, fmi_version=int(version), data=with_fmi_version(scenario.data, version))
+
+
 def _simulation(p: Problems, data: Dict[str, Any]) -> Dict[str, Any]:
-    """The [simulation] table: times [s], the divergence guard [rad], the coupling."""
+    """The [simulation] table: times [s], the divergence guard [rad], the coupling, the FMI version."""
     out: Dict[str, Any] = {"start_time": None, "stop_time": None, "step_size": None, "output_interval": None,
-                           "settle_time": None, "angle_limit": None, "coupling": "gauss-seidel"}
+                           "settle_time": None, "angle_limit": None, "coupling": "gauss-seidel",
+                           "fmi_version": DEFAULT_FMI_VERSION}
     sim = data.get("simulation")
     if not isinstance(sim, dict):
         p.add("simulation", "missing (required table with stop_time and step_size)"
@@ -233,6 +281,12 @@ def _simulation(p: Problems, data: Dict[str, Any]) -> Dict[str, Any]:
     settle = p.number(sim, "settle_time", "simulation", nonnegative=True, default=None)
     out["angle_limit"] = p.number(sim, "angle_limit", "simulation", positive=True, default=DEFAULT_ANGLE_LIMIT)
     out["coupling"] = p.choice(sim, "coupling", "simulation", COUPLINGS, default="gauss-seidel")
+    if "fmi_version" in sim:
+        problem = fmi_version_problem(sim["fmi_version"])
+        if problem:
+            p.add("simulation.fmi_version", problem)
+        else:
+            out["fmi_version"] = sim["fmi_version"]
     if start is not None and stop is not None and not stop > start:
         p.add("simulation.stop_time", f"must be greater than start_time ({start!r}), got {stop!r}")
     elif start is not None and stop is not None and step is not None:

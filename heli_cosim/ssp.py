@@ -12,6 +12,11 @@ reads.
 Connections are the closed loop of the master, expressed as plain
 output -> input links; a tool stepping every FMU in parallel (libcosim)
 runs them Jacobi-style, one communication step of delay on every link.
+
+The components are the FMUs of the scenario's ``fmi_version``: the FMI 2.0
+set, or the FMI 3.0 twins under the same names (the SSD is the same text).
+Ecos runs both; libcosim 0.0.6 (libcosimpy) refuses an FMI 3.0 FMU
+("Unsupported FMI version").
 """
 
 from __future__ import annotations
@@ -128,12 +133,14 @@ def system_structure(scenario: Scenario, files: Dict[str, FmuFile]) -> str:
 
 
 def export_ssp(scenario: Scenario, fmu_paths: Mapping[str, Path], out_path: Path) -> Path:
-    """Write ``out_path`` (an .ssp zip); :class:`~heli_cosim.errors.InputError`
-    listing every problem (unsupported signals, bad parameters) before
-    anything is written."""
+    """Write ``out_path`` (an .ssp zip) with the FMUs of ``fmu_paths``, which
+    are of the scenario's ``fmi_version`` (an FMU of the other version is an
+    :class:`~heli_cosim.errors.FmuLoadError` naming it);
+    :class:`~heli_cosim.errors.InputError` listing every problem
+    (unsupported signals, bad parameters) before anything is written."""
     problems: List[str] = [f"{scenario.source or '<scenario>'}: {p}" for p in unsupported(scenario)]
     components = _components(scenario)
-    with FmuSet(fmu_paths) as fmus:
+    with FmuSet(fmu_paths, scenario.fmi_version) as fmus:
         files = {comp: fmus.file(model) for comp, model in components.items()}
         try:
             check_overrides(scenario, {"plant": files["plant"], "controller": files["controller"]})

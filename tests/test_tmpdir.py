@@ -72,6 +72,8 @@ def test_build_under_an_odd_tmpdir(tmp_path, char):
     proc, why = heli_cosim("build", "--build-dir", tmp_path / "build", tmpdir=tmpdir, temp=temp)
     assert proc.returncode == 0, why
     assert sorted(p.name for p in (tmp_path / "build").iterdir()) == [
+        "HeliController.fmu", "HeliLQRI.fmu", "HeliPlant.fmu", "HeliSignals.fmu", "fmi3"]  # both versions
+    assert sorted(p.name for p in (tmp_path / "build" / "fmi3").iterdir()) == [
         "HeliController.fmu", "HeliLQRI.fmu", "HeliPlant.fmu", "HeliSignals.fmu"]
     assert entries(tmpdir, temp) == {str(tmpdir): [], str(temp): []}
 

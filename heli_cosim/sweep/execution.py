@@ -3,8 +3,9 @@
 :func:`run_sweep` executes runs on a dask cluster (a local one of process
 workers by default, or any scheduler by address; :mod:`heli_cosim.cluster`):
 
-* the FMUs are sent to each worker once; a worker extracts and instantiates
-  them once and reuses the instances across runs (``fmi2Reset``);
+* the FMUs (of the sweep's one FMI version) are sent to each worker once; a
+  worker extracts and instantiates them once and reuses the instances across
+  runs (``fmi2Reset`` / ``fmi3Reset``);
 * at most one run is in flight per worker thread, so a worker that dies
   takes only its own run with it; that run is recorded as ``crashed``;
 * failures are data: every run ends as a row of the table with its
@@ -65,7 +66,7 @@ def _execute_run(blobs: Mapping[str, bytes], run: Dict[str, Any]) -> Dict[str, A
     row: Dict[str, Any] = {"key": run["key"], "index": run["index"]}
     try:
         scenario = parse_scenario(run["scenario"], run["where"], Path(run["base_dir"]))
-        result = worker_master(blobs, scenario.controller_fmu).run(scenario)
+        result = worker_master(blobs, scenario.controller_fmu, scenario.fmi_version).run(scenario)
         row.update(_flat_metrics(compute_metrics(result.data, scenario.settle_time)))
         row["status"], row["error"] = result.status.value, result.error or ""
         row["sim_wall_time_s"] = result.wall_time
@@ -297,5 +298,6 @@ def _run_sweep(spec, runs, fmu_paths, out: Path, workers, scheduler, progress, r
     # From the first submission to the last result: cluster start-up excluded.
     summary["execution_wall_time_s"] = execution_wall
     summary["interrupted"] = interrupted
+    summary["fmi_version"] = spec.fmi_version
     write_summary(out, summary, final_rows)
     return summary

@@ -24,7 +24,8 @@ import numpy as np
 from ..errors import InputError
 from ..names import CONTROLLER_FMUS, DEFAULT_CONTROLLER, PLANT_FMU
 from ..plants import PlantSpec, parse_plants
-from ..scenario import check_overrides, derive, resolve_scenario_path
+from ..scenario import (check_overrides, derive, fmi_version_of, fmi_version_problem, resolve_scenario_path,
+                        with_fmi_version)
 from ..validation import Problems, is_number, open_input, read_toml
 from .. import keypaths
 
@@ -75,6 +76,20 @@ class SweepSpec:
         return _key({"base": self.base, "grid": self.grid, "samples": self.samples, "seed": self.seed,
                      "distributions": [d.__dict__ for d in self.distributions],
                      "divergence_bound": self.divergence_bound, "plants": json.loads(json.dumps(plants))})
+
+    @property
+    def fmi_version(self) -> int:
+        """The FMI version every run of the sweep runs on: the base scenario's
+        ``simulation.fmi_version`` (2 when it states none)."""
+        return fmi_version_of(self.base, str(self.source))
+
+    def run_on(self, fmi_version: Optional[int]) -> None:
+        """Run the sweep on FMI ``fmi_version`` (``--fmi``; None: the base
+        scenario's own): the base is changed where it says otherwise, and so
+        are the run keys and the fingerprint, so that the results of the two
+        versions never share a folder."""
+        if fmi_version is not None:
+            self.base = with_fmi_version(self.base, int(fmi_version))
 
     @property
     def value_columns(self) -> List[str]:
@@ -184,6 +199,10 @@ def load_sweep(path) -> SweepSpec:
     path = resolve_scenario_path(path, "sweeps")
     data, p, name = open_input(path, "sweep", _TOP_KEYS)
     base, base_dir = _base(p, data, path.parent)
+    base_sim = base.get("simulation")
+    if isinstance(base_sim, dict) and fmi_version_problem(base_sim.get("fmi_version", 2)):
+        p.add("base", f"{path.parent / data['base']}: simulation.fmi_version: "
+                      f"{fmi_version_problem(base_sim['fmi_version'])}")
     bound = data.get("divergence_bound", DEFAULT_DIVERGENCE_BOUND)
     if not is_number(bound) or not math.isfinite(bound) or not 0 < bound <= 1e6:
         p.add("divergence_bound", f"must be a number > 0 and <= 1e6 [rad], got {bound!r}")
@@ -221,9 +240,11 @@ def _section_file(files: Optional[Mapping[str, Any]], section: str, controller_f
 
 
 def expand_with_fmus(spec: SweepSpec, fmu_paths: Mapping[str, Path]) -> List[Run]:
-    """:func:`expand`, checking every run against the FMUs in ``fmu_paths``."""
+    """:func:`expand`, checking every run against the FMUs in ``fmu_paths``
+    (FMI ``spec.fmi_version`` FMUs: one of the other version is an
+    :class:`~heli_cosim.errors.FmuLoadError` naming it)."""
     from ..fmuset import FmuSet
-    with FmuSet(fmu_paths) as fmus:
+    with FmuSet(fmu_paths, spec.fmi_version) as fmus:
         files = {name: fmus.file(name) for name in (PLANT_FMU, *CONTROLLER_FMUS) if name in fmu_paths}
         return expand(spec, files)
 
@@ -328,5 +349,9 @@ def _resolve(spec: SweepSpec, files, index: int, values: Dict[str, Any], p: Prob
                                        for s in ("plant", "controller")})
     except InputError as exc:
         p.extend(exc.problems)
+        return None
+    if scenario.fmi_version != spec.fmi_version:
+        p.add(f"run {index}", f"sets simulation.fmi_version = {scenario.fmi_version}: every run of a sweep runs on "
+                              f"one FMI version (the base scenario's, {spec.fmi_version}, or --fmi)")
         return None
     return Run(index, _key(scenario.data), values, scenario.data, str(spec.base_dir), where)

@@ -46,7 +46,7 @@ def evaluate(spec_payload: Dict[str, Any], blobs: Mapping[str, bytes], controlle
     plant.  ``after_run(runs done, score so far)`` may return True to stop
     (the trial is pruned)."""
     import numpy as np
-    master = worker_master(blobs, spec_payload["controller_fmu"])
+    master = worker_master(blobs, spec_payload["controller_fmu"], spec_payload["fmi_version"])
     with np.errstate(all="ignore"), warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # a diverging design's overflow is a score, not a warning
         return _evaluate(spec_payload, master, controller, after_run)
@@ -154,7 +154,7 @@ class Objective:
 
 def payload(spec: TuneSpec, plants: List[Dict[str, Any]], angle_limit: float) -> Dict[str, Any]:
     """What a worker needs of the spec (plain data, picklable)."""
-    return {"controller_fmu": spec.controller_fmu, "angle_limit": angle_limit,
+    return {"controller_fmu": spec.controller_fmu, "fmi_version": spec.fmi_version, "angle_limit": angle_limit,
             "scenarios": [(label, data, str(folder)) for label, data, folder in spec.scenarios],
             "plants": plants, "objective": dict(spec.objective.__dict__), "pruner": spec.pruner,
             "parameters": [x.__dict__ for x in spec.parameters]}
@@ -339,7 +339,7 @@ def _run_tune(spec, plants, fmu_paths, out: Path, workers, scheduler, angle_limi
     else:
         summary = write_report(spec, study, plants, out)
     summary.update(interrupted=interrupted, trials_before=done_before, wall_time_s=time.perf_counter() - started,
-                   execution_wall_time_s=execution)
+                   execution_wall_time_s=execution, fmi_version=spec.fmi_version)
     import json
     from ..fileio import write_text
     write_text(out / "summary.json", json.dumps(summary, indent=2, default=str))

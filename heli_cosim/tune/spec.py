@@ -12,7 +12,7 @@ from typing import Any, Dict, List, Optional, Tuple
 from ..errors import InputError
 from ..names import CONTROLLER_FMUS, DEFAULT_CONTROLLER, PHYSICAL_PARAMETERS
 from ..plants import PlantSpec, parse_plants
-from ..scenario import derive, resolve_scenario_path
+from ..scenario import derive, fmi_version_of, resolve_scenario_path, with_fmi_version
 from ..validation import Problems, open_input, read_toml
 
 __all__ = ["TuneSpec", "Parameter", "Objective", "load_tune", "check_against_fmus", "plant_overrides", "SAMPLERS",
@@ -108,6 +108,29 @@ class TuneSpec:
     @property
     def failed_score(self) -> float:
         return self.objective.failed_score
+
+    @property
+    def fmi_version(self) -> int:
+        """The FMI version the study runs on: the one its scenarios state
+        (2 when none does; :meth:`run_on` makes them agree)."""
+        versions = sorted({fmi_version_of(d) for _, d, _ in self.scenarios})
+        return versions[0] if versions else 2
+
+    def run_on(self, fmi_version: Optional[int]) -> None:
+        """Run the study on FMI ``fmi_version`` (``--fmi``): every scenario is
+        changed where it says otherwise (and with it the fingerprint: a study
+        of each version has its own folder).  None keeps the scenarios' own
+        version, which must be one: scenarios stating different versions are an
+        :class:`~heli_cosim.errors.InputError`."""
+        if fmi_version is not None:
+            self.scenarios = [(label, with_fmi_version(d, int(fmi_version)), folder)
+                              for label, d, folder in self.scenarios]
+            return
+        versions = {label: fmi_version_of(d) for label, d, _ in self.scenarios}
+        if len(set(versions.values())) > 1:
+            listed = ", ".join(f"{label}: FMI {v}.0" for label, v in versions.items())
+            raise InputError([f"{self.source}: scenarios: run on different FMI versions ({listed}; "
+                              "simulation.fmi_version): a tune runs one; give --fmi or make them agree"])
 
     @property
     def fingerprint(self) -> str:
