@@ -1,8 +1,9 @@
 """The FMI 3.0 twins in hosts and checkers that are not ours: a bare C host
 that links only libc and libdl (tests/native_host/bare_host3.c), the
 x86_64-windows binaries under wine through the same host built with
-mingw-w64, fmu-manipulation-toolbox's checker, and how a C host ends after
-freeing a pythonfmu3 controller."""
+mingw-w64, fmu-manipulation-toolbox's checker, how a C host ends after
+freeing a pythonfmu3 controller, and the FMI 3.0 SSP export in Ecos (which
+runs it) and libcosim (which refuses it)."""
 
 import os
 import shutil
@@ -17,9 +18,12 @@ import numpy as np
 import pytest
 
 from helpers import SCENARIOS
+from heli_cosim.errors import FmuLoadError
 from heli_cosim.fmu import FmuFile
-from heli_cosim.scenario import load_scenario
+from heli_cosim.fmuset import FmuSet
+from heli_cosim.scenario import load_scenario, on_fmi_version, parse_scenario
 from heli_cosim.signal_source import OUTPUTS, parameters_for
+from heli_cosim.ssp import PARAMETER_SET, export_ssp
 
 HERE = Path(__file__).parent
 INCLUDE = Path(fmpy.__file__).parent / "c-code"  # fmpy ships the FMI headers of both versions
@@ -218,3 +222,92 @@ def test_how_a_host_ends_after_freeing_a_pythonfmu3_controller(bare_hosts, fmus3
         assert proc.returncode == -6 and "free(): corrupted" in proc.stderr
     else:
         assert proc.returncode == 0, proc.stderr
+
+
+# -- the SSP export of the FMI 3.0 twins -----------------------------------------------------------------
+def ecos_scenario(version: int):
+    """test_hosts.py's Ecos experiment (a mismatched plant, gamma changed,
+    references from HeliSignals, 20 s) on FMI ``version``."""
+    base = load_scenario(SCENARIOS / "plant_mismatch.toml")
+    data = dict(base.data, controller={**base.data.get("controller", {}), "gamma": 0.02})
+    data["simulation"] = dict(data["simulation"], stop_time=20.0, settle_time=5.0)
+    return on_fmi_version(parse_scenario(data, str(base.source), base.source.parent), version), base.source.parent
+
+
+def test_the_fmi3_export_holds_the_fmi3_twins_and_a_valid_ssd(fmus, fmus3, tmp_path):
+    """The same SystemStructure.ssd as the FMI 2.0 export, valid against the
+    SSP 1.0 schema, around the FMI 3.0 twins under the same names."""
+    from fmpy import read_model_description
+    from fmpy.ssp.ssd import read_ssd
+    scenario, _ = ecos_scenario(3)
+    ssp3 = export_ssp(scenario, fmus3, tmp_path / "x3.ssp")
+    ssp2 = export_ssp(ecos_scenario(2)[0], fmus, tmp_path / "x2.ssp")
+    ssd = read_ssd(str(ssp3), validate=True)
+    assert {c.name for c in ssd.system.elements} == {"controller", "plant", "signals"}
+    with zipfile.ZipFile(ssp3) as z3, zipfile.ZipFile(ssp2) as z2:
+        assert z3.read("SystemStructure.ssd") == z2.read("SystemStructure.ssd")
+        for name in ("HeliController", "HeliPlant", "HeliSignals"):
+            (tmp_path / f"{name}.fmu").write_bytes(z3.read(f"resources/{name}.fmu"))
+            assert read_model_description(str(tmp_path / f"{name}.fmu")).fmiVersion == "3.0"
+    with pytest.raises(FmuLoadError, match="an FMI 2.0 FMU where an FMI 3.0 FMU is expected"):
+        export_ssp(scenario, fmus, tmp_path / "mixed.ssp")
+    assert not (tmp_path / "mixed.ssp").exists()
+
+
+@pytest.mark.slow
+def test_ecos_runs_the_fmi3_export_as_it_runs_the_fmi2_one(fmus, fmus3, tmp_path, monkeypatch):
+    """Ecos 0.7.2 loads the three FMI 3.0 twins of an SSP (printing
+    'Function "fmi3GetVersion" is not provided by this FMU.' once per FMU,
+    though each binary exports it), applies the scenario's parameter set,
+    and steps them: the same plant trajectory as the FMI 2.0 export in Ecos,
+    bit for bit, and as our master in Jacobi coupling on the FMI 3.0 twins.
+    Ecos extracts into $TMPDIR and leaves the SSP's folder (ecos_ssp_<uuid>)
+    there, whatever the version: here it goes to the test's folder."""
+    pytest.importorskip("ecospy")
+    from ecospy import EcosSimulation
+    runs = {}
+    for version, paths in ((2, fmus), (3, fmus3)):
+        scenario, folder = ecos_scenario(version)
+        ssp = export_ssp(scenario, paths, tmp_path / f"x{version}.ssp")
+        scratch = tmp_path / f"ecos{version}"
+        scratch.mkdir()
+        with monkeypatch.context() as env:
+            env.setenv("TMPDIR", str(scratch))
+            sim = EcosSimulation(step_size=scenario.step_size, ssp_path=str(ssp))
+            sim.init(parameter_set=PARAMETER_SET)
+            try:
+                theirs = np.empty((scenario.n_steps, 2))
+                for k in range(scenario.n_steps):
+                    theirs[k] = sim.get_real("plant::theta"), sim.get_real("plant::phi")
+                    sim.step()
+                assert sim.get_real("controller::gamma") == 0.02 and sim.get_real("plant::Ma") == 1.29
+            finally:
+                sim.terminate()
+                del sim  # its FMUs' folders go with it; the SSP's stays
+        assert all(p.name.startswith("ecos_ssp_") for p in scratch.iterdir()), list(scratch.iterdir())
+        runs[version] = theirs
+    np.testing.assert_array_equal(runs[3], runs[2])
+    scenario, folder = ecos_scenario(3)
+    jacobi = dict(scenario.data, simulation=dict(scenario.data["simulation"], coupling="jacobi",
+                                                 output_interval=scenario.step_size))
+    with FmuSet(fmus3, 3) as s:
+        ours = s.master().run(parse_scenario(jacobi, "jacobi", folder)).data
+    diff = max(np.abs(runs[3][:, 0] - ours["theta"]).max(), np.abs(runs[3][:, 1] - ours["phi"]).max())
+    print(f"Ecos (FMI 3.0 twins) vs our master (Jacobi, FMI 3.0): max |difference| = {diff:.3g} rad")
+    assert np.abs(ours["theta"]).max() > 0.05 and diff < 1e-9  # Ecos accumulates its time: 1e-12 here
+
+
+def test_libcosim_refuses_the_fmi3_export(fmus3, tmp_path):
+    """libcosim (libcosimpy 0.0.6) loads FMI 1.0 and 2.0 FMUs only; the FMI
+    3.0 export stops at loading its first FMU.  When this starts to pass
+    through, libcosim reads FMI 3.0 and docs/fmi3.md must say so."""
+    pytest.importorskip("libcosimpy")
+    from libcosimpy._internal import get_last_error_message
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    log_output_level(CosimLogLevel.ERROR)
+    ssp = export_ssp(ecos_scenario(3)[0], fmus3, tmp_path / "x3.ssp")
+    with pytest.raises(AssertionError, match="Unable to create execution"):
+        CosimExecution.from_ssp_file(str(ssp))
+    message = get_last_error_message()
+    assert "Unsupported feature: Unsupported FMI version for FMU" in message and message.endswith(".fmu'")

@@ -143,10 +143,12 @@ def test_the_win64_binary_under_wine_matches_linux64(bare_host, windows_host, fm
 
 
 @pytest.mark.slow
-def test_ecos_runs_the_export_with_the_scenarios_parameters(fmus, tmp_path):
+def test_ecos_runs_the_export_with_the_scenarios_parameters(fmus, tmp_path, monkeypatch):
     """Ecos applies the one parameter set named at init; the export names every
     component's set the same, so the scenario (mismatched plant, gamma changed,
-    references from HeliSignals) runs as our master runs it in Jacobi coupling."""
+    references from HeliSignals) runs as our master runs it in Jacobi coupling.
+    (Ecos leaves its extracted SSP, ecos_ssp_<uuid>, in $TMPDIR: the test's folder here.)"""
+    monkeypatch.setenv("TMPDIR", str(tmp_path))
     pytest.importorskip("ecospy")
     from ecospy import EcosSimulation
     base = load_scenario(SCENARIOS / "plant_mismatch.toml")
