@@ -144,8 +144,11 @@ def bench_shares(paths):
         master.run(scenario)  # creates the instances; the timed run reuses them
         spent = {"controller": [0.0], "plant": [0.0]}
         for who, inst in (("controller", master.controller), ("plant", master.plant)):
-            for name in ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal"):
-                setattr(inst.fmu, name, _timed(getattr(inst.fmu, name), spent[who]))
+            # The loop takes its FMI calls from fast_calls() at the start of a run: time those.
+            calls = inst.fast_calls()
+            timed = calls._replace(**{f: _timed(getattr(calls, f), spent[who])
+                                      for f in ("set_reals", "do_step", "get_reals")})
+            inst.fast_calls = lambda timed=timed: timed
         started = time.perf_counter()
         r = master.run(scenario)
         wall = time.perf_counter() - started

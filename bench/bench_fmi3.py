@@ -1,4 +1,6 @@
-"""FMI 2.0 against FMI 3.0: the per-call cost of the three raw calls a
+"""FMI 2.0 against FMI 3.0, side by side in one process, printed (never asserted):
+
+1. the per-call cost of the three raw calls a
 master's hot loop makes per instance (``FmuInstance.fast_calls()``: set the
 inputs from a ctypes array, one step, get the outputs into a ctypes array;
 each returns the status, which is checked here as the master checks it), for
@@ -12,7 +14,17 @@ over ``--blocks`` blocks (the cost without interference from other
 processes; the median is printed beside it).  The versions alternate block
 by block, so both see the same machine load.
 
-    python bench/bench_fmi3.py [--calls 1000] [--blocks 40]
+2. one controller step as the master makes it (set 10, doStep, get 10 through
+   ``fast_calls()``), fed the inputs of a closed-loop run, for the FMI 3.0
+   twin against a do-nothing pythonfmu3 FMU with the same interface (the
+   floor, ``bench/floor_fmu3``), and the same pair in FMI 2.0 (``bench/floor_fmu``),
+   the four interleaved in blocks of ``--steps`` / 10: medians and 99th
+   percentiles, ratios of medians;
+3. the 40 s paper case 2 run end to end through the master (recording every
+   10 ms) on the FMI 3.0 twins against the FMI 2.0 FMUs, ``--runs`` runs of
+   each, alternating: medians, ratio.
+
+    python bench/bench_fmi3.py [--calls 1000] [--blocks 40] [--steps 20000] [--runs 5]
 """
 
 from __future__ import annotations
@@ -28,12 +40,18 @@ import time
 from ctypes import c_double, c_uint
 from pathlib import Path
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "bench"))
 
+from bench_core import build_floor, closed_loop_inputs  # noqa: E402
 from heli_cosim.build import build_all  # noqa: E402
 from heli_cosim.fmu import FmuFile  # noqa: E402
+from heli_cosim.master import Master  # noqa: E402
 from heli_cosim.names import CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, PLANT_INPUTS, PLANT_OUTPUTS  # noqa: E402
+from heli_cosim.scenario import load_scenario, on_fmi_version  # noqa: E402
 
 H = 1e-3
 INPUTS = {"HeliController": [0.1, 0.2, 0.3, -0.1, 0.15, 0.25, 0.0, 0.0, 0.0, 0.0],
@@ -108,6 +126,104 @@ class Bench:
         self.inst.free()
 
 
+def build_floor3(dest: Path) -> Path:
+    """The do-nothing pythonfmu3 FMU of bench/floor_fmu3, built into ``dest``."""
+    import subprocess
+    src = ROOT / "bench" / "floor_fmu3" / "heli_floor_fmu3.py"
+    shared = [ROOT / "fmu_src" / "controller" / "heli_controller_interface.py",
+              ROOT / "fmu_src" / "controller" / "heli_nn_law.py", ROOT / "fmu_src" / "common" / "heli_fmu_common.py",
+              ROOT / "fmu_src" / "common" / "heli_nominal.py"]
+    subprocess.run([sys.executable, "-m", "pythonfmu3", "build", "-f", str(src), "-d", str(dest), *map(str, shared)],
+                   check=True, capture_output=True,
+                   env=dict(os.environ, PYTHONPATH=os.pathsep.join(
+                       [str(ROOT / "fmu_src" / "controller"), str(ROOT / "fmu_src" / "common")])))
+    return dest / "HeliFloor.fmu"
+
+
+class Stepper:
+    """One initialised controller-like instance (either version) stepped as the
+    master steps it: set 10 inputs, doStep, get 10 outputs, through
+    ``fast_calls()``; the time runs on from block to block."""
+
+    def __init__(self, file: FmuFile, inputs: np.ndarray):
+        self.inst = inst = file.instantiate("bench")
+        inst.setup_experiment(0.0)
+        inst.enter_initialization_mode()
+        inst.exit_initialization_mode()
+        self.calls = inst.fast_calls()[:3]
+        self.vr_in = (c_uint * 10)(*file.vr(CONTROLLER_INPUTS))
+        self.vr_out = (c_uint * 10)(*file.vr(CONTROLLER_OUTPUTS))
+        self.buf_in, self.buf_out = (c_double * 10)(), (c_double * 10)()
+        self.inputs = inputs
+        self.k = 0
+
+    def latencies(self, steps: int) -> np.ndarray:
+        """Per-step wall time [s] of the next ``steps`` steps."""
+        set_reals, do_step, get_reals = self.calls
+        vr_in, vr_out, buf_in, buf_out, inputs = self.vr_in, self.vr_out, self.buf_in, self.buf_out, self.inputs
+        out = np.empty(steps)
+        clock = time.perf_counter
+        for j in range(steps):
+            k = self.k + j
+            buf_in[:] = inputs[k % len(inputs)]
+            t0 = clock()
+            if set_reals(vr_in, 10, buf_in) > 1 or do_step(k * H, H, 1) > 1 or get_reals(vr_out, 10, buf_out) > 1:
+                raise RuntimeError(f"{self.inst.name}: a call failed: {self.inst.last_messages()}")
+            out[j] = clock() - t0
+        self.k += steps
+        return out
+
+    def free(self):
+        self.inst.free()
+
+
+def bench_steps_both(paths2, paths3, floor2: Path, floor3: Path, steps: int, blocks: int = 10):
+    """Per-step latencies [s] of the controller and the floor of each version,
+    ``{("controller" | "floor", version): array}``, the four interleaved in
+    ``blocks`` blocks, fed the controller inputs of a closed-loop run."""
+    inputs = closed_loop_inputs(paths2["HeliController"], paths2["HeliPlant"])
+    files = {("controller", 2): FmuFile(paths2["HeliController"]), ("floor", 2): FmuFile(floor2),
+             ("controller", 3): FmuFile(paths3["HeliController"], fmi_version=3),
+             ("floor", 3): FmuFile(floor3, fmi_version=3)}
+    steppers = {key: Stepper(f, inputs) for key, f in files.items()}
+    try:
+        out = {key: [] for key in files}
+        for _ in range(blocks):
+            for key, stepper in steppers.items():
+                out[key].append(stepper.latencies(max(1, steps // blocks)))
+        return {key: np.concatenate(v) for key, v in out.items()}
+    finally:
+        for stepper in steppers.values():
+            stepper.free()
+        for f in files.values():
+            f.close()
+
+
+def bench_runs_both(paths2, paths3, runs: int):
+    """Wall times [s] of paper case 2 (40 s at 1 kHz) end to end through the
+    master, ``{2: [...], 3: [...]}``, the versions alternating run by run."""
+    base = load_scenario(ROOT / "scenarios" / "paper_case2.toml")
+    files = {2: (FmuFile(paths2["HeliController"]), FmuFile(paths2["HeliPlant"])),
+             3: (FmuFile(paths3["HeliController"], fmi_version=3), FmuFile(paths3["HeliPlant"], fmi_version=3))}
+    masters = {v: Master(*pair) for v, pair in files.items()}
+    walls = {2: [], 3: []}
+    try:
+        for _ in range(runs):
+            for v, master in masters.items():
+                scenario = on_fmi_version(base, v)
+                started = time.perf_counter()
+                r = master.run(scenario)
+                walls[v].append(time.perf_counter() - started)
+                assert r.complete, r.error
+    finally:
+        for master in masters.values():
+            master.close()
+        for pair in files.values():
+            for f in pair:
+                f.close()
+    return walls
+
+
 def fmt(seconds: float) -> str:
     return f"{seconds * 1e9:.0f} ns" if seconds < 1e-5 else f"{seconds * 1e6:.1f} us"
 
@@ -116,11 +232,18 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--calls", type=int, default=1000, help="calls per block (default: %(default)s)")
     ap.add_argument("--blocks", type=int, default=40, help="blocks per figure (default: %(default)s)")
+    ap.add_argument("--steps", type=int, default=20000, help="controller steps of each of the four FMUs "
+                                                             "(default: %(default)s)")
+    ap.add_argument("--runs", type=int, default=5, help="40 s runs of each version (default: %(default)s)")
     args = ap.parse_args(argv)
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
-        build_all(Path(tmp), fmi="both")
+        paths2 = build_all(Path(tmp), fmi="both")
         build = Path(tmp)
+        paths3 = {n: build / "fmi3" / p.name for n, p in paths2.items()}
+        floors = {2: build_floor(build / "floor2"), 3: build_floor3(build / "floor3")}
+        steps = bench_steps_both(paths2, paths3, floors[2], floors[3], args.steps)
+        walls = bench_runs_both(paths2, paths3, args.runs)
         for name in ("HeliController", "HeliPlant"):
             with FmuFile(build / f"{name}.fmu", name) as f2, \
                     FmuFile(build / "fmi3" / f"{name}.fmu", name, fmi_version=3) as f3:
@@ -148,9 +271,58 @@ def main(argv=None):
     print("| FMU | calls | call | FMI 2.0 | FMI 3.0 | ratio 3.0 / 2.0 (least) |\n|---|---|---|---|---|---|")
     for r in rows:
         print("| " + " | ".join(r) + " |")
+    print()
+    print(step_table(steps, args.steps))
+    print()
+    print(run_table(walls))
     # end as heli-cosim does: pythonfmu's export libraries may corrupt the heap at exit (README)
     sys.stdout.flush()
     os._exit(0)
+
+
+def us(x: float) -> str:
+    return f"{x * 1e6:.1f} µs"
+
+
+def step_rows(steps):
+    """(figure, median, p99 / note) rows of :func:`bench_steps_both`'s latencies."""
+    med = {k: float(np.median(v)) for k, v in steps.items()}
+    p99 = {k: float(np.percentile(v, 99)) for k, v in steps.items()}
+    return [("FMI 3.0 controller step (set 10, doStep, get 10; fast_calls)", us(med["controller", 3]),
+             us(p99["controller", 3])),
+            ("do-nothing pythonfmu3 floor, same calls", us(med["floor", 3]), us(p99["floor", 3])),
+            ("ratio FMI 3.0 controller / pythonfmu3 floor (medians)",
+             f"{med['controller', 3] / med['floor', 3]:.2f}", ""),
+            ("FMI 2.0 controller step, same calls, same blocks", us(med["controller", 2]), us(p99["controller", 2])),
+            ("do-nothing pythonfmu floor, same calls", us(med["floor", 2]), us(p99["floor", 2])),
+            ("ratio FMI 2.0 controller / pythonfmu floor (medians)",
+             f"{med['controller', 2] / med['floor', 2]:.2f}", ""),
+            ("ratio FMI 3.0 / FMI 2.0 controller step (medians)",
+             f"{med['controller', 3] / med['controller', 2]:.2f}",
+             f"floors: {med['floor', 3] / med['floor', 2]:.2f}")]
+
+
+def run_rows(walls):
+    """(figure, median, note) rows of :func:`bench_runs_both`'s wall times."""
+    med = {v: statistics.median(w) for v, w in walls.items()}
+    n = len(walls[2])
+    return [(f"paper case 2, 40 s at 1 kHz, our master, FMI 3.0 twins (median of {n}, alternating)",
+             f"{med[3]:.3f} s", f"x{40.0 / med[3]:.1f} real time"),
+            (f"the same on the FMI 2.0 FMUs (median of {n})", f"{med[2]:.3f} s", f"x{40.0 / med[2]:.1f} real time"),
+            ("ratio FMI 3.0 / FMI 2.0 40 s run (medians)", f"{med[3] / med[2]:.2f}",
+             f"least: {min(walls[3]) / min(walls[2]):.2f}")]
+
+
+def step_table(steps, n_steps) -> str:
+    head = f"# One controller step, FMI 3.0 and FMI 2.0 against their do-nothing floors ({n_steps} steps each)\n\n"
+    return head + "| figure | median | p99 / note |\n|---|---|---|\n" + "\n".join(
+        f"| {a} | {b} | {c} |" for a, b, c in step_rows(steps))
+
+
+def run_table(walls) -> str:
+    head = "# Paper case 2 end to end, FMI 3.0 against FMI 2.0\n\n"
+    return head + "| figure | median | note |\n|---|---|---|\n" + "\n".join(
+        f"| {a} | {b} | {c} |" for a, b, c in run_rows(walls))
 
 
 if __name__ == "__main__":

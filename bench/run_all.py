@@ -22,7 +22,12 @@ percentile.
    per-run overhead of the sweep machinery (scheduling, transfer, writing:
    worker-seconds per run against the run's own wall time on its worker),
    and the run's setup (parse, fmi2Reset, initialisation, metrics) against
-   its stepping loop.
+   its stepping loop;
+7. the FMI 3.0 twins (bench/bench_fmi3.py): the controller step against a
+   do-nothing pythonfmu3 floor, beside the FMI 2.0 pair in the same
+   interleaved blocks (the master's calls, ``fast_calls()``), and the 40 s
+   paper case 2 run on the FMI 3.0 twins against the FMI 2.0 FMUs,
+   alternating run by run: ratios of medians.
 """
 
 from __future__ import annotations
@@ -43,6 +48,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))
 
 from bench_core import bench_run, bench_shares, bench_steps, build_floor  # noqa: E402
+from bench_fmi3 import bench_runs_both, bench_steps_both, build_floor3, run_rows, step_rows  # noqa: E402
 from heli_cosim.build import build_all  # noqa: E402
 from heli_cosim.fmu import FmuFile  # noqa: E402
 from heli_cosim.scenario import load_scenario  # noqa: E402
@@ -158,7 +164,8 @@ def main(argv=None):
     started = time.perf_counter()
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
-        paths = build_all(Path(tmp) / "build")
+        paths = build_all(Path(tmp) / "build")  # both versions: the FMI 3.0 twins in build/fmi3
+        paths3 = {n: Path(tmp) / "build" / "fmi3" / p.name for n, p in paths.items()}
         floor_path = build_floor(Path(tmp))
         ctrl, floor, plant = bench_steps(paths, floor_path, args.steps)
         rows += [("controller step (set 10, doStep, get 10)", us(np.median(ctrl)), us(np.percentile(ctrl, 99)), "≤ 100 µs p99"),
@@ -174,6 +181,9 @@ def main(argv=None):
                   f"{100 * c_time / timed_wall:.0f} % / {100 * p_time / timed_wall:.0f} % / "
                   f"{100 * (1 - (c_time + p_time) / timed_wall):.0f} %",
                   f"timed run {timed_wall:.3f} s ({100 * (timed_wall / wall - 1):+.0f} % for the timers)", "")]
+        fmi3_steps = bench_steps_both(paths, paths3, floor_path, build_floor3(Path(tmp) / "floor3"), args.steps)
+        rows += [(a, b, c, "") for a, b, c in step_rows(fmi3_steps)]
+        rows += [(a, b, c, "") for a, b, c in run_rows(bench_runs_both(paths, paths3, args.runs))]
         lc = bench_libcosim(paths, tmp, max(1, args.runs // 2))
         lc_wall = statistics.median(lc)
         rows += [(f"same system from the exported .ssp, libcosim (median of {len(lc)})", f"{lc_wall:.3f} s",
@@ -207,6 +217,9 @@ def main(argv=None):
     table = header + "\n".join(f"| {a} | {b} | {c} | {d} |" for a, b, c, d in rows) + "\n"
     print(table)
     Path(args.out).write_text(table)
+    # end as heli-cosim does: pythonfmu's export libraries may corrupt the heap at exit (README)
+    sys.stdout.flush()
+    __import__("os")._exit(0)
 
 
 if __name__ == "__main__":
