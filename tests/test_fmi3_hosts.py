@@ -195,6 +195,39 @@ def test_the_checker_does_catch_a_broken_fmi3_fmu(fmus3, tmp_path):
     assert proc.returncode != 0 and "valueReference 0 is used by 'Vp' and 'Vy'" in proc.stdout + proc.stderr
 
 
+# What fmutool does not check in an FMI 3.0 modelDescription, and fmpy validate does (docs/fmi3.md).
+GAPS = {
+    "no independent variable": (r'\s*<Float64 name="time"[^>]*?(/>|>.*?</Float64>)',
+                                "Exactly one independent variable must be defined"),
+    "undefined units": (r"\s*<UnitDefinitions>.*?</UnitDefinitions>", 'The unit "V" of variable "Vp"'),
+    "an initial unknown missing": (r"\s*<InitialUnknown [^>]*/>",
+                                   "ModelStructure/InitialUnknowns does not contain the expected set"),
+}
+
+
+@pytest.mark.parametrize("gap", list(GAPS))
+def test_what_fmutool_misses_in_fmi3_and_fmpy_validate_catches(fmus3, tmp_path, gap):
+    """Each defect cut into the FMI 3.0 plant's modelDescription: fmpy validate
+    names it, fmutool -check passes it.  When fmutool starts to catch one,
+    docs/fmi3.md must say so."""
+    import re
+    from fmpy.validation import validate_fmu
+    need(shutil.which("fmutool") is not None, "fmutool (pip fmu-manipulation-toolbox)")
+    pattern, expected = GAPS[gap]
+    bad = tmp_path / "bad.fmu"
+    with zipfile.ZipFile(fmus3["HeliPlant"]) as src, zipfile.ZipFile(bad, "w") as dst:
+        for item in src.infolist():
+            data = src.read(item)
+            if item.filename == "modelDescription.xml":
+                text, n = re.subn(pattern, "", data.decode(), count=1, flags=re.S)
+                assert n == 1
+                data = text.encode()
+            dst.writestr(item, data)
+    assert any(expected in problem for problem in validate_fmu(str(bad)))
+    proc = fmutool(bad)
+    assert proc.returncode == 0 and "ERROR" not in proc.stdout + proc.stderr
+
+
 @pytest.mark.parametrize("ending,expect_abort", [("_exit", False), ("return", True)], ids=["_exit", "return"])
 def test_how_a_host_ends_after_freeing_a_pythonfmu3_controller(bare_hosts, fmus3, ending, expect_abort):
     """What the README states, measured for pythonfmu3 0.3.4 as for pythonfmu 0.7
