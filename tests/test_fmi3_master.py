@@ -392,6 +392,19 @@ def test_a_tunes_scenarios_run_on_one_version(tmp_path):
     before = spec.fingerprint
     spec.run_on(3)
     assert spec.fmi_version == 3 and spec.fingerprint != before
+    # A fixed scenario is one of them.
+    path = write_tune(tmp_path)
+    path.write_text(path.read_text().replace("scenarios = [", 'fixed_scenarios = [{ file = "fixed.toml" }]\n'
+                                             "scenarios = [", 1))
+    data = short("fixed", stop_time=3.0)
+    data["simulation"]["fmi_version"] = 3
+    (tmp_path / "fixed.toml").write_text(toml_text(data))
+    spec = load_tune(path)
+    with pytest.raises(InputError, match=r"\(fixed: FMI 3.0, base0: FMI 2.0; simulation.fmi_version\)"):
+        spec.run_on(None)
+    spec.run_on(2)
+    assert spec.fmi_version == 2 and spec.fixed[0][1]["simulation"]["fmi_version"] == 2
+    assert [r[1]["simulation"].get("fmi_version", 2) for r in payload(spec, [{}], 6.3)["runs"]] == [2, 2]
 
 
 @pytest.mark.slow
