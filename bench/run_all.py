@@ -90,13 +90,23 @@ def bench_ecos(paths, tmp, runs):
     from heli_cosim.ssp import PARAMETER_SET, export_ssp
     ssp = export_ssp(load_scenario(ROOT / "scenarios" / "paper_case2.toml"), paths, Path(tmp) / "case2_ecos.ssp")
     walls = []
-    for _ in range(runs):
-        started = time.perf_counter()
-        sim = EcosSimulation(step_size=1e-3, ssp_path=str(ssp))
-        sim.init(parameter_set=PARAMETER_SET)
-        sim.step_until(40.0)
-        sim.terminate()
-        walls.append(time.perf_counter() - started)
+    import os
+    previous = os.environ.get("TMPDIR")
+    os.environ["TMPDIR"] = str(tmp)  # Ecos leaves its extracted SSP (ecos_ssp_<uuid>) in $TMPDIR
+    try:
+        for _ in range(runs):
+            started = time.perf_counter()
+            sim = EcosSimulation(step_size=1e-3, ssp_path=str(ssp))
+            sim.init(parameter_set=PARAMETER_SET)
+            sim.step_until(40.0)
+            sim.terminate()
+            walls.append(time.perf_counter() - started)
+            del sim
+    finally:
+        if previous is None:
+            os.environ.pop("TMPDIR", None)
+        else:
+            os.environ["TMPDIR"] = previous
     return walls
 
 
