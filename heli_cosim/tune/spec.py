@@ -10,9 +10,9 @@ from pathlib import Path
 from typing import Any, Dict, List, Optional, Tuple
 
 from ..errors import InputError
-from ..names import CONTROLLER_FMUS, DEFAULT_CONTROLLER, PHYSICAL_PARAMETERS
+from ..names import CONTROLLER_FMUS, DEFAULT_CONTROLLER, DEFAULT_FMI_VERSION, PHYSICAL_PARAMETERS
 from ..plants import PlantSpec, parse_plants
-from ..scenario import derive, resolve_scenario_path
+from ..scenario import derive, fmi_version_of, resolve_scenario_path, with_fmi_version
 from ..validation import Problems, open_input, read_toml
 
 __all__ = ["TuneSpec", "Parameter", "Objective", "load_tune", "check_against_fmus", "plant_overrides", "SAMPLERS",
@@ -112,6 +112,34 @@ class TuneSpec:
     @property
     def failed_score(self) -> float:
         return self.objective.failed_score
+
+    def _every_scenario(self) -> List[Tuple[str, Dict[str, Any]]]:
+        """(label, data) of every scenario a trial runs: the fixed ones, then those on every plant."""
+        return [(label, d) for label, d, *_ in self.fixed] + [(label, d) for label, d, _ in self.scenarios]
+
+    @property
+    def fmi_version(self) -> int:
+        """The FMI version the study runs on: the one its scenarios (fixed ones
+        included) state, 2 when none does (:meth:`run_on` makes them agree)."""
+        versions = sorted({fmi_version_of(d) for _, d in self._every_scenario()})
+        return versions[0] if versions else DEFAULT_FMI_VERSION
+
+    def run_on(self, fmi_version: Optional[int]) -> None:
+        """Run the study on FMI ``fmi_version`` (``--fmi``): every scenario,
+        fixed ones included, is changed where it says otherwise (and with it
+        the fingerprint: a study of each version has its own folder).  None
+        keeps the scenarios' own version, which must be one: scenarios
+        stating different versions are an :class:`~heli_cosim.errors.InputError`."""
+        if fmi_version is not None:
+            v = int(fmi_version)
+            self.scenarios = [(label, with_fmi_version(d, v), folder) for label, d, folder in self.scenarios]
+            self.fixed = [(label, with_fmi_version(d, v), folder, target) for label, d, folder, target in self.fixed]
+            return
+        versions = [(label, fmi_version_of(d)) for label, d in self._every_scenario()]
+        if len({v for _, v in versions}) > 1:
+            listed = ", ".join(f"{label}: FMI {v}.0" for label, v in versions)
+            raise InputError([f"{self.source}: scenarios: run on different FMI versions ({listed}; "
+                              "simulation.fmi_version): a tune runs one; give --fmi or make them agree"])
 
     @property
     def fingerprint(self) -> str:
