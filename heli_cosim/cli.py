@@ -213,13 +213,14 @@ def cmd_tune(args) -> int:
 
 def cmd_reproduce(args) -> int:
     from .fileio import check_folder
-    from .reproduce import reproduce
+    from .reproduce import FULL, REDUCED, reproduce
     _require(check_folder(Path(args.out), "--out")
              + ([] if args.no_docs or not args.docs else check_folder(Path(args.docs), "--docs")))
     paths = _fmus(args)
     log = (lambda msg: None) if args.quiet else print
     docs = None if args.no_docs or not args.docs else Path(args.docs)
-    reproduce(paths, Path(args.out), Path(args.scenarios), log=log, docs_dir=docs, workers=args.workers)
+    reproduce(paths, Path(args.out), Path(args.scenarios), log=log, docs_dir=docs, workers=args.workers,
+              config=REDUCED if args.reduced else FULL)
     return EXIT_OK
 
 

@@ -120,8 +120,9 @@ def _study_commands(sub) -> None:
     _add_cluster_options(p, "results/tuning/<tuning name>")
     p.set_defaults(command="tune")
     p = sub.add_parser("reproduce", help="measure the paper's claims: report with figures and tables",
-                       description="Run the paper's cases, a one-parameter scan, the ablation, the NN study and "
-                                   "the scenarios beyond the paper against the LQR+I baseline; write report.md, "
+                       description="Run the paper's cases, a one-parameter scan, the ablation, the NN studies, "
+                                   "every design on the scenarios beyond the paper, the Sec. 5 fan experiment, lag "
+                                   "and noise margins on a rig-like plant and the Quanser rig; write report.md, "
                                    "metrics.csv, metrics.md and the figures.")
     p.add_argument("--out", default="results/reproduction", help="report folder (default: %(default)s)")
     p.add_argument("--docs", default=str(REPO_ROOT / "docs") if CHECKOUT else "",
@@ -131,7 +132,11 @@ def _study_commands(sub) -> None:
     p.add_argument("--scenarios", default=str(SCENARIO_ROOT),
                    help="folder of the scenario files (default: the shipped scenarios, %(default)s)")
     p.add_argument("--workers", type=positive_int, default=None,
-                   help="dask workers of the joint NN study, >= 1 (default: the number of cores)")
+                   help="dask workers of the grid studies (crossed NN studies, margins), >= 1 "
+                        "(default: the number of cores)")
+    p.add_argument("--reduced", action="store_true",
+                   help="a reduced configuration: 4-s runs and two-point grids, every study in about a minute "
+                        "(checks that everything runs; its numbers are not findings)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     _add_build_dir(p)
     p.set_defaults(command="reproduce")

@@ -20,7 +20,7 @@ import numpy as np  # noqa: E402
 from .fileio import atomic_write  # noqa: E402
 
 __all__ = ["plot_run", "plot_compare", "save_figure", "plot_sweep_distribution", "plot_sweep_influence",
-           "plot_signals"]
+           "plot_signals", "plot_margins", "MARGIN_STYLES"]
 
 _PITCH, _YAW = "tab:blue", "tab:red"
 
@@ -219,3 +219,56 @@ def plot_nn_heatmap(rows, grid, path) -> Path:
                  label="pitch error reduction by the NN [%] (colour clipped at -100 %; x: diverged)")
     fig.suptitle("The NN's effect on the steady pitch RMS error: 1 - (NN on) / (NN off)", fontsize=11)
     return save_figure(fig, path)
+
+
+# Cell categories of plot_margins: (marker, colour, legend text).
+MARGIN_STYLES = {
+    "tracks": ("o", "tab:green", "tracks (RMS within the target)"),
+    "loose": ("o", "yellowgreen", "verdict tracks, RMS above the target"),
+    "saturates": ("s", "tab:orange", "saturates"),
+    "chatters": ("D", "tab:red", "chatters"),
+    "wound_up": ("v", "tab:purple", "wound up"),
+    "ended": ("x", "k", "diverged or failed"),
+}
+
+
+def plot_margins(panels, path, title: str) -> Path:
+    """A verdict map per grid line: one panel per ``(panel title, x label,
+    x values, rows)``, ``rows`` a list of ``(design label, categories,
+    margin)`` with one :data:`MARGIN_STYLES` category per x value and the
+    design's margin (an x value, or None).  A bar runs from the first x value
+    to the margin: the span over which the design tracks throughout."""
+    n_rows = max((len(rows) for *_, rows in panels), default=1)
+    fig, axs = plt.subplots(1, len(panels), figsize=(5.8 * len(panels), 0.55 * n_rows + 2.2),
+                            constrained_layout=True, squeeze=False)
+    seen = set()
+    for ax, (panel_title, xlabel, xs, rows) in zip(axs[0], panels):
+        for i, (label, categories, margin) in enumerate(rows):
+            y = len(rows) - 1 - i
+            if margin is not None and margin in xs:
+                ax.barh(y, xs.index(margin) + 0.3, left=-0.15, height=0.5, color="tab:green", alpha=0.18)
+            for j, category in enumerate(categories):
+                marker, colour, text = MARGIN_STYLES.get(category, MARGIN_STYLES["ended"])
+                ax.scatter(j, y, marker=marker, color=colour, s=70, zorder=3,
+                           label=None if category in seen else text)
+                seen.add(category)
+        ax.set_yticks(range(len(rows)), [label for label, *_ in rows][::-1])
+        ax.set_xticks(range(len(xs)), [f"{x:g}" for x in xs])
+        ax.set_xlim(-0.5, len(xs) - 0.5)
+        ax.set_ylim(-0.6, len(rows) - 0.4)
+        ax.set_xlabel(xlabel)
+        ax.set_title(panel_title, loc="left", fontsize=10)
+        ax.grid(True, axis="x", alpha=0.3)
+    fig.legend(*_legend(axs), loc="outside lower center", ncol=3, fontsize=8)
+    fig.suptitle(title, fontsize=11)
+    return save_figure(fig, path)
+
+
+def _legend(axs):
+    """One legend for every panel, in MARGIN_STYLES order."""
+    handles = {}
+    for ax in axs.flat:
+        for h, label in zip(*ax.get_legend_handles_labels()):
+            handles.setdefault(label, h)
+    order = [text for *_, text in MARGIN_STYLES.values() if text in handles]
+    return [handles[t] for t in order], order

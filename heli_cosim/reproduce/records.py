@@ -14,10 +14,15 @@ import numpy as np
 from ..master import RunResult
 
 __all__ = ["Row", "Claims", "PaperCases", "ScanEntry", "Scan", "AblationEntry", "NnEntry", "BeyondEntry",
-           "GainShares", "NnEvidence", "NnCosts", "Reproduction", "CLAIM_RMS_DEG", "CLAIM_RATIO"]
+           "GainShares", "NnEvidence", "NnCosts", "Design", "FanStudy", "MarginCell", "MarginLine", "Margins",
+           "QuanserStudy", "Reproduction", "CLAIM_RMS_DEG", "CLAIM_RATIO", "RIG_RMS_DEG"]
 
 CLAIM_RMS_DEG = 0.01  # steady RMS error on both axes after the settle time [deg]
 CLAIM_RATIO = 5.0  # case 1 at least this much better than case 2 on both axes
+# A design "tracks" a rig-like plant when its verdict is "tracks" (bounded, saturated <= 2 %,
+# no chatter, not wound up) and its steady RMS error is at most this on both axes [deg]: the
+# rig target of scenarios/tuning/nn_rig.toml, about twice the pitch encoder's resolution.
+RIG_RMS_DEG = 0.2
 AXES = ("pitch", "yaw")
 
 
@@ -57,6 +62,23 @@ class Row:
         """Steady RMS error [deg]; a run that did not finish counts as infinite."""
         v = self.rms_deg(axis)
         return math.inf if (v is None or not self.result.complete) else v
+
+    @property
+    def verdict(self):
+        """The run's :class:`~heli_cosim.verdict.Verdict` (tracks, saturates, chatters, ...)."""
+        from ..verdict import verdict
+        return verdict(self.result, self.metrics, self.s_max)
+
+    def worst(self, key: str) -> Optional[float]:
+        """The larger of the two axes' steady metric ``key`` (e.g. ``chatter``,
+        ``saturated_fraction``); None without steady samples."""
+        values = [self.metrics[a][key] for a in AXES]
+        return None if any(v is None for v in values) else float(max(values))
+
+    @property
+    def rig_tracks(self) -> bool:
+        """Verdict "tracks" and steady RMS <= :data:`RIG_RMS_DEG` on both axes."""
+        return self.verdict.kind == "tracks" and all(self.steady(a) <= RIG_RMS_DEG for a in AXES)
 
 
 @dataclass(frozen=True)
@@ -121,13 +143,119 @@ class NnEntry:
         return 1 - a / b if math.isfinite(a) and math.isfinite(b) and b > 0 else None
 
 
+@dataclass(frozen=True)
+class Design:
+    """A controller design as the report runs it: the controller FMU and the
+    ``[controller]`` overlay, read at run time from the one place that holds it."""
+
+    key: str  # "printed", "gamma", "nn_ideal", "nn_rig", "lqri_ideal", "lqri_rig"
+    label: str  # e.g. "NN printed"
+    controller_fmu: str
+    controller: Dict[str, Any]
+    source: str  # where the values come from, e.g. "scenarios/paper_case1.toml [controller]"
+
+    @property
+    def lqri(self) -> bool:
+        return self.controller_fmu != "HeliController"
+
+
 @dataclass
 class BeyondEntry:
+    """One shipped scenario, run with each design (by :attr:`Design.key`)."""
+
     scenario: str
-    printed: Row
-    changed: Optional[Row]
-    lqri: Row  # HeliLQRI with its defaults (the tuned baseline)
-    tuned: Optional[Row] = None  # HeliController with its defaults (the tuned design)
+    rows: Dict[str, Row]
+
+
+@dataclass
+class FanStudy:
+    """The paper's Sec. 5 on the rig-like plant (``rig_fan.toml``): one design,
+    observer on (Fig. 5) against observer off (Fig. 6)."""
+
+    design: Design
+    observer_on: Row
+    observer_off: Row
+
+
+@dataclass(frozen=True)
+class MarginCell:
+    """One run of a margin line: its verdict and metrics (errors in degrees)."""
+
+    value: float  # the lag [s] or the noise level [rad]
+    status: str  # RunStatus value
+    kind: str  # verdict kind
+    rms_deg: Tuple[Optional[float], Optional[float]]  # pitch, yaw
+    saturated: Optional[float]  # larger axis' saturated share
+    chatter: Optional[float]  # [V], larger axis
+
+    @property
+    def tracks(self) -> bool:
+        """Verdict "tracks" and steady RMS <= RIG_RMS_DEG on both axes."""
+        return self.kind == "tracks" and all(v is not None and v <= RIG_RMS_DEG for v in self.rms_deg)
+
+
+@dataclass
+class MarginLine:
+    """One design on one grid line (``variable`` "lag" or "noise"), the other
+    variable held at ``held``."""
+
+    design: Design
+    scenario: str
+    variable: str
+    held: float
+    cells: List[MarginCell]
+
+    @property
+    def margin(self) -> Optional[float]:
+        """The largest grid value up to which the design tracks at every grid
+        value (None when it does not track at the smallest)."""
+        best = None
+        for c in sorted(self.cells, key=lambda c: c.value):
+            if not c.tracks:
+                break
+            best = c.value
+        return best
+
+    @property
+    def beyond(self) -> List[float]:
+        """Grid values above the margin at which it tracks again (after a failure)."""
+        m = self.margin
+        return sorted(c.value for c in self.cells if c.tracks and (m is None or c.value > m))
+
+
+@dataclass
+class Margins:
+    """The lag and noise margins of each design on the rig plant."""
+
+    scenario: str  # the rig scenario, e.g. "rig_realism"
+    lags: Tuple[float, ...]  # [s], at noise `lag_noise`
+    lag_noise: float  # [rad]
+    noises: Tuple[float, ...]  # [rad], at lag `noise_lag`
+    noise_lag: float  # [s]
+    stop_time: float  # [s] each run
+    settle_time: float  # [s]
+    lines: List[MarginLine]
+    seconds: float = 0.0
+
+    def line(self, design: str, variable: str) -> Optional[MarginLine]:
+        return next((l for l in self.lines if l.design.key == design and l.variable == variable), None)
+
+
+@dataclass
+class QuanserStudy:
+    """The classic Quanser 2-DOF rig (``quanser_2dof.toml``): the printed
+    design with the Quanser nominal model, the Quanser tuned design, and the
+    printed design on Table 1's plant under the same rig conditions."""
+
+    printed: Row  # quanser_2dof.toml, the printed design (its nominal model kept)
+    tuned: Row  # quanser_2dof.toml as shipped (its tuned design)
+    printed_table1: Row  # rig_realism.toml, the printed design: Table 1's plant, the same sensors, lag, stops
+    lags: List[MarginLine]  # printed and tuned on quanser_2dof.toml over thrust lags
+    nominal: Dict[str, float]  # the Quanser nominal model (*_nom of the file)
+    tuned_design: Dict[str, Any]  # the file's design keys
+    shares_table1: "GainShares"  # at the printed gamma
+    shares_quanser: "GainShares"  # at the printed gamma
+    shares_quanser_tuned: "GainShares"  # at the file's gamma
 
 
 @dataclass(frozen=True)
@@ -174,6 +302,13 @@ class Reproduction:
     nn_joint: Optional[Any] = None  # nn_study.NnStudy
     nn_costs: Optional[NnCosts] = None
     beyond: List[BeyondEntry] = field(default_factory=list)
+    designs: List[Design] = field(default_factory=list)  # the designs of sections 5-7
+    fan: Optional[FanStudy] = None
+    margins: Optional[Margins] = None
+    rig_nn: Optional[Any] = None  # nn_study.NnStudy on the rig setups
+    quanser: Optional[QuanserStudy] = None
+    config: Optional[Any] = None  # config.Config that ran
+    timings: Dict[str, float] = field(default_factory=dict)  # [s] wall time of each study
     shares_printed: Optional[GainShares] = None
     shares_changed: Optional[GainShares] = None
     mismatch: Dict[str, float] = field(default_factory=dict)  # plant overrides of the mismatched plant

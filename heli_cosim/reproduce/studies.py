@@ -13,15 +13,15 @@ import numpy as np
 
 from ..fmuset import FmuSet
 from ..metrics import compute_metrics
-from ..names import DEFAULT_CONTROLLER, TABLE1_PARAMETERS
+from ..names import DEFAULT_CONTROLLER, PHYSICAL_PARAMETERS, TABLE1_PARAMETERS
 from ..scenario import derive, load_scenario
-from .records import (AXES, CLAIM_RATIO, CLAIM_RMS_DEG, AblationEntry, BeyondEntry, Claims, GainShares, NnEntry,
-                      NnEvidence, PaperCases, Row, Scan, ScanEntry)
+from .records import (AXES, CLAIM_RATIO, CLAIM_RMS_DEG, AblationEntry, BeyondEntry, Claims, Design, FanStudy,
+                      GainShares, NnEntry, NnEvidence, PaperCases, QuanserStudy, Row, Scan, ScanEntry)
 
 __all__ = ["Runner", "claims", "paper_cases", "parameter_scan", "ablation", "nn_study", "beyond", "nn_costs",
-           "tuned_design",
+           "designs", "design", "quanser_design", "fan", "quanser", "nominal_of",
            "gain_shares", "nn_evidence", "nominal_model", "mismatch_plant", "SCAN", "printed", "NN_STUDY",
-           "BEYOND"]
+           "BEYOND", "FAN", "QUANSER", "RIG"]
 
 # One parameter at a time: (label, controller keys it sets, candidate values).
 SCAN = (
@@ -34,26 +34,41 @@ SCAN = (
 )
 NN_STUDY = (("Gamma_w", (150.0, 1500.0)), ("nn_nodes", (8, 128)), ("nn_width", (1.0, 4.0)),
             ("nn_scale_angle", (0.1,)), ("sigma_1", (0.01,)))
-BEYOND = ("paper_case1", "plant_mismatch", "step_setpoints", "sensor_realism", "gust", "rig_realism")
+# Every shipped scenario that states conditions only (no design): each design runs on each.
+BEYOND = ("paper_references", "plant_mismatch", "step_setpoints", "sensor_realism", "gust", "rig_realism",
+          "rig_steps", "rig_fan")
+RIG, FAN, QUANSER = "rig_realism", "rig_fan", "quanser_2dof"
 
 
 
 class Runner:
     """Runs named scenario files with controller / plant changes on one set of FMUs."""
 
-    def __init__(self, fmus: FmuSet, scenario_dir: Path, log: Callable[[str], None]):
+    def __init__(self, fmus: FmuSet, scenario_dir: Path, log: Callable[[str], None],
+                 simulation: Optional[Mapping[str, Any]] = None):
         self.fmus = fmus
         self.dir = Path(scenario_dir)
         self.log = log
+        self.simulation = dict(simulation or {})  # every run's [simulation] overlay (a reduced report's)
         self.rows: List[Row] = []
 
     def run(self, label: str, scenario: str, controller: Optional[Mapping[str, Any]] = None,
             plant: Optional[Mapping[str, Any]] = None, lqri: bool = False,
-            simulation: Optional[Mapping[str, Any]] = None) -> Row:
-        changes = [f"{k} = {v:g}" for k, v in (simulation or {}).items()]
-        changes += [f"{k} = {v:g}" if isinstance(v, float) else f"{k} = {v}" for k, v in (controller or {}).items()]
+            simulation: Optional[Mapping[str, Any]] = None, design: Optional[Design] = None) -> Row:
+        """Run ``scenario`` (a file name without .toml) with ``design`` (its
+        controller FMU and ``[controller]`` values), then the ``controller``
+        and ``plant`` overlays; ``lqri`` selects HeliLQRI without a design."""
+        simulation = {**self.simulation, **(simulation or {})}
+        if design is not None:
+            controller = {**design.controller, **(controller or {})}
+        fmu = design.controller_fmu if design is not None else ("HeliLQRI" if lqri else None)
+        changes = [] if design is None else [design.label]
+        changes += [f"{k} = {v:g}" for k, v in simulation.items()]
+        changes += [f"{k} = {v:g}" if isinstance(v, float) else f"{k} = {v}"
+                    for k, v in (controller or {}).items() if design is None or k not in design.controller
+                    or design.controller[k] != v]
         changes += [f"plant {k} = {v:g}" for k, v in (plant or {}).items()]
-        sc = derive(load_scenario(self.dir / f"{scenario}.toml"), controller_fmu="HeliLQRI" if lqri else None,
+        sc = derive(load_scenario(self.dir / f"{scenario}.toml"), controller_fmu=fmu,
                     simulation=simulation, controller=controller, plant=plant)
         started = time.perf_counter()
         result = self.fmus.master(sc.controller_fmu).run(sc)
@@ -105,11 +120,11 @@ def gain_shares(nominal: Mapping[str, float], gamma: float) -> GainShares:
     return GainShares(gamma, (float(lam[0]), float(lam[1])), (float(share[0]), float(share[1])))
 
 
-def printed(runner: Runner) -> Dict[str, float]:
+def printed(runner: Runner, scan=SCAN) -> Dict[str, float]:
     """The paper's printed design by scan label (``gamma``, ``F``, ...), as
     ``paper_case1.toml`` (the printed design's one place outside the FMU) states it."""
     controller = load_scenario(runner.dir / "paper_case1.toml").controller
-    return {label: float(controller[keys[0]]) for label, keys, _ in SCAN}
+    return {label: float(controller[keys[0]]) for label, keys, _ in scan}
 
 
 def paper_cases(runner: Runner) -> PaperCases:
@@ -118,10 +133,12 @@ def paper_cases(runner: Runner) -> PaperCases:
     return PaperCases(c1, c2, claims(c1, c2))
 
 
-def parameter_scan(runner: Runner) -> Scan:
-    """Each design parameter changed alone, on both cases; the smallest change passing every claim."""
-    entries, design = [], printed(runner)
-    for label, keys, values in SCAN:
+def parameter_scan(runner: Runner, scan=None) -> Scan:
+    """Each design parameter changed alone, on both cases; the smallest change passing every claim.
+    ``scan``: (label, controller keys, values) triples (default :data:`SCAN`)."""
+    scan = SCAN if scan is None else scan
+    entries, design = [], printed(runner, scan)
+    for label, keys, values in scan:
         for value in values:
             changes = {k: value for k in keys}
             a = runner.run(f"case 1, {label} = {value:g}", "paper_case1", changes)
@@ -129,7 +146,7 @@ def parameter_scan(runner: Runner) -> Scan:
             entries.append(ScanEntry(label, value, design[label], a, b, claims(a, b)))
     passing = [e for e in entries if e.claims.all]
     best = min(passing, key=lambda e: abs(math.log10(e.value / e.printed))) if passing else None
-    keys = {label: ks for label, ks, _ in SCAN}
+    keys = {label: ks for label, ks, _ in scan}
     changed = {k: best.value for k in keys[best.label]} if best else {}
     return Scan(entries, best, changed)
 
@@ -172,46 +189,102 @@ def nn_evidence(row: Row, settle_time: float = 10.0) -> NnEvidence:
     return NnEvidence((rms(d["nn_pitch"]), rms(d["nn_yaw"])), (rms(d["d_pitch"]), rms(d["d_yaw"])))
 
 
-def tuned_design(fmus: FmuSet, scenario_dir: Path) -> Dict[str, Any]:
-    """The controller FMU's defaults for every key that ``tuning/nn_robust.toml``
-    tunes: the tuned design, which the scenario files' printed values override."""
+def design(scenario_dir: Path, key: str, label: str, file: str) -> Design:
+    """The ``[controller]`` design of a scenario file (with its controller FMU)."""
+    sc = load_scenario(Path(scenario_dir) / f"{file}.toml")
+    return Design(key, label.format(**sc.controller), sc.controller_fmu, dict(sc.controller),
+                  f"`scenarios/{file}.toml` [controller]")
+
+
+def _defaults(fmus: FmuSet, scenario_dir: Path, key: str, label: str, fmu: str, tuning: str) -> Design:
+    """The controller FMU's defaults for every key that ``tuning/<tuning>.toml`` tunes."""
     from ..tune.spec import load_tune
-    spec = load_tune(Path(scenario_dir) / "tuning" / "nn_robust.toml")
-    variables = fmus.file(DEFAULT_CONTROLLER).variables
-    return {k: float(variables[k].start) for x in spec.parameters for k in x.keys}
+    spec = load_tune(Path(scenario_dir) / "tuning" / f"{tuning}.toml")
+    variables = fmus.file(fmu).variables
+    return Design(key, label, fmu, {k: float(variables[k].start) for x in spec.parameters for k in x.keys},
+                  f"{fmu}'s defaults, for the keys `scenarios/tuning/{tuning}.toml` tunes")
 
 
-def beyond(runner: Runner, changed: Mapping[str, float], tuned: Mapping[str, float]) -> List[BeyondEntry]:
-    """The scenarios beyond the paper: NN printed, NN changed, NN tuned, LQR+I tuned (its defaults)."""
-    return [BeyondEntry(sc, runner.run(f"{sc}: NN printed", sc),
-                        runner.run(f"{sc}: NN changed", sc, dict(changed)) if changed else None,
-                        runner.run(f"{sc}: LQR+I tuned", sc, lqri=True),
-                        runner.run(f"{sc}: NN tuned", sc, dict(tuned))) for sc in BEYOND]
+def designs(fmus: FmuSet, scenario_dir: Path) -> List[Design]:
+    """The designs the report compares, each read from its one place: the
+    printed one, γ = 0.02, the previous release's ideal-tuned NN and LQR+I
+    designs, and the FMUs' defaults (the rig tunings' best)."""
+    d = Path(scenario_dir)
+    return [design(d, "printed", "NN printed", "paper_case1"),
+            design(d, "gamma", "NN γ = {gamma:g}", "paper_case1_corrected"),
+            design(d, "nn_ideal", "NN ideal-tuned", "ideal_tuned"),
+            _defaults(fmus, d, "nn_rig", "NN defaults", DEFAULT_CONTROLLER, "nn_rig"),
+            design(d, "lqri_ideal", "LQR+I ideal-tuned", "ideal_tuned_lqri"),
+            _defaults(fmus, d, "lqri_rig", "LQR+I defaults", "HeliLQRI", "lqri_rig")]
 
 
-def nn_costs(runner: Runner, study, mismatch: Mapping[str, float]):
+def nominal_of(controller: Mapping[str, Any], fallback: Mapping[str, float]) -> Dict[str, float]:
+    """The nominal model a ``[controller]`` table sets (``*_nom``), the rest from ``fallback``."""
+    return {n: float(controller.get(f"{n}_nom", fallback[n])) for n in TABLE1_PARAMETERS}
+
+
+def quanser_design(scenario_dir: Path) -> Design:
+    """The Quanser rig's tuned design: ``quanser_2dof.toml``'s [controller]
+    without its nominal model (which the file keeps for every design)."""
+    sc = load_scenario(Path(scenario_dir) / f"{QUANSER}.toml")
+    nominal = {f"{n}_nom" for n in TABLE1_PARAMETERS}
+    return Design("quanser", "NN Quanser-tuned", sc.controller_fmu,
+                  {k: v for k, v in sc.controller.items() if k not in nominal},
+                  f"`scenarios/{QUANSER}.toml` [controller]")
+
+
+def beyond(runner: Runner, designs_: List[Design], scenarios=BEYOND) -> List[BeyondEntry]:
+    """Every shipped scenario that states conditions only, with every design passed explicitly."""
+    return [BeyondEntry(sc, {d.key: runner.run(f"{sc}: {d.label}", sc, design=d) for d in designs_})
+            for sc in scenarios]
+
+
+def fan(runner: Runner, design_: Design) -> FanStudy:
+    """The paper's Sec. 5 on the rig-like plant: ``rig_fan.toml``, observer on and off."""
+    on = runner.run(f"{FAN}: {design_.label}, observer on", FAN, {"use_observer": True}, design=design_)
+    off = runner.run(f"{FAN}: {design_.label}, observer off", FAN, {"use_observer": False}, design=design_)
+    return FanStudy(design_, on, off)
+
+
+def quanser(runner: Runner, printed_design: Design, printed_table1: Row, lags, nominal_table1: Mapping[str, float]
+            ) -> QuanserStudy:
+    """The printed design (with the Quanser nominal model) and the Quanser
+    tuned design on ``quanser_2dof.toml``; ``printed_table1`` is the printed
+    design on Table 1's plant under the same rig conditions; ``lags`` the
+    margin lines on the Quanser rig (:func:`.rig.margins`)."""
+    tuned = quanser_design(runner.dir)
+    p = runner.run(f"{QUANSER}: {printed_design.label} (Quanser nominal model)", QUANSER, design=printed_design)
+    t = runner.run(f"{QUANSER}: {tuned.label}", QUANSER, design=tuned)
+    nominal = nominal_of(load_scenario(runner.dir / f"{QUANSER}.toml").controller, nominal_table1)
+    gamma = float(printed_design.controller["gamma"])
+    return QuanserStudy(p, t, printed_table1, list(lags), nominal, tuned.controller,
+                        gain_shares(nominal_table1, gamma), gain_shares(nominal, gamma),
+                        gain_shares(nominal, float(tuned.controller["gamma"])))
+
+
+def nn_costs(runner: Runner, study, mismatch: Mapping[str, float], base: Design, hour_s: float = 3600.0):
     """The best design of the joint NN study (largest pitch reduction), and what
     it costs: sensor sensitivity (sensor_realism.toml, NN on and off), the
-    NN term's drift over one hour, its peak voltage (in the study table)."""
-    from .nn_study import SETUPS
+    NN term's drift over one hour (``hour_s``), its peak voltage (in the study
+    table).  ``base``: the design the study's setups start from (γ = 0.02)."""
     from .records import NnCosts
     rows = [r for r in study.rows if r["reduction_pitch"] is not None]
     if not rows:
         return None
     best = max(rows, key=lambda r: r["reduction_pitch"])
-    _, setup_ctrl, mismatched = SETUPS[best["setup"]]
-    design = {k: best[k] for k in ("Gamma_w", "sigma_1", "nn_nodes", "nn_width")}
-    ctrl = {"gamma": 0.02, **setup_ctrl, **design}
+    _, setup_ctrl, mismatched = study.setups[best["setup"]]
+    nn_design = {k: best[k] for k in ("Gamma_w", "sigma_1", "nn_nodes", "nn_width")}
+    ctrl = {**setup_ctrl, **nn_design}
     plant = dict(mismatch) if mismatched else {}
-    on = runner.run("NN cost: sensors, NN on", "sensor_realism", {**ctrl, "use_nn": True}, plant)
-    off = runner.run("NN cost: sensors, NN off", "sensor_realism", {**ctrl, "use_nn": False}, plant)
+    on = runner.run("NN cost: sensors, NN on", "sensor_realism", {**ctrl, "use_nn": True}, plant, design=base)
+    off = runner.run("NN cost: sensors, NN off", "sensor_realism", {**ctrl, "use_nn": False}, plant, design=base)
     hour = runner.run("NN cost: one hour", "paper_case1", {**ctrl, "use_nn": True}, plant,
-                      simulation={"stop_time": 3600.0})
+                      simulation={"stop_time": hour_s}, design=base)
     d = hour.result.data
     settle = hour.result.scenario.settle_time
     first = (d["time"] >= settle) & (d["time"] < settle + 600.0)
     last = d["time"] >= d["time"][-1] - 600.0 if len(d) else first
     rms = lambda x, m: float(np.sqrt(np.mean(x[m] ** 2))) if m.any() else math.nan  # noqa: E731
-    return NnCosts(best["setup"], design, (best["reduction_pitch"], best["reduction_yaw"]), on, off, hour,
+    return NnCosts(best["setup"], nn_design, (best["reduction_pitch"], best["reduction_yaw"]), on, off, hour,
                    (rms(d["nn_pitch"], first), rms(d["nn_yaw"], first)),
                    (rms(d["nn_pitch"], last), rms(d["nn_yaw"], last)))

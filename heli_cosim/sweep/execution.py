@@ -36,12 +36,15 @@ from ..scenario import parse_scenario
 from .spec import Run, SweepSpec
 
 __all__ = ["run_sweep", "execute_run", "read_table", "write_table", "table_columns", "TABLE_NAME",
-           "METRIC_COLUMNS"]
+           "METRIC_COLUMNS", "CLUSTER_CONFIG"]
 
 TABLE_NAME = "runs.csv"
 METRIC_COLUMNS = [f"{axis}_{k}" for axis in ("pitch", "yaw") for k in METRIC_UNITS]
 _FIXED_COLUMNS = ["index", "key", "status", "error", "wall_time_s", "sim_wall_time_s"]
 MAX_TABLE_BYTES = 256 * 2 ** 20  # a run table of 100 000 runs is about 60 MB
+# The dask configuration of a sweep's cluster (also for a cluster started to serve several sweeps).
+CLUSTER_CONFIG = {"distributed.scheduler.allowed-failures": 0,  # a run that kills its worker is not retried
+                  "distributed.scheduler.worker-saturation": 1.0}
 
 
 def table_columns(value_columns: Sequence[str]) -> List[str]:
@@ -270,10 +273,8 @@ def _run_sweep(spec, runs, fmu_paths, out: Path, workers, scheduler, progress, r
     bar.update(len(rows), len(runs), f"{sum(1 for r in rows if r.get('status') != 'ok')} failed")
     started = time.perf_counter()
     interrupted, execution_wall = False, 0.0
-    config = {"distributed.scheduler.allowed-failures": 0,  # a run that kills its worker is not retried
-              "distributed.scheduler.worker-saturation": 1.0}
     if todo:
-        with connect(workers, scheduler, config) as client:
+        with connect(workers, scheduler, CLUSTER_CONFIG) as client:
             try:
                 dispatcher = _Dispatcher(client, todo, fmu_paths, run_function, value_columns, rows, table,
                                          bar, len(runs))

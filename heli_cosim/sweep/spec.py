@@ -28,7 +28,7 @@ from ..scenario import check_overrides, derive, resolve_scenario_path
 from ..validation import Problems, is_number, open_input, read_toml
 from .. import keypaths
 
-__all__ = ["SweepSpec", "Distribution", "Run", "load_sweep", "expand", "expand_with_fmus",
+__all__ = ["SweepSpec", "Distribution", "Run", "load_sweep", "expand", "expand_with_fmus", "scenario_key",
            "DEFAULT_DIVERGENCE_BOUND", "MAX_RUNS"]
 
 _TOP_KEYS = {"name", "description", "base", "divergence_bound", "grid", "monte_carlo", "plants"}
@@ -208,6 +208,11 @@ def load_sweep(path) -> SweepSpec:
 def _key(scenario: Dict[str, Any]) -> str:
     text = json.dumps(scenario, sort_keys=True, separators=(",", ":"), allow_nan=False)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def scenario_key(scenario: Dict[str, Any]) -> str:
+    """The key of a run of ``scenario`` (its resolved TOML data) in a run table: a hash of its content."""
+    return _key(scenario)
 
 
 def _section_file(files: Optional[Mapping[str, Any]], section: str, controller_fmu: str):
