@@ -99,3 +99,232 @@ def test_the_joint_nn_study_table_on_a_small_grid(fmus, tmp_path):
     for needed in ("setup", "Gamma_w", "sigma_1", "nn_nodes", "nn_width", "rms_pitch_deg", "rms_yaw_deg",
                    "rms_pitch_nn_off_deg", "rms_yaw_nn_off_deg", "peak_u_v", "rms_nn_pitch"):
         assert needed in COLUMNS
+
+
+# -- the designs, passed explicitly --------------------------------------------------
+def test_designs_are_read_from_their_one_place(fmus):
+    """Each design is its file's [controller] or the FMU's declared defaults
+    for the keys its rig tuning tunes: nothing is copied into the code."""
+    from heli_cosim.reproduce.studies import designs, quanser_design
+    from heli_cosim.scenario import load_scenario
+    from heli_cosim.tune.spec import load_tune
+    with FmuSet(fmus) as s:
+        got = {d.key: d for d in designs(s, SCENARIOS)}
+        nn_vars, lq_vars = s.file("HeliController").variables, s.file("HeliLQRI").variables
+    assert list(got) == ["printed", "gamma", "nn_ideal", "nn_rig", "lqri_ideal", "lqri_rig"]
+    for key, file in (("printed", "paper_case1"), ("gamma", "paper_case1_corrected"), ("nn_ideal", "ideal_tuned"),
+                      ("lqri_ideal", "ideal_tuned_lqri")):
+        sc = load_scenario(SCENARIOS / f"{file}.toml")
+        assert got[key].controller == sc.controller and got[key].controller_fmu == sc.controller_fmu
+    assert got["gamma"].label == f"NN γ = {load_scenario(SCENARIOS / 'paper_case1_corrected.toml').controller['gamma']:g}"
+    for key, tuning, variables, fmu in (("nn_rig", "nn_rig", nn_vars, "HeliController"),
+                                        ("lqri_rig", "lqri_rig", lq_vars, "HeliLQRI")):
+        keys = [k for x in load_tune(SCENARIOS / "tuning" / f"{tuning}.toml").parameters for k in x.keys]
+        assert got[key].controller == {k: float(variables[k].start) for k in keys} and got[key].controller_fmu == fmu
+    q = quanser_design(SCENARIOS)
+    assert "gamma" in q.controller and not any(k.endswith("_nom") for k in q.controller)
+
+
+def test_a_design_overrides_a_conditions_only_scenario(fmus):
+    """The bug this release fixes: a conditions-only scenario run without a
+    design runs the FMU defaults; with one, its values reach the controller,
+    and another controller FMU's design drops the NN keys."""
+    from heli_cosim.reproduce.studies import Runner, designs
+    with FmuSet(fmus) as s:
+        by = {d.key: d for d in designs(s, SCENARIOS)}
+        runner = Runner(s, SCENARIOS, lambda m: None, simulation={"stop_time": 0.2, "settle_time": 0.1})
+        printed = runner.run("printed", "rig_realism", design=by["printed"])
+        lqri = runner.run("lqri", "rig_realism", design=by["lqri_ideal"])
+        bare = runner.run("bare", "rig_realism")
+    assert printed.result.scenario.controller["gamma"] == by["printed"].controller["gamma"]
+    assert printed.result.scenario.stop_time == 0.2 and printed.changes.startswith("NN printed")
+    assert lqri.controller == "HeliLQRI" and lqri.result.scenario.controller == by["lqri_ideal"].controller
+    assert bare.result.scenario.controller == {}
+
+
+# -- margins ---------------------------------------------------------------------------
+def _cell(value, kind="tracks", rms=(0.1, 0.1), status="ok"):
+    from heli_cosim.reproduce.records import MarginCell
+    return MarginCell(value, status, kind, rms, 0.0, 1.0)
+
+
+def _line(cells, key="nn_rig", variable="lag", label="NN defaults", held=1e-4):
+    from heli_cosim.reproduce.records import Design, MarginLine
+    return MarginLine(Design(key, label, "HeliController", {"gamma": 0.01}, "x"), "rig_realism", variable, held,
+                      cells)
+
+
+@pytest.mark.parametrize("cells,margin,beyond", [
+    ([_cell(0.0), _cell(0.05), _cell(0.1)], 0.1, []),
+    ([_cell(0.0), _cell(0.05, "saturates"), _cell(0.1)], 0.0, [0.1]),  # tracks again after a failure
+    ([_cell(0.05), _cell(0.0, rms=(0.3, 0.1)), _cell(0.1)], None, [0.05, 0.1]),  # RMS above 0.2 deg at 0
+    ([_cell(0.0, "diverged", (None, None), "diverged")], None, []),
+], ids=["all", "gap", "first-fails", "diverged"])
+def test_a_margin_is_the_largest_value_up_to_which_every_run_tracks(cells, margin, beyond):
+    line = _line(cells)
+    assert line.margin == margin and line.beyond == beyond
+
+
+def _table_row(status="ok", sat=0.0, chatter=1.0, rms=1e-3, peak=10.0, wound=0.0):
+    row = {"status": status, "error": "" if status == "ok" else "diverged: |phi| > 6.28 rad"}
+    for a in ("pitch", "yaw"):
+        row.update({f"{a}_rms_error": rms, f"{a}_max_abs_error": 2 * rms, f"{a}_iae": rms, f"{a}_rms_voltage": 5.0,
+                    f"{a}_saturated_fraction": sat, f"{a}_peak_abs_u": peak, f"{a}_windup_fraction": wound,
+                    f"{a}_rms_nn": 0.0, f"{a}_chatter": chatter})
+    return {k: str(v) for k, v in row.items()}
+
+
+@pytest.mark.parametrize("row,kind", [
+    (_table_row(), "tracks"),
+    (_table_row(sat=0.3), "saturates"),
+    (_table_row(sat=0.5, chatter=20.0), "chatters"),
+    (_table_row(sat=1.0, peak=1e5, wound=1.0), "wound_up"),
+    (_table_row(status="diverged"), "diverged"),
+], ids=["tracks", "saturates", "chatters", "wound-up", "diverged"])
+def test_a_table_row_gets_the_verdict_a_run_gets(row, kind):
+    from heli_cosim.reproduce.batch import row_verdict
+    assert row_verdict(row, 10.0, 24.0).kind == kind
+
+
+def test_margin_plot_and_csv(tmp_path):
+    from heli_cosim.plots import plot_margins
+    from heli_cosim.reproduce.records import Margins
+    from heli_cosim.reproduce.render import margin_panels, render_margins_csv
+    m = Margins("rig_realism", (0.0, 0.05), 1e-4, (0.0, 1e-4), 0.05, 20.0, 10.0,
+                [_line([_cell(0.0), _cell(0.05, "chatters")]),
+                 _line([_cell(0.0), _cell(1e-4)], variable="noise", held=0.05)])
+    panels = margin_panels(m)
+    assert [p[2] for p in panels] == [[0.0, 50.0], [0.0, 1e-4]]
+    assert panels[0][3] == [("NN defaults", ["tracks", "chatters"], 0.0)]
+    assert panels[1][3] == [("NN defaults", ["tracks", "tracks"], 1e-4)]
+    path = plot_margins(panels, tmp_path / "m.png", "margins")
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    lines = render_margins_csv(m).splitlines()
+    assert len(lines) == 5 and lines[2].startswith("rig_realism,nn_rig,lag,0.05,0.0001,ok,chatters")
+
+
+# -- sentences conditioned on their measurement ----------------------------------------
+def _rig_report(**kw):
+    base = _report(row(5.0, v=24.0, u=1e6), row(1.0), GainShares(0.1, (0.01, 0.02), (0.1, 0.2)))
+    for k, v in kw.items():
+        setattr(base, k, v)
+    return base
+
+
+def _rig_row(e, v=5.0, u=None, label="rig_fan: x", scenario="rig_fan"):
+    from heli_cosim.scenario import load_scenario
+    r = row(e, v=v, u=u)
+    r.label = label
+    r.result.scenario = load_scenario(SCENARIOS / f"{scenario}.toml")
+    return r
+
+
+@pytest.mark.parametrize("on,off,holds", [(0.05, 0.1, "holds here"), (0.2, 0.1, "does not hold")],
+                         ids=["observer-helps", "observer-hurts"])
+def test_the_fan_sentence_follows_the_measurement(on, off, holds):
+    from heli_cosim.reproduce.records import Design, FanStudy
+    from heli_cosim.reproduce.render import _section_fan
+    d = Design("nn_rig", "NN defaults", "HeliController", {"gamma": 0.01}, "x")
+    rep = _rig_report(fan=FanStudy(d, _rig_row(on), _rig_row(off)),
+                      figures={"fig5": "5.png", "fig6": "6.png", "fan_compare": "c.png"})
+    text = "\n".join(_section_fan(rep))
+    assert holds in text and ("does not hold" in text) is (holds != "holds here")
+
+
+def test_the_printed_design_failing_everywhere_is_said_only_when_measured():
+    from heli_cosim.reproduce.records import Margins
+    from heli_cosim.reproduce.render import _section_margins
+    failing = [_cell(0.0, "wound_up"), _cell(0.05, "wound_up")]
+    tracking = [_cell(0.0), _cell(0.05)]
+    for cells, said in ((failing, True), (tracking, False)):
+        lines = [_line(cells, key="printed", label="NN printed"),
+                 _line([_cell(0.0), _cell(1e-4)], key="printed", label="NN printed", variable="noise", held=0.05)]
+        m = Margins("rig_realism", (0.0, 0.05), 1e-4, (0.0, 1e-4), 0.05, 20.0, 10.0, lines)
+        text = "\n".join(_section_margins(_rig_report(margins=m)))
+        assert ("does not hold as printed" in text) is said
+        assert "A run **tracks** when" in text and "0.2°" in text  # the definition is stated
+
+
+def test_the_not_landed_note_only_when_the_defaults_equal_the_old_design():
+    from heli_cosim.reproduce.records import Design
+    from heli_cosim.reproduce.render import _designs_table
+    old = Design("nn_ideal", "NN ideal-tuned", "HeliController", {"k2_pitch": 38.4}, "`ideal_tuned.toml`")
+    for value, said in ((38.4, True), (4.0, False)):
+        new = Design("nn_rig", "NN defaults", "HeliController", {"k2_pitch": value}, "defaults of `nn_rig.toml`")
+        text = "\n".join(_designs_table(_rig_report(designs=[old, new])))
+        assert ("has not landed" in text) is said
+
+
+@pytest.mark.parametrize("r,effect", [
+    ({"status": "ok", "reduction_pitch": 0.5, "reduction_yaw": 0.2, "verdict": "tracks", "verdict_nn_off": "tracks"},
+     "helps"),
+    ({"status": "ok", "reduction_pitch": 0.5, "reduction_yaw": 0.2, "verdict": "chatters",
+      "verdict_nn_off": "tracks"}, "hurts"),  # lower error, but the loop chatters now
+    ({"status": "ok", "reduction_pitch": 0.05, "reduction_yaw": -0.3, "verdict": "tracks",
+      "verdict_nn_off": "tracks"}, "hurts"),
+    ({"status": "ok", "reduction_pitch": 0.05, "reduction_yaw": 0.0, "verdict": "tracks",
+      "verdict_nn_off": "tracks"}, "neutral"),
+    ({"status": "diverged", "reduction_pitch": None, "reduction_yaw": None, "verdict": "diverged",
+      "verdict_nn_off": "tracks"}, "diverged"),
+], ids=["helps", "verdict-worse", "yaw-worse", "neutral", "diverged"])
+def test_what_counts_as_help_on_the_rig(r, effect):
+    from heli_cosim.reproduce.render import _nn_effect
+    assert _nn_effect(r) == effect
+
+
+def test_the_gamma_sentence_needs_both_share_measurements():
+    from heli_cosim.reproduce.records import QuanserStudy
+    from heli_cosim.reproduce.render import _section_quanser
+    small, large = GainShares(0.1, (0.011, 0.023), (0.1, 0.18)), GainShares(0.1, (0.6, 5.7), (0.86, 0.98))
+    for quanser, said in ((GainShares(0.1, (0.03, 5.7), (0.3, 0.98)), False), (large, True)):
+        q = QuanserStudy(_rig_row(0.1, label="a", scenario="quanser_2dof"), _rig_row(0.05, label="b"), _rig_row(30.0, v=24.0, u=1e6, label="c"),
+                         [], {}, {"gamma": 2e-4}, small, quanser, GainShares(2e-4, (0.6, 5.7), (0.9997, 1.0)))
+        text = "\n".join(_section_quanser(_rig_report(quanser=q)))
+        assert ("does not starve the loop" in text) is said
+        assert "0.011, 0.023" in text and "0.6, 5.7" in text
+
+
+# -- through the sweep engine ------------------------------------------------------------
+@pytest.mark.slow
+def test_a_batch_runs_on_dask_and_a_rerun_resumes(fmus, tmp_path):
+    """Margin runs go through the sweep engine: the table holds every run once
+    (a repeated case is run once), and the same batch again runs nothing."""
+    import json
+    from heli_cosim.reproduce.batch import run_batch
+    from heli_cosim.scenario import derive, load_scenario
+    base = load_scenario(SCENARIOS / "rig_realism.toml")
+    cases = [({"lag": lag}, derive(base, plant={"thrust_time_constant": lag},
+                                   simulation={"stop_time": 1.0, "settle_time": 0.5}))
+             for lag in (0.0, 0.05, 0.0)]
+    with FmuSet(fmus) as s:
+        rows = run_batch("b", cases, s, tmp_path, workers=2, log=lambda m: None)
+        assert [r["status"] for r in rows] == ["ok"] * 3 and rows[0]["key"] == rows[2]["key"] != rows[1]["key"]
+        folder = next(tmp_path.glob("b_*"))
+        again = run_batch("b", cases, s, tmp_path, workers=2, log=lambda m: None)
+    assert json.loads((folder / "summary.json").read_text())["runs_this_session"] == 0
+    assert [r["pitch_rms_error"] for r in again] == [r["pitch_rms_error"] for r in rows]
+
+
+@pytest.mark.slow
+def test_the_whole_command_in_its_reduced_configuration(fmus, tmp_path):
+    """``heli-cosim reproduce --reduced``: every section, its tables and figures."""
+    import csv
+    from helpers import cli
+    out = tmp_path / "rep"
+    done = cli("reproduce", "--reduced", "--out", out, "--no-docs", "--workers", "2", "--quiet",
+               "--build-dir", fmus["HeliPlant"].parent, timeout=900)
+    assert done.returncode == 0, done.stderr[-2000:]
+    text = (out / "report.md").read_text()
+    for heading in ("## 5. Every shipped scenario", "### 6a. The fan experiment", "### 6b. Lag and noise margins",
+                    "### 6c. When does the NN help, on the rig?", "## 7. A second rig", "**Reduced configuration**"):
+        assert heading in text
+    for name in ("margins.png", "fig5_rig_fan_observer_on.png", "fig6_rig_fan_observer_off.png",
+                 "rig_nn_study_heatmap.png", "quanser_2dof.png", "beyond_rig_fan.png"):
+        assert (out / name).stat().st_size > 1000, name
+    margins = list(csv.DictReader(open(out / "margins.csv")))
+    # 6 designs x (2 lags + 2 noise levels) on the rig, 2 designs x 2 lags on the Quanser rig
+    assert len(margins) == 6 * 4 + 2 * 2
+    assert {r["design"] for r in margins} >= {"printed", "gamma", "nn_ideal", "nn_rig", "lqri_ideal", "lqri_rig",
+                                               "quanser"}
+    rig_nn = list(csv.DictReader(open(out / "rig_nn_study.csv")))
+    assert {r["setup"] for r in rig_nn} == {"rig", "rig_no_observer"} and len(rig_nn) == 4

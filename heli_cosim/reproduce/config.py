@@ -20,9 +20,12 @@ NN_GRID = {"controller.Gamma_w": [15.0, 150.0, 1500.0, 15000.0, 100000.0],
            "controller.nn_nodes": [32, 128],
            "controller.nn_width": [2.0, 4.0]}
 # The same crossing on the rig: Gamma_w two decades lower, around the range the rig tunings
-# search (scenarios/tuning/nn_rig.toml: 0.05-200); sigma_1, nodes and width as in 4b.
+# search (scenarios/tuning/nn_rig.toml: 0.05-200); sigma_1 over 4b's span in steps of two decades
+# (on rig setups sigma_1 moved the error less than Gamma_w, and the 40-s rig runs cost three times
+# as much under a lag: 60 designs per setup keep the study near 5 minutes on 2 loaded cores);
+# nodes and width as in 4b.
 RIG_NN_GRID = {"controller.Gamma_w": [0.15, 1.5, 15.0, 150.0, 1500.0],
-               "controller.sigma_1": [1e-5, 1e-4, 1e-3, 1e-2, 1e-1],
+               "controller.sigma_1": [1e-5, 1e-3, 1e-1],
                "controller.nn_nodes": [32, 128],
                "controller.nn_width": [2.0, 4.0]}
 

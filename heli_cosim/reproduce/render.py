@@ -601,10 +601,13 @@ def _section_rig_nn(rep: Reproduction) -> List[str]:
     length = f"{sim['stop_time']:g}-s runs" if "stop_time" in sim else "the files' 40-s runs"
     n_designs = len(rows) // max(1, len(study.setups))
     mm_text = ", mismatched plant (" + ", ".join(f"{k} = {v:g}" for k, v in rep.mismatch.items()) + ")"
+    own = next(iter(study.setups.values()))[1] if study.setups else {}
     lines = ["### 6c. When does the NN help, on the rig?", "",
              f"Section 4b's question with realistic sensors and the lag. Searched: {searched}, every combination "
              f"({n_designs} designs), {length}, on {len(study.setups)} setups, each NN design against the same "
-             "setup with the NN off (`use_nn` false): " + "; ".join(
+             "setup with the NN off (`use_nn` false); the grid replaces the defaults' own "
+             + ", ".join(f"{k.split('.')[-1]} = {_fmt(float(own[k.split('.')[-1]]))}" for k in g
+                         if k.split('.')[-1] in own) + ": " + "; ".join(
                  f"`{name}` ({file}.toml, the NN defaults, observer {'on' if ctrl.get('use_observer', True) else 'off'}"
                  f"{mm_text if mm else ''})"
                  for name, (file, ctrl, mm) in study.setups.items())
@@ -698,7 +701,8 @@ def _section_quanser(rep: Reproduction) -> List[str]:
     findings = []
     ratio = qu.eigenvalues[0] / t1.eigenvalues[0] if t1.eigenvalues[0] > 0 else math.inf
     findings.append(f"The Quanser rig's smaller eigenvalue is {_fmt(ratio)}× Table 1's.")
-    if max(t1.shares) < 0.5 and min(qu.shares) > 0.9:
+    gamma_ok = max(t1.shares) < 0.5 < min(qu.shares)  # the printed gamma starves one rig, not the other
+    if gamma_ok:
         findings.append(f"With the printed γ = {qu.gamma:g}, Table 1's plant passes only {100 * t1.shares[0]:.2g} % / "
                         f"{100 * t1.shares[1]:.2g} % of the command (the windup of section 1), the Quanser rig "
                         f"{100 * qu.shares[0]:.3g} % / {100 * qu.shares[1]:.3g} %: on the Quanser rig γ = "
@@ -711,8 +715,9 @@ def _section_quanser(rep: Reproduction) -> List[str]:
         fail = next((c for c in cells if not c.tracks), None)
         if cells and cells[0].tracks and fail is not None:
             findings.append(f"The printed design tracks the Quanser rig with a lag up to {_ms(pl.margin)} and not from "
-                            f"{_ms(fail.value)} (*{fail.kind.replace('_', ' ')}*): there its limit is the lag, which "
-                            "the paper's design does not allow for.")
+                            f"{_ms(fail.value)} (*{fail.kind.replace('_', ' ')}*)"
+                            + (": there the lag, not γ, is what the printed gains do not survive." if gamma_ok
+                               else "."))
         elif cells and cells[0].tracks:
             findings.append(f"The printed design tracks the Quanser rig at every lag searched (up to "
                             f"{_ms(cells[-1].value)}).")

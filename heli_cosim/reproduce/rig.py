@@ -33,7 +33,7 @@ def _lines(scenario_dir: Path, scenario: str, designs: Sequence[Design],
             other = NOISE if variable == "lag" else LAG
             for value in grid:
                 plant = {LAG if variable == "lag" else NOISE: float(value), other: float(held)}
-                sc = derive(base, name=f"{scenario}_{d.key}_{variable}", controller_fmu=d.controller_fmu,
+                sc = derive(base, name=f"{scenario}_{d.key}", controller_fmu=d.controller_fmu,
                             controller=d.controller, plant=plant, simulation=simulation,
                             angle_limit=DIVERGENCE_BOUND)
                 values = {"scenario": scenario, "design": d.key, "variable": variable,
