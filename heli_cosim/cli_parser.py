@@ -135,7 +135,7 @@ def _study_commands(sub) -> None:
                    help="dask workers of the grid studies (crossed NN studies, margins), >= 1 "
                         "(default: the number of cores)")
     p.add_argument("--reduced", action="store_true",
-                   help="a reduced configuration: 4-s runs and two-point grids, every study in about a minute "
+                   help="a reduced configuration: 2-s runs and two-point grids, every study in about a minute "
                         "(checks that everything runs; its numbers are not findings)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     _add_build_dir(p)

@@ -73,10 +73,10 @@ class Config:
 
 
 FULL = Config("full")
-# Every path of the report in well under a minute of simulation: 4 s runs, two-point grids.
-_SHORT = {"stop_time": 4.0, "settle_time": 2.0}
+# Every path of the report in well under a minute of simulation: 2-s runs, two-point grids.
+_SHORT = {"stop_time": 2.0, "settle_time": 1.0}
 REDUCED = Config(
-    "reduced", simulation=_SHORT, hour=8.0,
+    "reduced", simulation=_SHORT, hour=4.0,
     scan=(("gamma", ("gamma",), (0.02,)), ("F", ("F_pitch", "F_yaw"), (5.0,))),
     nn_grid={"controller.Gamma_w": [15.0, 1500.0], "controller.sigma_1": [1e-3], "controller.nn_nodes": [8],
              "controller.nn_width": [2.0]},

@@ -153,6 +153,7 @@ class Design:
     controller_fmu: str
     controller: Dict[str, Any]
     source: str  # where the values come from, e.g. "scenarios/paper_case1.toml [controller]"
+    description: str = ""  # that file's own description (a tuning file's says what it tuned for)
 
     @property
     def lqri(self) -> bool:

@@ -319,10 +319,10 @@ def _designs_table(rep: Reproduction) -> List[str]:
 def _section_beyond(rep: Reproduction) -> List[str]:
     lines = ["## 5. Every shipped scenario, every design: tuned against tuned", "",
              "Each scenario file that states conditions only (no design), run with every design passed "
-             "explicitly. **NN defaults** and **LQR+I defaults** are the FMUs' defaults: the best designs of "
-             "`scenarios/tuning/nn_rig.toml` and `lqri_rig.toml` (the same rig-like scenarios, plants, objective "
-             "and budget: the worst case over 3 scenarios × 10 plants, ±20 % of Table 1, thrust lag 0–100 ms, "
-             "angle noise 0–3·10⁻⁴ rad, scored on error, saturation, chatter and peak demand). The ideal-tuned "
+             "explicitly. **NN defaults** and **LQR+I defaults** are the FMUs' defaults, which come from the rig "
+             "tunings (the same scenarios, plants, objective and budget; each file's own description: "
+             + "; ".join(f"`{d.source.split('`')[1]}`: \"{d.description}\"" for d in rep.designs
+                         if d.key in ("nn_rig", "lqri_rig") and d.description) + "). The ideal-tuned "
              "designs are the previous release's defaults, tuned on an ideal plant. HeliLQRI is LQR with integral "
              "action on the angles, designed on the linearisation at θ = 0 from its nominal parameters, with "
              "gravity feed-forward and integrators frozen while an input saturates.", ""]

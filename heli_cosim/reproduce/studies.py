@@ -193,7 +193,7 @@ def design(scenario_dir: Path, key: str, label: str, file: str) -> Design:
     """The ``[controller]`` design of a scenario file (with its controller FMU)."""
     sc = load_scenario(Path(scenario_dir) / f"{file}.toml")
     return Design(key, label.format(**sc.controller), sc.controller_fmu, dict(sc.controller),
-                  f"`scenarios/{file}.toml` [controller]")
+                  f"`scenarios/{file}.toml` [controller]", sc.description)
 
 
 def _defaults(fmus: FmuSet, scenario_dir: Path, key: str, label: str, fmu: str, tuning: str) -> Design:
@@ -202,7 +202,7 @@ def _defaults(fmus: FmuSet, scenario_dir: Path, key: str, label: str, fmu: str, 
     spec = load_tune(Path(scenario_dir) / "tuning" / f"{tuning}.toml")
     variables = fmus.file(fmu).variables
     return Design(key, label, fmu, {k: float(variables[k].start) for x in spec.parameters for k in x.keys},
-                  f"{fmu}'s defaults, for the keys `scenarios/tuning/{tuning}.toml` tunes")
+                  f"{fmu}'s defaults, for the keys `scenarios/tuning/{tuning}.toml` tunes", spec.description)
 
 
 def designs(fmus: FmuSet, scenario_dir: Path) -> List[Design]:
