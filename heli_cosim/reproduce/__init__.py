@@ -3,13 +3,20 @@
 Runs, from the scenario files, the paper's two cases with the printed
 parameters; a one-parameter-at-a-time scan for the smallest change of design
 parameters under which case 1 reproduces every qualitative claim of Sec. 4;
-an ablation (observer, NN, parameters, plant mismatch); a study of the NN's
-contribution; and the LQR + integral baseline on the scenarios beyond the
-paper.  Writes ``report.md`` (figures embedded), ``metrics.csv``,
-``metrics.md`` and the PNGs into the output folder.
+an ablation (observer, NN, parameters, plant mismatch); the NN's
+contribution, one factor at a time and crossed; every design (printed,
+γ = 0.02, ideal-tuned, the FMU defaults, for both controllers) on every
+shipped conditions-only scenario; the paper's Sec. 5 fan experiment on a
+rig-like plant; each design's lag and noise margins; the crossed NN study on
+rig setups; and the Quanser rig.  Writes ``report.md`` (figures embedded),
+``metrics.csv``, ``metrics.md``, the grid studies' tables and the PNGs into
+the output folder.
 
-* :mod:`.studies`: the studies, each returning a typed record;
-* :mod:`.records`: those records;
+* :mod:`.studies`: the in-process studies, each returning a typed record;
+* :mod:`.rig`, :mod:`.nn_study`: the grid studies, through the sweep engine
+  on dask (:mod:`.batch`);
+* :mod:`.config`: what runs (the full report, or a reduced one for tests);
+* :mod:`.records`: the records;
 * :mod:`.render`: the report text, a pure function of the records.
 """
 

@@ -20,9 +20,20 @@ from ..names import S_MAX
 from ..scenario import Scenario, check_overrides
 from ..sweep.report import number
 
-__all__ = ["run_batch", "row_metrics", "row_verdict", "shared_cluster", "DIVERGENCE_BOUND"]
+__all__ = ["run_batch", "row_metrics", "row_verdict", "shared_cluster", "quiet_summary_plots", "s_max_of",
+           "DIVERGENCE_BOUND"]
 
 DIVERGENCE_BOUND = 2 * math.pi  # [rad]: a full turn of pitch or yaw is not a flight any more
+
+
+@contextlib.contextmanager
+def quiet_summary_plots() -> Iterator[None]:
+    """A grid study's sweeps have a grid group per design (up to 100), so the sweep
+    summary's histogram legend outgrows its figure and matplotlib says so on every
+    sweep; the summary's tables are what a reader of the folder uses."""
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="constrained_layout not applied")
+        yield
 
 
 @contextlib.contextmanager
@@ -78,10 +89,7 @@ def run_batch(name: str, cases: Sequence[Tuple[Dict[str, Any], Scenario]], fmus,
                      divergence_bound=DIVERGENCE_BOUND, grid=columns, samples=1, seed=0, distributions=[])
     folder = Path(out) / f"{name}_{spec.fingerprint[:8]}"
     log(f"  {name}: {len(runs)} runs on dask ({folder})")
-    with warnings.catch_warnings():
-        # Every run is its own grid group here, so the sweep summary's histogram legend outgrows its
-        # figure and matplotlib says so; the summary's tables are what a reader of the folder uses.
-        warnings.filterwarnings("ignore", message="constrained_layout not applied")
+    with quiet_summary_plots():
         summary = run_sweep(spec, runs, fmus.paths, folder, workers=workers, scheduler=scheduler, progress=False)
     if summary.get("interrupted"):
         from ..interrupts import pending

@@ -63,7 +63,7 @@ def run_nn_study(fmu_paths: Mapping[str, Path], scenario_dir: Path, mismatch: Ma
     from ..sweep.execution import read_table, run_sweep
     from ..sweep.spec import SweepSpec, expand_with_fmus
     from ..fmuset import FmuSet
-    from .batch import row_verdict, s_max_of
+    from .batch import quiet_summary_plots, row_verdict, s_max_of
     started = time.perf_counter()
     grid = grid or GRID
     chosen: Dict[str, Setup] = (dict(setups) if isinstance(setups, Mapping)
@@ -82,8 +82,9 @@ def run_nn_study(fmu_paths: Mapping[str, Path], scenario_dir: Path, mismatch: Ma
                 # new sweep, and the old folder stays as it was instead of refusing the new one.
                 folder = Path(out) / f"{spec.name}_{spec.fingerprint[:8]}"
                 log(f"  NN study {spec.name}: {len(runs)} runs")
-                summary = run_sweep(spec, runs, fmu_paths, folder, workers=workers, scheduler=scheduler,
-                                    progress=False)
+                with quiet_summary_plots():
+                    summary = run_sweep(spec, runs, fmu_paths, folder, workers=workers, scheduler=scheduler,
+                                        progress=False)
                 if summary.get("interrupted"):
                     from ..errors import Interrupted
                     from ..interrupts import pending
