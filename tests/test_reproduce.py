@@ -328,3 +328,15 @@ def test_the_whole_command_in_its_reduced_configuration(fmus, tmp_path):
                                                "quanser"}
     rig_nn = list(csv.DictReader(open(out / "rig_nn_study.csv")))
     assert {r["setup"] for r in rig_nn} == {"rig", "rig_no_observer"} and len(rig_nn) == 4
+
+
+def test_tuned_against_tuned_compares_errors_only_where_both_track():
+    """A wound-up loop's small error is no win: sensor_realism-like cases go
+    to 'only the NN defaults track', not to the LQR+I's error count."""
+    from heli_cosim.reproduce.records import BeyondEntry
+    from heli_cosim.reproduce.render import _tuned_against_tuned
+    beyond = [BeyondEntry("a", {"nn_rig": row(0.01), "lqri_rig": row(0.001)}),
+              BeyondEntry("b", {"nn_rig": row(0.05), "lqri_rig": row(0.01, v=24.0, u=1e6)})]  # LQR+I wound up
+    text = _tuned_against_tuned(_rig_report(beyond=beyond))[0]
+    assert "both track in 1" in text and "the LQR+I in 1 (a)" in text
+    assert "only the NN defaults track in 1 (b)" in text and "only the LQR+I defaults in 0" in text

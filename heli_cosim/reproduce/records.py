@@ -75,11 +75,6 @@ class Row:
         values = [self.metrics[a][key] for a in AXES]
         return None if any(v is None for v in values) else float(max(values))
 
-    @property
-    def rig_tracks(self) -> bool:
-        """Verdict "tracks" and steady RMS <= :data:`RIG_RMS_DEG` on both axes."""
-        return self.verdict.kind == "tracks" and all(self.steady(a) <= RIG_RMS_DEG for a in AXES)
-
 
 @dataclass(frozen=True)
 class Claims:

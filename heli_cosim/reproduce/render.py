@@ -334,16 +334,7 @@ def _section_beyond(rep: Reproduction) -> List[str]:
               f"voltage sits at ±S_max in more than {100 * SATURATED_SHARE:g} % of the steady samples, *chatters* when "
               f"it jumps by more than {CHATTER_SHARE:g} S_max RMS between recorded samples, *wound up* when |u| "
               f"exceeds ten times S_max in more than {100 * WOUND_UP_SHARE:g} % of them.", ""]
-    findings = []
-    pairs = [(e.scenario, e.rows["nn_rig"], e.rows["lqri_rig"]) for e in rep.beyond
-             if "nn_rig" in e.rows and "lqri_rig" in e.rows]
-    if pairs:
-        better = [sc for sc, t, q in pairs if all(t.steady(a) < q.steady(a) for a in AXES)]
-        worse = [sc for sc, t, q in pairs if all(t.steady(a) > q.steady(a) for a in AXES)]
-        findings.append(f"Tuned against tuned (NN defaults against LQR+I defaults), over the {len(pairs)} scenarios: "
-                        f"the NN controller has the smaller steady RMS error on both axes in {len(better)} "
-                        f"({', '.join(better) or 'none'}), the LQR+I in {len(worse)} ({', '.join(worse) or 'none'}); "
-                        "the rest split by axis.")
+    findings = _tuned_against_tuned(rep)
     for key in ("nn_rig", "lqri_rig", "nn_ideal", "lqri_ideal", "gamma", "printed"):
         rows = [(e.scenario, e.rows[key]) for e in rep.beyond if key in e.rows]
         if not rows:
@@ -369,6 +360,29 @@ def _section_beyond(rep: Reproduction) -> List[str]:
               "fan). With quantised sensors the error metrics are those the controller sees (measured angles). "
               "Every run of this report is in [metrics.md](metrics.md) and `metrics.csv`.", ""]
     return lines
+
+
+def _tuned_against_tuned(rep: Reproduction) -> List[str]:
+    """NN defaults against LQR+I defaults: the errors compared where both track
+    (a wound-up loop's small error is no win), and where only one does."""
+    pairs = [(e.scenario, e.rows["nn_rig"], e.rows["lqri_rig"]) for e in rep.beyond
+             if "nn_rig" in e.rows and "lqri_rig" in e.rows]
+    if not pairs:
+        return []
+    both = [(sc, t, q) for sc, t, q in pairs if t.verdict.kind == q.verdict.kind == "tracks"]
+    better = [sc for sc, t, q in both if all(t.steady(a) < q.steady(a) for a in AXES)]
+    worse = [sc for sc, t, q in both if all(t.steady(a) > q.steady(a) for a in AXES)]
+    only_nn = [sc for sc, t, q in pairs if t.verdict.kind == "tracks" != q.verdict.kind]
+    only_lq = [sc for sc, t, q in pairs if q.verdict.kind == "tracks" != t.verdict.kind]
+    text = (f"Tuned against tuned (NN defaults against LQR+I defaults), over the {len(pairs)} scenarios: both track in "
+            f"{len(both)}")
+    if both:
+        text += (f", and there the NN controller has the smaller steady RMS error on both axes in {len(better)} "
+                 f"({', '.join(better) or 'none'}), the LQR+I in {len(worse)} ({', '.join(worse) or 'none'}), the "
+                 "rest split by axis")
+    text += (f"; only the NN defaults track in {len(only_nn)} ({', '.join(only_nn) or 'none'}), only the LQR+I "
+             f"defaults in {len(only_lq)} ({', '.join(only_lq) or 'none'}).")
+    return [text]
 
 
 def _kinds(pairs) -> str:
@@ -512,11 +526,12 @@ def _section_margins(rep: Reproduction) -> List[str]:
     searched = (f"{len(lag_lines)} designs; thrust lags {', '.join(f'{1000 * x:g}' for x in m.lags)} ms at "
                 f"{m.lag_noise:g} rad noise, and noise levels {', '.join(f'{x:g}' for x in m.noises)} rad at a "
                 f"{1000 * m.noise_lag:g} ms lag; {m.stop_time:g}-s runs, metrics after t = {m.settle_time:g} s")
-    longest = max((r.result.scenario.stop_time for r in rep.rows if r.result.scenario is not None), default=0.0)
+    stops = [r.result.scenario.stop_time for r in rep.rows if r.result.scenario is not None]
+    longest = max(set(stops), key=stops.count) if stops else 0.0  # the usual run length of the report
     lines = ["### 6b. Lag and noise margins of each design", "",
              f"`{m.scenario}.toml`'s plant (its sensors, noise seed and stops), the lag or the noise level set per "
              f"run: {searched}"
-             + (f" (shorter runs than the {longest:g}-s ones elsewhere, so that the grid stays cheap: "
+             + (f" (shorter than the {longest:g}-s runs elsewhere, so that the grid stays cheap: "
                 f"{m.stop_time - m.settle_time:g} s of steady samples per run)" if m.stop_time < longest else "")
              + ". Every run goes through the sweep engine on dask; the table is [margins.csv](margins.csv).", "",
              _tracks_definition(), "",
@@ -580,15 +595,16 @@ NN_EFFECT = 0.1  # |reduction| below this: no measurable effect
 
 
 def _nn_effect(r) -> str:
+    """``diverged`` (did not finish), ``hurts`` (either axis' error more than NN_EFFECT worse, or the
+    setup's verdict tracks without the NN and not with it), ``helps`` (pitch at least NN_EFFECT
+    better, neither axis worse by more than NN_EFFECT), else ``neutral``."""
     if r["status"] != "ok" or r["reduction_pitch"] is None:
         return "diverged"
-    red = min(r["reduction_pitch"], r["reduction_yaw"] if r["reduction_yaw"] is not None else r["reduction_pitch"])
     worse_verdict = r.get("verdict_nn_off") == "tracks" and r.get("verdict") != "tracks"
-    if worse_verdict or min(r["reduction_pitch"], r["reduction_yaw"] or 0.0) < -NN_EFFECT:
+    yaw = r["reduction_yaw"] if r["reduction_yaw"] is not None else 0.0
+    if worse_verdict or min(r["reduction_pitch"], yaw) < -NN_EFFECT:
         return "hurts"
-    if r["reduction_pitch"] >= NN_EFFECT and red > -NN_EFFECT:
-        return "helps"
-    return "neutral"
+    return "helps" if r["reduction_pitch"] >= NN_EFFECT else "neutral"
 
 
 def _section_rig_nn(rep: Reproduction) -> List[str]:
@@ -654,6 +670,7 @@ def _section_rig_nn(rep: Reproduction) -> List[str]:
                         f"is {_share(sorted(r['reduction_pitch'] for r in ok)[len(ok) // 2])}.")
         for setup in study.setups:
             findings.append(_region_sentence(setup, [r for r in ok if r["setup"] == setup]))
+        findings += _own_nn(rep, study)
         ideal = rep.nn_joint
         ideal_ok = [r for r in ideal.rows if r["reduction_pitch"] is not None] if ideal is not None else []
         if ideal_ok:
@@ -663,6 +680,27 @@ def _section_rig_nn(rep: Reproduction) -> List[str]:
         findings.append("No NN design finished.")
     lines += ["Measured, in the searched space only: " + " ".join(findings), ""]
     return lines
+
+
+def _own_nn(rep: Reproduction, study) -> List[str]:
+    """The defaults' own NN on the rig: section 5's rig_realism run of the
+    defaults (NN on) against the `rig` setup's NN-off run (the same scenario,
+    design and run length)."""
+    setup = study.setups.get("rig")
+    run = next((e.rows.get("nn_rig") for e in rep.beyond if e.scenario == "rig_realism"), None)
+    off = next((r for r in study.rows if r["setup"] == "rig"), None)
+    if setup is None or run is None or off is None or off["rms_pitch_nn_off_deg"] is None:
+        return []
+    if "stop_time" in (study.simulation or {}) and study.simulation["stop_time"] != run.result.scenario.stop_time:
+        return []  # runs of different lengths: no comparison
+    if run.verdict.kind != "tracks" or not math.isfinite(run.steady("pitch")):
+        return []
+    on_p, off_p = run.steady("pitch"), off["rms_pitch_nn_off_deg"]
+    own = setup[1]
+    return [f"With the defaults' own NN (Γw = {_fmt(float(own['Gamma_w']))}, σ1 = {_fmt(float(own['sigma_1']))}; "
+            f"section 5's rig_realism run) the steady pitch error is {_fmt(on_p)}° against {_fmt(off_p)}° with the NN "
+            f"off ({_share(1 - on_p / off_p)} lower; yaw {_fmt(run.steady('yaw'))}° against "
+            f"{_fmt(off['rms_yaw_nn_off_deg'])}°)."]
 
 
 def _section_quanser(rep: Reproduction) -> List[str]:
