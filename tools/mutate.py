@@ -598,7 +598,7 @@ def _pytest(copy: Path, tests: Sequence[str], timeout: float, marker: str) -> Tu
         return "timeout", time.monotonic() - t0, f"no result after {timeout:.0f} s"
     dt = time.monotonic() - t0
     text = proc.stdout + proc.stderr
-    failed = re.findall(r"^(?:FAILED|ERROR) (\S+)", text, re.M)
+    failed = re.findall(r"^(?:FAILED|ERROR) (.+?)(?: - .*)?$", text, re.M)
     detail = failed[0] if failed else text.strip().splitlines()[-1] if text.strip() else ""
     if proc.returncode == 0:
         return "survived", dt, ""
