@@ -187,3 +187,170 @@ def test_weight_renormalisation_and_pending_folds_match_matrix_form():
     expected, w = reference_law(params, inputs, h=1.0)
     assert_allclose(got, expected, rtol=1e-9, atol=1e-12)
     assert_allclose(law.weights, w, rtol=1e-9)
+
+
+# -- per-axis parameters, parameter checks and saturation, through the public API only --------------
+# (LawParameters, AdaptiveNNLaw.step / get_state / set_state, saturate): these hold for any
+# implementation of the law, however its internals are organised.
+ASYMMETRIC_NOMINAL = NominalModel(Jp=0.019, Jy=0.027, Ma=1.21, Dp=0.0093, Dy=0.031, la=0.0042, Kpp=0.0013,
+                                  Kpy=0.0018, Kyp=-0.0024, Kyy=0.0026, g=9.79)
+# every per-axis design parameter differs between the axes, and so do the NN's scales
+ASYMMETRIC_DESIGN = dict(k1_pitch=3.1, k1_yaw=5.3, k2_pitch=21.0, k2_yaw=33.0, F_pitch=41.0, F_yaw=67.0,
+                         gamma=0.013, Gamma_w=11.0, sigma_1=0.07, S_max=120.0, nn_nodes=10, nn_width=1.7,
+                         nn_seed=5, nn_scale_angle=0.4, nn_scale_rate=1.5, nn_scale_u=20.0)
+
+
+def run_public(params, inputs, h=H):
+    law = AdaptiveNNLaw(params)
+    return np.array([law.step(*x1, *x2, *xd, *xdd, *xddd, h) for x1, x2, xd, xdd, xddd in inputs])
+
+
+@pytest.mark.parametrize("use_observer,use_nn", [(True, True), (False, True), (True, False)],
+                         ids=["observer+nn", "nn only", "observer only"])
+def test_asymmetric_axes_match_matrix_form(use_observer, use_nn):
+    """Pitch and yaw differ in every design and nominal parameter, so reading one axis's value for the
+    other's (k1, k2, F, Jp/Jy, Dp/Dy, Kpp/Kpy/Kyp/Kyy, ...) changes the outputs."""
+    params = LawParameters(nominal=ASYMMETRIC_NOMINAL, use_observer=use_observer, use_nn=use_nn,
+                           **ASYMMETRIC_DESIGN)
+    inputs = random_inputs(120, seed=11)
+    got = run_public(params, inputs)
+    expected, _ = reference_law(params, inputs)
+    assert_allclose(got, expected, rtol=1e-9, atol=1e-12)
+    assert np.mean(np.abs(got[:, 2:4]) > params.S_max) > 0.05  # some samples saturate ...
+    assert np.mean(np.abs(got[:, 2:4]) < params.S_max) > 0.05  # ... and some do not
+    if use_nn:
+        assert np.abs(got[-1, 8:10]).min() > 0  # the NN term has grown on both axes
+    if use_observer:
+        assert np.abs(got[-1, 6:8]).min() > 0
+
+
+@pytest.mark.parametrize("name", ["k1_pitch", "k1_yaw", "k2_pitch", "k2_yaw", "F_pitch", "F_yaw"])
+def test_each_per_axis_parameter_acts_on_its_own_axis(name):
+    """Changing one axis's gain changes that axis's control at once; the other axis only through the
+    coupling of P (its error terms are unchanged)."""
+    base = dict(ASYMMETRIC_DESIGN)
+    inputs = random_inputs(30, seed=2)
+    a = run_public(LawParameters(nominal=ASYMMETRIC_NOMINAL, **base), inputs)
+    b = run_public(LawParameters(nominal=ASYMMETRIC_NOMINAL, **dict(base, **{name: base[name] * 1.3})), inputs)
+    expected, _ = reference_law(LawParameters(nominal=ASYMMETRIC_NOMINAL, **dict(base, **{name: base[name] * 1.3})),
+                                inputs)
+    assert_allclose(b, expected, rtol=1e-9, atol=1e-12)
+    assert not np.allclose(a[:, 2:4], b[:, 2:4], rtol=1e-6, atol=0)
+
+
+def test_pending_weight_updates_survive_a_state_round_trip():
+    """get_state / set_state at every sample of a long run (across any internal batching of the weight
+    updates) continues bit for bit, and the state is plain JSON."""
+    import json
+    params = LawParameters(nominal=ASYMMETRIC_NOMINAL, **ASYMMETRIC_DESIGN)
+    inputs = random_inputs(70, seed=6)
+    law = AdaptiveNNLaw(params)
+    straight = [law.step(*x1, *x2, *xd, *xdd, *xddd, H) for x1, x2, xd, xdd, xddd in inputs]
+    hopping = AdaptiveNNLaw(params)
+    rows = []
+    for x1, x2, xd, xdd, xddd in inputs:
+        fresh = AdaptiveNNLaw(params)
+        fresh.set_state(json.loads(json.dumps(hopping.get_state())))
+        hopping = fresh
+        rows.append(hopping.step(*x1, *x2, *xd, *xdd, *xddd, H))
+    assert rows == straight
+    expected, _ = reference_law(params, inputs)
+    assert_allclose(np.array(rows), expected, rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("h", [1e-3, 0.37, 1.0, 40.0], ids=["1 ms", "0.37 s", "1 s", "decay below zero"])
+def test_long_steps_match_matrix_form(h):
+    """Steps so long that the sigma-decay factor 1 - h Gamma_w sigma_1 is small or negative."""
+    params = LawParameters(nominal=ASYMMETRIC_NOMINAL, use_observer=False, **ASYMMETRIC_DESIGN)
+    inputs = random_inputs(45, seed=8)
+    got = run_public(params, inputs, h=h)
+    expected, _ = reference_law(params, inputs, h=h)
+    assert_allclose(got, expected, rtol=1e-8, atol=1e-12 * max(1.0, np.abs(expected).max()))
+
+
+def test_saturate_boundaries():
+    assert saturate(2.0, 2.0) == 2.0 and saturate(-2.0, 2.0) == -2.0
+    assert saturate(2.0000001, 2.0) == 2.0 and saturate(-2.0000001, 2.0) == -2.0
+    assert saturate(1.9999999, 2.0) == 1.9999999 and saturate(-1.9999999, 2.0) == -1.9999999
+    assert saturate(0.0, 2.0) == 0.0 and saturate(-1e300, 24.0) == -24.0
+
+
+POSITIVE = ["k1_pitch", "k1_yaw", "k2_pitch", "k2_yaw", "gamma", "F_pitch", "F_yaw", "Gamma_w", "sigma_1", "S_max",
+            "nn_width", "nn_scale_angle", "nn_scale_rate", "nn_scale_u"]
+
+
+@pytest.mark.parametrize("name", POSITIVE)
+@pytest.mark.parametrize("value", [0.0, -1.0, float("nan"), float("inf"), -float("inf")],
+                         ids=["0", "negative", "nan", "inf", "-inf"])
+def test_positive_parameters_at_their_boundaries(name, value):
+    problems = LawParameters(**{name: value}).problems()
+    assert len(problems) == 1 and problems[0].startswith(name), problems
+    with pytest.raises(ValueError, match=name):
+        AdaptiveNNLaw(LawParameters(**{name: value}))
+    assert LawParameters(**{name: 1e-3}).problems() == []
+
+
+@pytest.mark.parametrize("name,bad,good", [("nn_nodes", 0, 1), ("nn_nodes", -3, 2), ("nn_nodes", 2.0, 3),
+                                           ("nn_seed", -1, 0)],
+                         ids=["no nodes", "negative nodes", "float nodes", "negative seed"])
+def test_integer_parameters_at_their_boundaries(name, bad, good):
+    problems = LawParameters(**{name: bad}).problems()
+    assert len(problems) == 1 and problems[0].startswith(name)
+    assert LawParameters(**{name: good}).problems() == []
+
+
+NOMINAL_FIELDS = ["Jp", "Jy", "Ma", "Dp", "Dy", "la", "Kpp", "Kpy", "Kyp", "Kyy", "g"]
+
+
+@pytest.mark.parametrize("name", NOMINAL_FIELDS)
+@pytest.mark.parametrize("value", [float("nan"), float("inf"), -float("inf")], ids=["nan", "inf", "-inf"])
+def test_nominal_values_must_be_finite(name, value):
+    import dataclasses
+    problems = LawParameters(nominal=dataclasses.replace(NominalModel(), **{name: value})).problems()
+    assert len(problems) == 1 and problems[0].startswith(f"{name}_nom"), problems
+
+
+@pytest.mark.parametrize("name,value,valid", [
+    ("Jp", 0.0, False), ("Jp", -0.01, False), ("Jy", 0.0, False), ("Jy", -0.01, False), ("g", 0.0, False),
+    ("g", -9.81, False), ("Ma", -0.1, False), ("la", -0.001, False), ("Dp", -0.001, False), ("Dy", -0.001, False),
+    ("Ma", 0.0, True), ("la", 0.0, True), ("Dp", 0.0, True), ("Dy", 0.0, True), ("Jp", 1e-4, True),
+    ("Jy", 1e-4, True), ("g", 1e-3, True), ("Kyp", 0.0, True)])
+def test_nominal_signs_at_their_boundaries(name, value, valid):
+    import dataclasses
+    problems = LawParameters(nominal=dataclasses.replace(NominalModel(), **{name: value})).problems()
+    if valid:
+        assert problems == []
+    else:
+        assert len(problems) == 1 and problems[0].startswith(f"{name}_nom"), problems
+
+
+def test_tiny_gamma_with_a_rank_deficient_nominal_p_is_refused():
+    """(34) inverts P P^T + gamma I: with P rank-deficient (Kpp Kyy = Kpy Kyp) a tiny gamma leaves it
+    numerically singular, which is reported once; a larger gamma, or Table 1's full-rank P, is fine."""
+    import dataclasses
+    nominal = dataclasses.replace(NominalModel(), Kpp=0.002, Kpy=0.001, Kyp=0.004, Kyy=0.002)
+    problems = LawParameters(nominal=nominal, gamma=1e-30).problems()
+    assert len(problems) == 1 and problems[0].startswith("gamma")
+    assert LawParameters(nominal=nominal, gamma=1e-3).problems() == []
+    assert LawParameters(gamma=1e-30).problems() == []
+    with pytest.raises(ValueError, match="gamma"):
+        AdaptiveNNLaw(LawParameters(nominal=nominal, gamma=1e-30))
+
+
+def test_tuned_defaults_are_the_documented_trial():
+    """LawParameters' design defaults are trial 7 of nn_robust.toml rounded to three digits, on both
+    axes (scenarios/tuning/README.md says why trial 7), and PRINTED is the paper's Section 4."""
+    import csv
+    from pathlib import Path
+    root = Path(__file__).resolve().parent.parent
+    rows = {r["trial"]: r for r in csv.DictReader((root / "docs" / "tuning" / "nn_robust" / "trials.csv").open())}
+    trial = rows["7"]
+    d = LawParameters()
+    for name, column in [("gamma", "gamma"), ("Gamma_w", "Gamma_w"), ("sigma_1", "sigma_1"), ("k1_pitch", "k1"),
+                         ("k1_yaw", "k1"), ("k2_pitch", "k2"), ("k2_yaw", "k2"), ("F_pitch", "F"), ("F_yaw", "F")]:
+        assert getattr(d, name) == float(f"{float(trial[column]):.3g}"), name
+    assert (d.S_max, d.nn_nodes, d.nn_width, d.nn_seed) == (24.0, 32, 2.0, 1)
+    assert (d.nn_scale_angle, d.nn_scale_rate, d.nn_scale_u) == (0.5, 1.0, 24.0)
+    assert d.use_observer is True and d.use_nn is True and d.nominal == NominalModel()
+    assert PRINTED == dict(k1_pitch=15.0, k1_yaw=15.0, k2_pitch=20.0, k2_yaw=20.0, gamma=0.1, F_pitch=15.0,
+                           F_yaw=15.0, Gamma_w=15.0, sigma_1=0.1, S_max=24.0)

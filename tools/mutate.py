@@ -69,7 +69,7 @@ MODULES: Dict[str, Module] = {
     "nn_law": Module("fmu_src/controller/heli_nn_law.py",
                      ("tests/test_heli_nn_law.py", "tests/test_controller_fmu.py")),
     "nominal": Module("fmu_src/common/heli_nominal.py",
-                      ("tests/test_heli_nn_law.py", "tests/test_lqri.py", "tests/test_c_model.py",
+                      ("tests/test_heli_nominal.py", "tests/test_heli_nn_law.py", "tests/test_lqri.py", "tests/test_c_model.py",
                        "tests/test_plant_fmu.py")),
     "metrics": Module("heli_cosim/metrics.py", ("tests/test_metrics.py",)),
     "master": Module("heli_cosim/master.py",
