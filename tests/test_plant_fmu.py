@@ -325,3 +325,257 @@ def test_rig_parameters_are_checked_at_initialisation(plant_file, params, expect
         assert expect in str(info.value)
     finally:
         inst.free()
+
+
+# -- the two axes differ in every parameter: a pitch/yaw swap anywhere changes the result --------------
+ASYMMETRIC = dict(Jp=0.031, Jy=0.047, Ma=1.31, Dp=0.0093, Dy=0.041, la=0.05, Kpp=0.0023, Kpy=0.0009,
+                  Kyp=-0.0014, Kyy=0.0031, g=9.78, V_max=15.0)  # la large: the coupling terms matter
+
+
+def full_rhs(p, Vp, Vy, dp, dy, tau=0.0):
+    """Eqs (1)-(2) with the amplifier clip and, for tau > 0, the first-order thrust lag of the clipped
+    voltages (states 5, 6), written independently of the plant's C code."""
+    clip = lambda v: max(-p["V_max"], min(p["V_max"], v))
+    base = rhs(p, 0.0, 0.0, dp, dy)
+
+    def f(t, x):
+        vp, vy = (x[4], x[5]) if tau > 0 else (clip(Vp), clip(Vy))
+        th, ph, thd, phd = x[:4]
+        jp = p["Jp"] + p["Ma"] * p["la"] ** 2
+        jy = p["Jy"] + p["Ma"] * p["la"] ** 2 * math.cos(th) ** 2
+        d = base(t, x[:4])
+        d[2] += (p["Kpp"] * vp + p["Kpy"] * vy) / jp
+        d[3] += (p["Kyp"] * vp + p["Kyy"] * vy) / jy
+        if tau > 0:
+            d += [(clip(Vp) - x[4]) / tau, (clip(Vy) - x[5]) / tau]
+        return d
+    return f
+
+
+def true_run(plant_file, params, inputs, steps, h=1e-3):
+    inst = start(plant_file, params)
+    try:
+        fmu = inst.fmu
+        fmu.setReal(inst.file.vr(["Vp", "Vy", "d_pitch", "d_yaw"]), list(inputs))
+        vr = inst.file.vr(["theta_true", "phi_true", "theta_dot_true", "phi_dot_true"])
+        rows = [fmu.getReal(vr)]
+        for k in range(steps):
+            fmu.doStep(k * h, h)
+            rows.append(fmu.getReal(vr))
+    finally:
+        inst.free()
+    return np.arange(steps + 1) * h, np.array(rows)
+
+
+INITIAL = dict(theta_0=0.3, phi_0=-0.4, theta_dot_0=0.8, phi_dot_0=-1.7)
+
+
+@pytest.mark.parametrize("inputs,rig", [
+    ((11.0, -9.0, 0.21, -0.35), {}),
+    ((20.0, -9.0, -0.1, 0.2), {}),
+    ((-30.0, 40.0, 0.0, 0.0), {}),
+    ((11.0, -9.0, 0.21, -0.35), {"pitch_stops": 1, "pitch_min": -5.0, "pitch_max": 5.0}),
+    ((13.0, -25.0, 0.1, -0.2), {"thrust_time_constant": 0.03}),
+], ids=["unclipped", "pitch clipped", "both clipped, reversed", "stops never reached", "thrust lag, yaw clipped"])
+def test_asymmetric_plant_matches_independent_integration(plant_file, inputs, rig):
+    tau = rig.get("thrust_time_constant", 0.0)
+    times, traj = true_run(plant_file, {**ASYMMETRIC, **INITIAL, **rig}, inputs, 2000)
+    x0 = [INITIAL["theta_0"], INITIAL["phi_0"], INITIAL["theta_dot_0"], INITIAL["phi_dot_0"]] + ([0.0, 0.0] if tau else [])
+    sol = solve_ivp(full_rhs(ASYMMETRIC, *inputs, tau=tau), (0, times[-1]), x0, method="DOP853", rtol=1e-11,
+                    atol=1e-12, t_eval=times[::50])
+    assert sol.success
+    assert_allclose(traj[::50, :2], sol.y[:2].T, rtol=0, atol=1e-8)
+    assert_allclose(traj[::50, 2:4], sol.y[2:4].T, rtol=0, atol=1e-7)
+
+
+def test_gravity_acts_on_pitch_only_and_grows_with_the_arm(plant_file):
+    """At rest, no input: pitch falls with Ma g la cos(theta) / (Jp + Ma la^2); yaw stays."""
+    p = {**ASYMMETRIC, "theta_0": 0.5}
+    times, traj = true_run(plant_file, p, [0.0, 0.0, 0.0, 0.0], 1)
+    # after one 1 ms step from rest the rate is the acceleration times h (to O(h^2))
+    acc = -p["Ma"] * p["g"] * p["la"] * math.cos(0.5) / (p["Jp"] + p["Ma"] * p["la"] ** 2)
+    assert traj[1, 2] == pytest.approx(acc * 1e-3, rel=1e-3)
+    assert traj[1, 1] == p.get("phi_0", 0.0) and traj[1, 3] == 0.0
+
+
+# -- the sensor model -----------------------------------------------------------------------------
+def test_encoders_floor_each_axis_with_its_own_counts(plant_file):
+    """Different counts per axis, angles of both signs: measured = q floor(true / q), q = 2 pi / counts."""
+    rows = sensor_run(plant_file, {"encoder_counts_pitch": 1000, "encoder_counts_yaw": 3000, "theta_0": -0.2,
+                                   "phi_0": 0.1}, steps=1500, inputs=(20.0, 5.0, 0.0, 0.0))
+    for col, counts in ((0, 1000), (1, 3000)):
+        q = 2 * np.pi / counts
+        measured, true = rows[:, col], rows[:, col + 4]
+        assert_allclose(measured, q * np.floor(true / q), rtol=0, atol=1e-13)
+        assert true.min() < 0 < true.max()  # both signs crossed: floor, not truncation towards zero
+    assert len(np.unique(rows[:, 0])) > 5 and len(np.unique(rows[:, 1])) > 5
+
+
+def test_one_count_per_revolution_is_still_an_encoder(plant_file):
+    """counts = 1 (the smallest encoder) floors to whole turns; counts = 0 means exact."""
+    rows = sensor_run(plant_file, {"encoder_counts_yaw": 1, "phi_0": 0.3}, steps=50, inputs=(0.0, 0.0, 0.0, 0.0))
+    assert np.all(rows[:, 1] == 0.0) and np.all(rows[:, 5] > 0.29)
+    assert np.array_equal(rows[:, 0], rows[:, 4])  # pitch stays exact
+
+
+def test_the_first_measurement_is_quantised_without_noise(plant_file):
+    inst = start(plant_file, {"encoder_counts_pitch": 1000, "encoder_counts_yaw": 3000, "noise_std": 0.01,
+                              "theta_0": 0.1234, "phi_0": -0.4321, "theta_dot_0": 0.3, "phi_dot_0": -0.6,
+                              "rate_filter_cutoff": 50.0})
+    try:
+        theta, phi, theta_dot, phi_dot = inst.get_real(OUTPUTS)
+    finally:
+        inst.free()
+    q_p, q_y = 2 * np.pi / 1000, 2 * np.pi / 3000
+    assert theta == pytest.approx(q_p * math.floor(0.1234 / q_p), abs=1e-15)
+    assert phi == pytest.approx(q_y * math.floor(-0.4321 / q_y), abs=1e-15)
+    assert (theta_dot, phi_dot) == (0.3, -0.6)  # the rate filter starts at the true rates
+
+
+def test_noise_statistics_on_both_axes(plant_file):
+    """Zero-mean Gaussian noise of the given standard deviation on each angle, white and independent
+    between the axes; the rates are not noisy without the rate filter."""
+    sigma = 2e-3
+    rows = sensor_run(plant_file, {"noise_std": sigma, "noise_seed": 7}, steps=8000)
+    for col in (0, 1):
+        n = rows[:, col] - rows[:, col + 4]
+        assert abs(np.std(n) / sigma - 1) < 0.04 and abs(np.mean(n)) < 0.05 * sigma
+        kurtosis = np.mean((n - n.mean()) ** 4) / np.var(n) ** 2
+        assert abs(kurtosis - 3.0) < 0.3  # Gaussian tails (a uniform has 1.8)
+        assert np.mean(np.abs(n) > 2 * sigma) == pytest.approx(0.0455, abs=0.01)
+        assert abs(np.corrcoef(n[:-1], n[1:])[0, 1]) < 0.05
+    n_p, n_y = rows[:, 0] - rows[:, 4], rows[:, 1] - rows[:, 5]
+    assert abs(np.corrcoef(n_p, n_y)[0, 1]) < 0.05
+    np.testing.assert_array_equal(rows[:, 2:4], rows[:, 6:8])
+
+
+@pytest.mark.parametrize("h", [1e-3, 2.5e-3])
+def test_rate_filter_on_both_axes(plant_file, h):
+    """wc s / (s + wc) of the measured angles by backward Euler at the communication step, started at
+    the true initial rates, on each axis with its own encoder."""
+    wc = 60.0
+    params = {"encoder_counts_pitch": 2000, "encoder_counts_yaw": 5000, "rate_filter_cutoff": wc,
+              "theta_0": 0.05, "phi_0": -0.1, "theta_dot_0": 0.4, "phi_dot_0": -0.9}
+    inst = start(plant_file, params)
+    try:
+        fmu = inst.fmu
+        fmu.setReal(inst.file.vr(["Vp", "Vy", "d_pitch", "d_yaw"]), [7.0, -5.0, 0.0, 0.0])
+        vr = inst.file.vr(["theta", "phi", "theta_dot", "phi_dot", "theta_dot_true", "phi_dot_true"])
+        rows = [fmu.getReal(vr)]
+        for k in range(800):
+            fmu.doStep(k * h, h)
+            rows.append(fmu.getReal(vr))
+    finally:
+        inst.free()
+    rows = np.array(rows)
+    assert (rows[0, 2], rows[0, 3]) == (0.4, -0.9)
+    for j in (0, 1):
+        angle, rate = rows[:, j], rows[:, 2 + j]
+        expected = [rate[0]]
+        for k in range(1, len(rate)):
+            expected.append((expected[-1] + wc * (angle[k] - angle[k - 1])) / (1 + wc * h))
+        assert_allclose(rate, expected, rtol=1e-9, atol=1e-12)
+        assert abs(np.mean(rate[200:] - rows[200:, 4 + j])) < 0.02  # follows the true rate on average
+
+
+# -- the thrust lag and the stops, per axis --------------------------------------------------------
+def test_thrust_lag_on_both_axes_closed_form(plant_file):
+    """Decoupled double integrators (BARE): each axis's rate is its gain times the lagged voltage's
+    integral, with its own gain K / J and voltage; the yaw command is clipped first."""
+    tau = 0.04
+    p = {**BARE, "Jy": 0.05, "thrust_time_constant": tau}
+    inst = start(plant_file, p)
+    try:
+        times, traj = run_steps(inst, [1e-3] * 400, [10.0, -30.0, 0.0, 0.0])
+    finally:
+        inst.free()
+    t = times
+    lagged_integral = t - tau * (1 - np.exp(-t / tau))
+    assert_allclose(traj[:, 2], TABLE1["Kpp"] / TABLE1["Jp"] * 10.0 * lagged_integral, rtol=0, atol=1e-9)
+    assert_allclose(traj[:, 3], TABLE1["Kyy"] / 0.05 * -24.0 * lagged_integral, rtol=0, atol=1e-9)
+
+
+def test_stops_hold_against_gravity_and_release_inwards(plant_file):
+    """Resting on the lower stop under gravity, the pitch stays there with zero rate; yaw is not stopped;
+    thrust upwards lifts it off at once."""
+    p = {**ASYMMETRIC, "la": 0.002, "pitch_stops": 1, "pitch_min": -0.2, "pitch_max": 0.6, "theta_0": -0.2,
+         "phi_0": 0.1}  # a short arm: 15 V of pitch thrust can lift it
+    inst = start(plant_file, p)
+    try:
+        times, rest = run_steps(inst, [1e-3] * 200, [0.0, 6.0, 0.0, 0.0])
+        fmu = inst.fmu
+        fmu.setReal(inst.file.vr(["Vp", "Vy"]), [15.0, 0.0])
+        lifted = []
+        for k in range(200, 400):
+            fmu.doStep(k * 1e-3, 1e-3)
+            lifted.append(fmu.getReal(inst.file.vr(OUTPUTS)))
+    finally:
+        inst.free()
+    assert np.all(rest[:, 0] == -0.2) and np.all(rest[:, 2] == 0.0)
+    assert rest[-1, 1] > 0.1 + 1e-4 and rest[-1, 3] > 0  # the yaw motor turns it freely
+    lifted = np.array(lifted)
+    assert np.all(lifted[:, 0] > -0.2) and np.all(np.diff(lifted[:, 0]) > 0) and lifted[-1, 0] < 0.6
+
+
+# -- parameter checks at their boundaries -------------------------------------------------------------
+REAL_PARAMETERS = ["Jp", "Jy", "Ma", "Dp", "Dy", "la", "Kpp", "Kpy", "Kyp", "Kyy", "g", "V_max", "theta_0", "phi_0",
+                   "theta_dot_0", "phi_dot_0", "max_internal_step", "noise_std", "rate_filter_cutoff",
+                   "thrust_time_constant", "pitch_min", "pitch_max"]
+
+
+def init_error(plant_file, params):
+    """The message of a refused initialisation, or None when it is accepted."""
+    inst = plant_file.instantiate("check")
+    try:
+        inst.call("setupExperiment", startTime=0.0)
+        inst.set(params)
+        inst.call("enterInitializationMode")
+        try:
+            inst.fmu.exitInitializationMode()
+        except FMICallException as exc:
+            assert exc.status == 3  # fmi2Error, not fatal
+            return inst.last_messages()
+        inst.fmu.doStep(0.0, 1e-3)
+        return None
+    finally:
+        inst.free()
+
+
+@pytest.mark.parametrize("name", REAL_PARAMETERS)
+@pytest.mark.parametrize("value", [float("nan"), float("inf"), -float("inf")], ids=["nan", "inf", "-inf"])
+def test_every_real_parameter_must_be_finite(plant_file, name, value):
+    message = init_error(plant_file, {name: value})
+    assert message and name in message and "not finite" in message
+
+
+@pytest.mark.parametrize("name", ["Jp", "Jy", "g", "V_max", "max_internal_step"])
+@pytest.mark.parametrize("value", [0.0, -1e-3], ids=["0", "negative"])
+def test_positive_parameters_at_their_boundary(plant_file, name, value):
+    message = init_error(plant_file, {name: value})
+    assert message and name in message and "> 0" in message
+    assert init_error(plant_file, {name: 1e-4}) is None
+
+
+@pytest.mark.parametrize("name", ["Ma", "Dp", "Dy", "la", "encoder_counts_pitch", "encoder_counts_yaw", "noise_std",
+                                  "noise_seed", "rate_filter_cutoff", "thrust_time_constant"])
+def test_nonnegative_parameters_at_their_boundary(plant_file, name):
+    message = init_error(plant_file, {name: -1})
+    assert message and name in message and ">= 0" in message
+    assert init_error(plant_file, {name: 0}) is None
+
+
+@pytest.mark.parametrize("params,expect", [
+    ({"pitch_stops": 2}, "pitch_stops"), ({"pitch_stops": -1}, "pitch_stops"),
+    ({"pitch_stops": 1, "pitch_min": 0.3, "pitch_max": 0.3}, "pitch_min"),
+    ({"pitch_stops": 1, "theta_0": 0.6500001}, "theta_0"), ({"pitch_stops": 1, "theta_0": -0.6500001}, "theta_0"),
+    ({"pitch_stops": 0, "pitch_min": 0.5, "pitch_max": 0.1, "theta_0": 2.0}, None),
+    ({"pitch_stops": 1, "theta_0": 0.65}, None), ({"pitch_stops": 1, "theta_0": -0.65}, None),
+    ({"pitch_stops": 1, "pitch_min": 0.2, "pitch_max": 0.2000001, "theta_0": 0.2}, None),
+], ids=["stops 2", "stops -1", "equal stops", "above the upper stop", "below the lower stop",
+        "stops off: not checked", "on the upper stop", "on the lower stop", "narrowest stops"])
+def test_stop_parameters_at_their_boundaries(plant_file, params, expect):
+    message = init_error(plant_file, params)
+    if expect is None:
+        assert message is None
+    else:
+        assert message and expect in message
