@@ -2,6 +2,7 @@
 temporary folder with the project's own build code."""
 
 import sys
+from collections.abc import Mapping
 from pathlib import Path
 
 import pytest
@@ -14,11 +15,42 @@ sys.path.insert(0, str(ROOT / "fmu_src" / "lqri"))
 sys.path.insert(0, str(ROOT / "fmu_src" / "common"))
 
 
+class _SessionBuild(Mapping):
+    """{FMU name: path}, each FMU built by the project's build code into one folder the first time
+    it is asked for, so that a session that uses only the plant does not build the controllers
+    (tools/mutate.py runs the plant's tests once per mutant).  Iterating over the paths builds all."""
+
+    def __init__(self, folder: Path):
+        from heli_cosim.build import build_controller, build_lqri, build_plant, build_signals
+        from heli_cosim.names import FMU_NAMES
+        self.folder = folder
+        self._names = FMU_NAMES
+        self._builders = {"HeliPlant": build_plant, "HeliController": build_controller,
+                          "HeliSignals": build_signals, "HeliLQRI": build_lqri}
+        self._paths = {}
+
+    def __getitem__(self, name):
+        if name not in self._paths:
+            self._paths[name] = self._builders[name](self.folder)  # KeyError for an unknown name
+        return self._paths[name]
+
+    def __iter__(self):
+        return iter(self._names)
+
+    def __len__(self):
+        return len(self._names)
+
+    def values(self):
+        return [self[name] for name in self._names]
+
+    def items(self):
+        return [(name, self[name]) for name in self._names]
+
+
 @pytest.fixture(scope="session")
 def fmus(tmp_path_factory):
-    """Paths of freshly built HeliController.fmu and HeliPlant.fmu."""
-    from heli_cosim.build import build_all
-    return build_all(tmp_path_factory.mktemp("build"))
+    """Paths of freshly built FMUs (HeliPlant, HeliController, HeliSignals, HeliLQRI), by name."""
+    return _SessionBuild(tmp_path_factory.mktemp("build"))
 
 
 @pytest.fixture(scope="session")
