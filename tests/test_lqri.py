@@ -48,34 +48,6 @@ def test_anti_windup_freezes_the_integrators():
     assert law.integral[0] == pytest.approx(1e-6)
 
 
-def test_fmu_interface_equals_the_controllers(fmus, controller_file):
-    assert validate_fmu(str(fmus["HeliLQRI"])) == []
-    with FmuFile(fmus["HeliLQRI"], "HeliLQRI") as lqri:
-        for causality in ("input", "output"):
-            assert lqri.names(causality) == controller_file.names(causality)
-        assert lqri.variables["q_angle"].unit and float(lqri.variables["Jp_nom"].start) == 0.0215
-
-
-def test_closed_loop_bounded_and_tracking(fmus, plant_file):
-    scenario = load_scenario(SCENARIOS / "paper_case1.toml").data
-    scenario = {**scenario, "controller_fmu": "HeliLQRI",
-                "controller": {"S_max": 24.0}}  # the NN controller's keys do not apply
-    with FmuFile(fmus["HeliLQRI"], "HeliLQRI") as lqri, Master(lqri, plant_file) as m:
-        r = m.run(parse_scenario(scenario))
-    d = r.data
-    assert r.complete and np.all(np.isfinite(d.view(np.float64)))
-    assert np.abs(d["Vp"]).max() <= 24.0 and np.abs(d["Vy"]).max() <= 24.0
-    assert np.all(d["xi_hat_pitch"] == 0) and np.all(d["nn_yaw"] == 0)  # outputs it does not have read 0
-    metrics = compute_metrics(d, 10.0)
-    # It tracks, to a stated bound: on the plant it was designed for, after the transient, the tuned
-    # LQR+I follows the 10 / 25 deg sines under the paper's disturbance within 1e-4 deg on both axes
-    # (measured: 4.0e-6 deg pitch, 2.7e-5 deg yaw), unsaturated.
-    for axis in ("pitch", "yaw"):
-        assert metrics[axis]["max_abs_error"] < np.radians(1e-4), (axis, metrics[axis])
-        assert metrics[axis]["saturated_fraction"] == 0.0
-        assert metrics[axis]["rms_voltage"] > 1.0  # it works for it: gravity and the disturbance need volts
-
-
 # -- the design against an independent one, on a plant whose two axes differ everywhere --------------
 ASYMMETRIC = Nominal(Jp=0.031, Jy=0.047, Ma=1.31, Dp=0.0093, Dy=0.041, la=0.0025, Kpp=0.0030, Kpy=0.0009,
                      Kyp=-0.0014, Kyy=0.0031, g=9.78)
@@ -258,3 +230,32 @@ def test_singular_input_matrix_is_refused():
 def test_several_problems_are_reported_together():
     params = LQRIParameters(q_angle=0.0, r=float("nan"), nominal=dataclasses.replace(Nominal(), Dy=float("inf")))
     assert [p.split(" ")[0] for p in params.problems()] == ["q_angle", "r", "Dy_nom"]
+
+
+# -- the FMU and a closed loop through the master (built FMUs: kept last, the fast tests decide first) --
+def test_fmu_interface_equals_the_controllers(fmus, controller_file):
+    assert validate_fmu(str(fmus["HeliLQRI"])) == []
+    with FmuFile(fmus["HeliLQRI"], "HeliLQRI") as lqri:
+        for causality in ("input", "output"):
+            assert lqri.names(causality) == controller_file.names(causality)
+        assert lqri.variables["q_angle"].unit and float(lqri.variables["Jp_nom"].start) == 0.0215
+
+
+def test_closed_loop_bounded_and_tracking(fmus, plant_file):
+    scenario = load_scenario(SCENARIOS / "paper_case1.toml").data
+    scenario = {**scenario, "controller_fmu": "HeliLQRI",
+                "controller": {"S_max": 24.0}}  # the NN controller's keys do not apply
+    with FmuFile(fmus["HeliLQRI"], "HeliLQRI") as lqri, Master(lqri, plant_file) as m:
+        r = m.run(parse_scenario(scenario))
+    d = r.data
+    assert r.complete and np.all(np.isfinite(d.view(np.float64)))
+    assert np.abs(d["Vp"]).max() <= 24.0 and np.abs(d["Vy"]).max() <= 24.0
+    assert np.all(d["xi_hat_pitch"] == 0) and np.all(d["nn_yaw"] == 0)  # outputs it does not have read 0
+    metrics = compute_metrics(d, 10.0)
+    # It tracks, to a stated bound: on the plant it was designed for, after the transient, the tuned
+    # LQR+I follows the 10 / 25 deg sines under the paper's disturbance within 1e-4 deg on both axes
+    # (measured: 4.0e-6 deg pitch, 2.7e-5 deg yaw), unsaturated.
+    for axis in ("pitch", "yaw"):
+        assert metrics[axis]["max_abs_error"] < np.radians(1e-4), (axis, metrics[axis])
+        assert metrics[axis]["saturated_fraction"] == 0.0
+        assert metrics[axis]["rms_voltage"] > 1.0  # it works for it: gravity and the disturbance need volts

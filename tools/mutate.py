@@ -35,7 +35,9 @@ import re
 import shutil
 import subprocess
 import sys
+import signal
 import tempfile
+import threading
 import time
 import tokenize
 import tomllib
@@ -585,19 +587,35 @@ def _copy_tree(root: Path, target: Path) -> None:
         shutil.copy2(root / rel, dst)
 
 
+_LIVE: set = set()  # running pytest processes, killed (with their process groups) on interrupt
+_STOP = threading.Event()
+
+
+def _kill(proc: subprocess.Popen) -> None:
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)  # pytest and what it started (FMU builds, probes)
+    except ProcessLookupError:
+        pass
+
+
 def _pytest(copy: Path, tests: Sequence[str], timeout: float, marker: str) -> Tuple[str, float, str]:
     """Run the selection in a copy: ("survived" | "killed" | "timeout" | "crash" | "error", seconds, detail)."""
     env = dict(os.environ, PYTHONPATH=str(copy), PYTHONDONTWRITEBYTECODE="1")
     cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", "--basetemp",
            str(copy.parent / (copy.name + "_pytest")), "-m", marker, *tests]
     t0 = time.monotonic()
+    proc = subprocess.Popen(cmd, cwd=copy, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            errors="replace", start_new_session=True)
+    _LIVE.add(proc)
     try:
-        proc = subprocess.run(cmd, cwd=copy, env=env, capture_output=True, timeout=timeout, text=True,
-                              errors="replace", start_new_session=True)
+        text, _ = proc.communicate(timeout=timeout)
     except subprocess.TimeoutExpired:
+        _kill(proc)
+        proc.communicate()
         return "timeout", time.monotonic() - t0, f"no result after {timeout:.0f} s"
+    finally:
+        _LIVE.discard(proc)
     dt = time.monotonic() - t0
-    text = proc.stdout + proc.stderr
     failed = re.findall(r"^(?:FAILED|ERROR) (.+?)(?: - .*)?$", text, re.M)
     detail = failed[0] if failed else text.strip().splitlines()[-1] if text.strip() else ""
     if proc.returncode == 0:
@@ -612,11 +630,26 @@ def _pytest(copy: Path, tests: Sequence[str], timeout: float, marker: str) -> Tu
 
 
 def run_module(name: str, jobs: int, tests: Optional[Sequence[str]], only: Optional[set],
-               marker: str, log) -> dict:
+               marker: str, log, previous: Optional[dict] = None, sample: int = 1) -> dict:
+    """Run a module's mutants.  With ``previous`` (a stored result of the same file), only the
+    mutants that were not killed then are run again; the killed ones keep their result (tests are
+    only ever added, so a killed mutant stays killed)."""
     module = MODULES[name]
     mutants, invalid = list_mutants(name)
     if only:
         mutants = [m for m in mutants if m.number in only]
+    if sample > 1:
+        mutants = [m for m in mutants if m.number % sample == 1]
+    carried = []
+    if previous is not None:
+        if previous["sha256"] != hashlib.sha256((ROOT / module.path).read_bytes()).hexdigest():
+            raise SystemExit(f"{name}: the stored result is of another version of {module.path}; run it in full")
+        dead = {(r["before"], r["after"], r["start"]): r for r in previous["mutants"]
+                if r["status"] in ("killed", "timeout", "crash")}
+        carried = [dict(dead[(m.before, m.after, m.start)], number=m.number) for m in mutants
+                   if (m.before, m.after, m.start) in dead]
+        mutants = [m for m in mutants if (m.before, m.after, m.start) not in dead]
+        log(f"{name}: {len(carried)} mutants killed in the run of {previous['date']} kept, {len(mutants)} re-run")
     tests = list(tests or module.tests)
     equivalents = load_equivalents()
     original = (ROOT / module.path).read_bytes()
@@ -637,7 +670,9 @@ def run_module(name: str, jobs: int, tests: Optional[Sequence[str]], only: Optio
         for c in copies:
             free.put(c)
 
-        def one(m: Mutant) -> dict:
+        def one(m: Mutant) -> Optional[dict]:
+            if _STOP.is_set():
+                return None
             copy = free.get()
             target = copy / module.path
             try:
@@ -654,14 +689,33 @@ def run_module(name: str, jobs: int, tests: Optional[Sequence[str]], only: Optio
             log(f"  #{m.number:3d} {m.operator:7s} line {m.line:4d}: {status:8s} {dt:5.1f} s  {detail[:90]}")
             return row
 
-        with concurrent.futures.ThreadPoolExecutor(len(copies)) as pool:
+        pool = concurrent.futures.ThreadPoolExecutor(len(copies))
+        try:
             rows = list(pool.map(one, mutants))
+        except BaseException:  # interrupted: stop the workers, then the temporary trees are removed
+            _STOP.set()
+            for proc in list(_LIVE):
+                _kill(proc)
+            pool.shutdown(wait=True, cancel_futures=True)
+            raise
+        pool.shutdown()
+    equivalents_now = equivalents
+    for row in carried:
+        row.pop("equivalent", None)
+        eq = equivalents_now.get((module.path, _norm(row["before"]), _norm(row["after"])))
+        if eq is not None:
+            row["equivalent"] = eq
+    rows = sorted(rows + carried, key=lambda r: r["number"])
     seconds = time.monotonic() - t_start
+    if previous is not None:
+        seconds += previous["seconds"]  # the time the whole list took, over both runs
     return {"module": name, "path": module.path, "tests": tests, "marker": marker,
             "sha256": hashlib.sha256(original).hexdigest(), "commit": _commit(), "dirty": _dirty(),
             "date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
             "seconds": round(seconds, 1), "baseline_seconds": round(baseline, 1), "invalid": invalid,
-            "partial": bool(only), "mutants": rows}
+            "partial": bool(only), "sample": sample, "incremental": previous is not None and (previous.get("incremental") or
+                                                                              previous["date"]),
+            "mutants": rows}
 
 
 def _commit() -> str:
@@ -706,6 +760,8 @@ def render_report(results: List[dict]) -> str:
         c = counts(r)
         stale = "" if hashlib.sha256((ROOT / r["path"]).read_bytes()).hexdigest() == r["sha256"] else " (stale)"
         partial = " (partial)" if r.get("partial") else ""
+        if r.get("sample", 1) > 1:
+            partial += f" (1 in {r['sample']} sample)"
         out.append(f"| {r['module']}{partial}{stale} | `{r['path']}` | {c['mutants']} | {c['killed']} | "
                    f"{c['equivalent']} | {c['survived']} | {c['score']:.1f} % | {r['seconds'] / 60:.1f} min | "
                    f"{', '.join('`%s`' % Path(t).name for t in r['tests'])} |")
@@ -721,7 +777,9 @@ def render_report(results: List[dict]) -> str:
                 f"Run {r['date']} on {r['commit']}{' (with uncommitted changes)' if r['dirty'] else ''}, "
                 f"{r['seconds'] / 60:.1f} min (the selection alone: {r['baseline_seconds']:.1f} s), "
                 f"tests `{' '.join(r['tests'])}` with `-m \"{r['marker']}\"`. "
-                f"{r['invalid']} generated mutants did not compile or parse and are not counted.", "",
+                f"{r['invalid']} generated mutants did not compile or parse and are not counted."
+                + (f" Incremental: the mutants killed in the full run of {r['incremental']} were not run again "
+                   "(tests are only added), the others were." if r.get("incremental") else ""), "",
                 "| mutants | killed | equivalent | survived | score |", "| ---: | ---: | ---: | ---: | ---: |",
                 f"| {c['mutants']} | {c['killed']} | {c['equivalent']} | {c['survived']} | {c['score']:.1f} % |", "",
                 "By operator (killed / mutants): " + ", ".join(f"{k} {v[1]}/{v[0]}" for k, v in sorted(ops.items())),
@@ -782,6 +840,10 @@ def main(argv=None) -> int:
     parser.add_argument("--tests", nargs="+", help="test files (or node ids) replacing the module's selection")
     parser.add_argument("--marker", default="not slow", help='pytest -m expression (default: "not slow")')
     parser.add_argument("--jobs", type=int, default=MAX_JOBS, help=f"parallel workers, at most {MAX_JOBS}")
+    parser.add_argument("--sample", type=int, default=1, metavar="K",
+                        help="run every K-th mutant only (numbers 1, 1 + K, ...): a quick estimate")
+    parser.add_argument("--survivors-only", action="store_true",
+                        help="re-run only the mutants that the stored result of the same file did not kill")
     parser.add_argument("--report-only", action="store_true", help="re-render the report from stored results")
     parser.add_argument("--report", type=Path, default=REPORT, help="markdown report path")
     args = parser.parse_args(argv)
@@ -802,6 +864,7 @@ def main(argv=None) -> int:
                 print(f"  {'':33s}-> {_norm(m.after)[:70]!s}")
         return 0
     if not args.report_only:
+        signal.signal(signal.SIGTERM, signal.default_int_handler)  # a terminated run cleans up like Ctrl-C
         niceness = os.nice(0)
         if niceness < 10:
             os.nice(10 - niceness)  # the workers inherit it
@@ -812,7 +875,14 @@ def main(argv=None) -> int:
             print(msg, flush=True)
 
         for name in names:
-            result = run_module(name, args.jobs, args.tests, only, args.marker, log)
+            previous = None
+            if args.survivors_only:
+                stored = RESULTS / f"{name}.json"
+                if not stored.exists():
+                    print(f"mutate: {name}: no stored result to continue ({stored})", file=sys.stderr)
+                    return 2
+                previous = json.loads(stored.read_text())
+            result = run_module(name, args.jobs, args.tests, only, args.marker, log, previous, args.sample)
             c = counts(result)
             log(f"{name}: {c['killed']}/{c['mutants']} killed, {c['equivalent']} equivalent, {c['survived']} "
                 f"survived: {c['score']:.1f} % in {result['seconds'] / 60:.1f} min")
