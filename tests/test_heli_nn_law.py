@@ -354,3 +354,14 @@ def test_tuned_defaults_are_the_documented_trial():
     assert d.use_observer is True and d.use_nn is True and d.nominal == NominalModel()
     assert PRINTED == dict(k1_pitch=15.0, k1_yaw=15.0, k2_pitch=20.0, k2_yaw=20.0, gamma=0.1, F_pitch=15.0,
                            F_yaw=15.0, Gamma_w=15.0, sigma_1=0.1, S_max=24.0)
+
+
+@pytest.mark.parametrize("value", [None, "1.0", [1.0]], ids=["None", "string", "list"])
+def test_non_numbers_are_problems_not_exceptions(value):
+    import dataclasses
+    for name in ("k2_yaw", "nn_nodes", "nn_seed"):
+        problems = LawParameters(**{name: value}).problems()
+        assert len(problems) == 1 and problems[0].startswith(name), (name, problems)
+    for name in ("Jy", "Dy", "Kyp"):
+        problems = LawParameters(nominal=dataclasses.replace(NominalModel(), **{name: value})).problems()
+        assert len(problems) == 1 and problems[0].startswith(f"{name}_nom"), (name, problems)

@@ -232,6 +232,12 @@ def test_several_problems_are_reported_together():
     assert [p.split(" ")[0] for p in params.problems()] == ["q_angle", "r", "Dy_nom"]
 
 
+@pytest.mark.parametrize("value", [None, "1.0", [1.0]], ids=["None", "string", "list"])
+def test_non_numbers_are_problems_not_exceptions(value):
+    params = LQRIParameters(q_rate=value, nominal=dataclasses.replace(Nominal(), Kyp=value))
+    assert [p.split(" ")[0] for p in params.problems()] == ["q_rate", "Kyp_nom"]
+
+
 # -- the FMU and a closed loop through the master (built FMUs: kept last, the fast tests decide first) --
 def test_fmu_interface_equals_the_controllers(fmus, controller_file):
     assert validate_fmu(str(fmus["HeliLQRI"])) == []
@@ -259,3 +265,4 @@ def test_closed_loop_bounded_and_tracking(fmus, plant_file):
         assert metrics[axis]["max_abs_error"] < np.radians(1e-4), (axis, metrics[axis])
         assert metrics[axis]["saturated_fraction"] == 0.0
         assert metrics[axis]["rms_voltage"] > 1.0  # it works for it: gravity and the disturbance need volts
+

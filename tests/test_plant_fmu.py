@@ -388,6 +388,39 @@ def test_asymmetric_plant_matches_independent_integration(plant_file, inputs, ri
     assert_allclose(traj[::50, 2:4], sol.y[2:4].T, rtol=0, atol=1e-7)
 
 
+def rk4(f, x, h, n):
+    """n classical RK4 steps of h / n (the plant's integrator, written independently)."""
+    x = np.array(x, dtype=float)
+    dt = h / n
+    for _ in range(n):
+        k1 = np.array(f(0.0, x))
+        k2 = np.array(f(0.0, x + 0.5 * dt * k1))
+        k3 = np.array(f(0.0, x + 0.5 * dt * k2))
+        k4 = np.array(f(0.0, x + dt * k3))
+        x = x + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return x
+
+
+@pytest.mark.parametrize("h,max_step,substeps,rig", [
+    (0.1, 0.1, 1, {}), (0.1, 0.02, 5, {}), (0.05, 0.02, 3, {}), (0.06, 0.01, 6, {}),
+    (0.05, 0.02, 3, {"thrust_time_constant": 0.07}), (0.06, 0.01, 6, {"pitch_stops": 1, "pitch_min": -3.0}),
+], ids=["one substep", "five", "ceil(2.5) = 3", "h = 6 max exactly", "lag: 3", "stops far away: 6"])
+def test_each_step_is_the_fewest_equal_rk4_substeps(plant_file, h, max_step, substeps, rig):
+    """Each communication step is ceil(h / max_internal_step) equal classical RK4 substeps (h an exact
+    multiple does not round up), here long enough that another count or another RK4 weight shows."""
+    tau = rig.get("thrust_time_constant", 0.0)
+    params = {**ASYMMETRIC, **INITIAL, "max_internal_step": max_step, **rig}
+    inputs = (11.0, -9.0, 0.21, -0.35)
+    _, traj = true_run(plant_file, params, inputs, 3, h=h)
+    x = [INITIAL["theta_0"], INITIAL["phi_0"], INITIAL["theta_dot_0"], INITIAL["phi_dot_0"]] + ([0.0, 0.0] if tau else [])
+    f = full_rhs(ASYMMETRIC, *inputs, tau=tau)
+    for k in range(3):
+        x = rk4(f, x, h, substeps)
+        assert_allclose(traj[k + 1], x[:4], rtol=1e-12, atol=1e-14)
+    wrong = rk4(f, x, h, substeps + 1)  # one substep more is visibly different at these steps
+    assert np.abs(wrong[:4] - rk4(f, x, h, substeps)[:4]).max() > 1e-9
+
+
 def test_gravity_acts_on_pitch_only_and_grows_with_the_arm(plant_file):
     """At rest, no input: pitch falls with Ma g la cos(theta) / (Jp + Ma la^2); yaw stays."""
     p = {**ASYMMETRIC, "theta_0": 0.5}
