@@ -482,11 +482,10 @@ def test_noise_statistics_on_both_axes(plant_file):
     np.testing.assert_array_equal(rows[:, 2:4], rows[:, 6:8])
 
 
-@pytest.mark.parametrize("h", [1e-3, 2.5e-3])
-def test_rate_filter_on_both_axes(plant_file, h):
+@pytest.mark.parametrize("h,wc", [(1e-3, 60.0), (2.5e-3, 60.0), (1e-3, 0.8)], ids=["1 ms", "2.5 ms", "slow filter"])
+def test_rate_filter_on_both_axes(plant_file, h, wc):
     """wc s / (s + wc) of the measured angles by backward Euler at the communication step, started at
-    the true initial rates, on each axis with its own encoder."""
-    wc = 60.0
+    the true initial rates, on each axis with its own encoder; any cutoff > 0 filters."""
     params = {"encoder_counts_pitch": 2000, "encoder_counts_yaw": 5000, "rate_filter_cutoff": wc,
               "theta_0": 0.05, "phi_0": -0.1, "theta_dot_0": 0.4, "phi_dot_0": -0.9}
     inst = start(plant_file, params)
@@ -508,7 +507,10 @@ def test_rate_filter_on_both_axes(plant_file, h):
         for k in range(1, len(rate)):
             expected.append((expected[-1] + wc * (angle[k] - angle[k - 1])) / (1 + wc * h))
         assert_allclose(rate, expected, rtol=1e-9, atol=1e-12)
-        assert abs(np.mean(rate[200:] - rows[200:, 4 + j])) < 0.02  # follows the true rate on average
+        if wc > 10:
+            assert abs(np.mean(rate[200:] - rows[200:, 4 + j])) < 0.02  # follows the true rate on average
+        else:
+            assert np.abs(rate[1:] - rows[1:, 4 + j]).max() > 0.1  # a slow filter lags visibly
 
 
 # -- the thrust lag and the stops, per axis --------------------------------------------------------
