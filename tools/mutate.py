@@ -587,46 +587,120 @@ def _copy_tree(root: Path, target: Path) -> None:
         shutil.copy2(root / rel, dst)
 
 
-_LIVE: set = set()  # running pytest processes, killed (with their process groups) on interrupt
+_LIVE: set = set()  # running pytest servers, killed (with their process groups) on interrupt
 _STOP = threading.Event()
+
+# Third-party modules the test files import, loaded once per worker before it forks a child per
+# mutant (an interpreter start with these costs seconds on a loaded machine, a fork milliseconds).
+# Nothing of the project itself is imported before the fork: every mutant is imported fresh.
+_PRELOAD = ("numpy", "scipy.linalg", "scipy.integrate", "fmpy", "fmpy.fmi2", "fmpy.validation",
+            "fmpy.model_description", "pytest")
 
 
 def _kill(proc: subprocess.Popen) -> None:
     try:
-        os.killpg(proc.pid, signal.SIGKILL)  # pytest and what it started (FMU builds, probes)
+        os.killpg(proc.pid, signal.SIGKILL)  # the server, its child and what that started
     except ProcessLookupError:
         pass
 
 
-def _pytest(copy: Path, tests: Sequence[str], timeout: float, marker: str) -> Tuple[str, float, str]:
-    """Run the selection in a copy: ("survived" | "killed" | "timeout" | "crash" | "error", seconds, detail)."""
-    env = dict(os.environ, PYTHONPATH=str(copy), PYTHONDONTWRITEBYTECODE="1")
-    cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", "--basetemp",
-           str(copy.parent / (copy.name + "_pytest")), "-m", marker, *tests]
-    t0 = time.monotonic()
-    proc = subprocess.Popen(cmd, cwd=copy, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                            errors="replace", start_new_session=True)
-    _LIVE.add(proc)
-    try:
-        text, _ = proc.communicate(timeout=timeout)
-    except subprocess.TimeoutExpired:
-        _kill(proc)
-        proc.communicate()
-        return "timeout", time.monotonic() - t0, f"no result after {timeout:.0f} s"
-    finally:
-        _LIVE.discard(proc)
-    dt = time.monotonic() - t0
-    failed = re.findall(r"^(?:FAILED|ERROR) (.+?)(?: - .*)?$", text, re.M)
-    detail = failed[0] if failed else text.strip().splitlines()[-1] if text.strip() else ""
-    if proc.returncode == 0:
-        return "survived", dt, ""
-    if proc.returncode in (1, 2):
-        return "killed", dt, detail
-    if proc.returncode < 0:
-        return "crash", dt, f"signal {-proc.returncode}"
-    if proc.returncode == 5:
-        return "error", dt, "no tests collected"
-    return "crash", dt, f"pytest exit {proc.returncode}: {detail}"
+def _serve(copy: str) -> None:
+    """Worker server (``mutate.py --serve COPY``): preload, then for each job line on stdin fork a
+    child that runs pytest in the copy; answer one JSON line per job."""
+    import importlib
+    os.chdir(copy)
+    sys.path.insert(0, copy)
+    for name in _PRELOAD:
+        try:
+            importlib.import_module(name)
+        except ImportError:
+            pass
+    for line in sys.stdin:
+        job = json.loads(line)
+        out_path = Path(job["basetemp"] + ".out")
+        t0 = time.monotonic()
+        pid = os.fork()
+        if pid == 0:  # the child: its own process group, so that a timeout kills all it started
+            os.setpgid(0, 0)
+            fd = os.open(out_path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+            os.dup2(fd, 1)
+            os.dup2(fd, 2)
+            code = 3
+            try:
+                import pytest
+                code = int(pytest.main(job["args"]))
+            finally:
+                sys.stdout.flush()
+                sys.stderr.flush()
+                os._exit(code)
+        status = None
+        while status is None:
+            done, st = os.waitpid(pid, os.WNOHANG)
+            if done:
+                status = st
+            elif time.monotonic() - t0 > job["timeout"]:
+                try:
+                    os.killpg(pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
+                os.waitpid(pid, 0)
+                status = "timeout"
+            else:
+                time.sleep(0.02)
+        dt = time.monotonic() - t0
+        rc = "timeout" if status == "timeout" else (-os.WTERMSIG(status) if os.WIFSIGNALED(status)
+                                                  else os.WEXITSTATUS(status))
+        text = out_path.read_text(errors="replace") if out_path.exists() else ""
+        print(json.dumps({"rc": rc, "seconds": dt, "output": text[-20000:]}), flush=True)
+
+
+class _Worker:
+    """One tree copy and its pytest server."""
+
+    def __init__(self, copy: Path):
+        self.copy = copy
+        # No plugin autoloading: the selections use none, and scanning the installed distributions'
+        # entry points (pytest-benchmark, hypothesis, ...) costs more than most test files.  One BLAS
+        # thread: the server forks after numpy is loaded.
+        env = dict(os.environ, PYTHONPATH=str(copy), PYTHONDONTWRITEBYTECODE="1", PYTEST_DISABLE_PLUGIN_AUTOLOAD="1",
+                   OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
+        self.proc = subprocess.Popen([sys.executable, str(Path(__file__).resolve()), "--serve", str(copy)],
+                                     cwd=copy, env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+                                     start_new_session=True)
+        _LIVE.add(self.proc)
+
+    def pytest(self, tests: Sequence[str], timeout: float, marker: str) -> Tuple[str, float, str]:
+        """Run the selection: ("survived" | "killed" | "timeout" | "crash" | "error", seconds, detail)."""
+        basetemp = str(self.copy.parent / (self.copy.name + "_pytest"))
+        args = ["-x", "-q", "-p", "no:cacheprovider", "--basetemp", basetemp, "-m", marker, *tests]
+        self.proc.stdin.write(json.dumps({"args": args, "timeout": timeout, "basetemp": basetemp}) + "\n")
+        self.proc.stdin.flush()
+        answer = self.proc.stdout.readline()
+        if not answer:
+            raise SystemExit(f"the pytest server of {self.copy} ended unexpectedly")
+        r = json.loads(answer)
+        rc, dt, text = r["rc"], r["seconds"], r["output"]
+        if rc == "timeout":
+            return "timeout", dt, f"no result after {timeout:.0f} s"
+        failed = re.findall(r"^(?:FAILED|ERROR) (.+?)(?: - .*)?$", text, re.M)
+        detail = failed[0] if failed else text.strip().splitlines()[-1] if text.strip() else ""
+        if rc == 0:
+            return "survived", dt, ""
+        if rc in (1, 2):
+            return "killed", dt, detail
+        if rc < 0:
+            return "crash", dt, f"signal {-rc}"
+        if rc == 5:
+            return "error", dt, "no tests collected"
+        return "crash", dt, f"pytest exit {rc}: {detail}"
+
+    def close(self) -> None:
+        try:
+            self.proc.stdin.close()
+            self.proc.wait(timeout=10)
+        except (OSError, subprocess.TimeoutExpired):
+            _kill(self.proc)
+        _LIVE.discard(self.proc)
 
 
 def run_module(name: str, jobs: int, tests: Optional[Sequence[str]], only: Optional[set],
@@ -659,28 +733,28 @@ def run_module(name: str, jobs: int, tests: Optional[Sequence[str]], only: Optio
         for w in range(max(1, min(jobs, MAX_JOBS, len(mutants) or 1))):
             copy = Path(tmp) / f"tree{w}"
             _copy_tree(ROOT, copy)
-            copies.append(copy)
-        status, baseline, detail = _pytest(copies[0], tests, 3600, marker)
+            copies.append(_Worker(copy))
+        status, baseline, detail = copies[0].pytest(tests, 3600, marker)
         if status != "survived":
             raise SystemExit(f"{name}: the unmutated tests do not pass ({status}: {detail})")
         timeout = max(60.0, 4.0 * baseline)
         log(f"{name}: {len(mutants)} mutants ({invalid} invalid dropped), selection {' '.join(tests)}, "
             f"baseline {baseline:.1f} s, timeout {timeout:.0f} s, {len(copies)} worker(s)")
-        free: "queue.Queue[Path]" = queue.Queue()
+        free: "queue.Queue[_Worker]" = queue.Queue()
         for c in copies:
             free.put(c)
 
         def one(m: Mutant) -> Optional[dict]:
             if _STOP.is_set():
                 return None
-            copy = free.get()
-            target = copy / module.path
+            worker = free.get()
+            target = worker.copy / module.path
             try:
                 target.write_bytes(m.apply(original))
-                status, dt, detail = _pytest(copy, tests, timeout, marker)
+                status, dt, detail = worker.pytest(tests, timeout, marker)
             finally:
                 target.write_bytes(original)
-                free.put(copy)
+                free.put(worker)
             row = asdict(m)
             row.update(status=status, seconds=round(dt, 2), detail=detail)
             eq = equivalents.get((module.path, *m.key()))
@@ -691,7 +765,7 @@ def run_module(name: str, jobs: int, tests: Optional[Sequence[str]], only: Optio
 
         pool = concurrent.futures.ThreadPoolExecutor(len(copies))
         try:
-            rows = list(pool.map(one, mutants))
+            rows = [r for r in pool.map(one, mutants) if r is not None]
         except BaseException:  # interrupted: stop the workers, then the temporary trees are removed
             _STOP.set()
             for proc in list(_LIVE):
@@ -699,6 +773,8 @@ def run_module(name: str, jobs: int, tests: Optional[Sequence[str]], only: Optio
             pool.shutdown(wait=True, cancel_futures=True)
             raise
         pool.shutdown()
+        for w in copies:
+            w.close()
     equivalents_now = equivalents
     for row in carried:
         row.pop("equivalent", None)
@@ -832,6 +908,10 @@ def stored_results() -> List[dict]:
 
 
 def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ["--serve"]:
+        _serve(argv[1])
+        return 0
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("modules", nargs="*", help=f"modules to mutate ({', '.join(MODULES)}); default: all")
