@@ -365,3 +365,44 @@ def test_non_numbers_are_problems_not_exceptions(value):
     for name in ("Jy", "Dy", "Kyp"):
         problems = LawParameters(nominal=dataclasses.replace(NominalModel(), **{name: value})).problems()
         assert len(problems) == 1 and problems[0].startswith(f"{name}_nom"), (name, problems)
+
+
+def _condition(nominal, gamma, theta):
+    """cond(P P^T + gamma I) with P of (7) written out here."""
+    mal2 = nominal.Ma * nominal.la ** 2
+    jp, jy = nominal.Jp + mal2, nominal.Jy + mal2 * math.cos(theta) ** 2
+    p = np.array([[nominal.Kpp / jp, nominal.Kpy / jp], [nominal.Kyp / jy, nominal.Kyy / jy]])
+    return np.linalg.cond(p @ p.T + gamma * np.eye(2))
+
+
+@pytest.mark.parametrize("nominal,worst", [
+    # yaw inertia tiny without the arm: the yaw row dominates at theta = pi/2 only
+    (NominalModel(Jp=1e-3, Jy=1e-7, Ma=1.0, la=1.0, Kpp=1.0, Kpy=0.0, Kyp=0.0, Kyy=1.0), math.pi / 2),
+    # the arm dominates the yaw inertia: the yaw row is smallest at theta = 0 only
+    (NominalModel(Jp=1.0, Jy=1.0, Ma=1.73e6, la=1.0, Kpp=1.73e6, Kpy=0.0, Kyp=0.0, Kyy=1.0), 0.0),
+], ids=["worst at pi/2", "worst at 0"])
+def test_conditioning_is_checked_at_both_extremes_of_the_yaw_inertia(nominal, worst):
+    """Jy + Ma la^2 cos^2(theta) ranges between its values at theta = 0 and pi/2, and so does the
+    conditioning of P P^T + gamma I: the check must look at both ends."""
+    gamma = 1e-30
+    assert _condition(nominal, gamma, worst) > 1e12
+    assert all(_condition(nominal, gamma, t) < 1e12 for t in (math.pi / 2 - worst, 1.0, math.pi / 3, math.pi, 2 * math.pi)
+               if abs(t - worst) > 1e-9 and abs(abs(t - worst) - math.pi) > 1e-9 and abs(t - worst - 2 * math.pi) > 1e-9)
+    problems = LawParameters(nominal=nominal, gamma=gamma).problems()
+    assert len(problems) == 1 and problems[0].startswith("gamma"), problems
+
+
+@pytest.mark.parametrize("zero_row", ["pitch", "yaw"])
+def test_gamma_alone_conditions_a_rank_deficient_p(zero_row):
+    """With one row of P zero, P P^T has a zero eigenvalue along that axis and gamma alone keeps
+    P P^T + gamma I invertible: cond = (|row|^2 + gamma) / gamma.  A gamma a little above the
+    1e12 boundary is accepted, one a little below is refused."""
+    import dataclasses
+    zero = dict(Kpp=0.0, Kpy=0.0) if zero_row == "pitch" else dict(Kyp=0.0, Kyy=0.0)
+    nominal = dataclasses.replace(NominalModel(), **zero)
+    rows = [r for t in (0.0, math.pi / 2) for r in nominal_p(nominal, t)]
+    largest = max(r[0] ** 2 + r[1] ** 2 for r in rows)  # the worse end of the two checked angles
+    boundary = largest / (1e12 - 1)
+    assert LawParameters(nominal=nominal, gamma=4 * boundary).problems() == []
+    problems = LawParameters(nominal=nominal, gamma=boundary / 4).problems()
+    assert len(problems) == 1 and problems[0].startswith("gamma"), problems
