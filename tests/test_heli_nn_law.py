@@ -406,3 +406,20 @@ def test_gamma_alone_conditions_a_rank_deficient_p(zero_row):
     assert LawParameters(nominal=nominal, gamma=4 * boundary).problems() == []
     problems = LawParameters(nominal=nominal, gamma=boundary / 4).problems()
     assert len(problems) == 1 and problems[0].startswith("gamma"), problems
+
+
+def test_weights_set_are_the_weights_read_and_used():
+    """W_hat assigned through ``weights`` is read back as is and is what the NN term uses (F^-1 W^T H)."""
+    params = LawParameters(nominal=ASYMMETRIC_NOMINAL, use_observer=False, **ASYMMETRIC_DESIGN)
+    rng = np.random.default_rng(12)
+    w = rng.normal(0, 3.0, (params.nn_nodes, 2))
+    law = AdaptiveNNLaw(params)
+    law.weights = w
+    assert_allclose(law.weights, w, rtol=1e-15, atol=0)
+    x = np.array([0.1, -0.2, 0.3, -0.1, 0.05, 0.02, 0.0, 0.1, 0.0, 0.0])
+    out = law.step(*x[:8], 0.0, 0.0, H)
+    scale = np.array([params.nn_scale_angle] * 2 + [params.nn_scale_rate] * 2 + [params.nn_scale_angle] * 2
+                     + [params.nn_scale_rate] * 2 + [params.nn_scale_u] * 2)
+    hx = np.exp(-np.sum((x / scale - rbf_centres(params.nn_nodes, params.nn_seed)) ** 2, axis=1) / params.nn_width ** 2)
+    expected = (hx @ w) / np.array([params.F_pitch, params.F_yaw])
+    assert_allclose([out.nn_pitch, out.nn_yaw], expected, rtol=1e-12)
