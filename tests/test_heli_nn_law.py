@@ -423,3 +423,16 @@ def test_weights_set_are_the_weights_read_and_used():
     hx = np.exp(-np.sum((x / scale - rbf_centres(params.nn_nodes, params.nn_seed)) ** 2, axis=1) / params.nn_width ** 2)
     expected = (hx @ w) / np.array([params.F_pitch, params.F_yaw])
     assert_allclose([out.nn_pitch, out.nn_yaw], expected, rtol=1e-12)
+
+
+def test_a_step_whose_decay_factor_is_exactly_zero():
+    """h Gamma_w sigma_1 = 1: explicit Euler forgets the old weights completely (W <- h Gamma_w H (F^-1 z2)^T),
+    and the law stays finite and equal to the matrix form."""
+    params = LawParameters(nominal=ASYMMETRIC_NOMINAL, use_observer=False,
+                           **dict(ASYMMETRIC_DESIGN, Gamma_w=10.0, sigma_1=0.1))
+    assert 1.0 - 1.0 * params.Gamma_w * params.sigma_1 == 0.0
+    inputs = random_inputs(20, seed=13)
+    got = run_public(params, inputs, h=1.0)
+    expected, _ = reference_law(params, inputs, h=1.0)
+    assert np.all(np.isfinite(got))
+    assert_allclose(got, expected, rtol=1e-9, atol=1e-12 * max(1.0, np.abs(expected).max()))
