@@ -614,3 +614,24 @@ def test_stop_parameters_at_their_boundaries(plant_file, params, expect):
         assert message is None
     else:
         assert message and expect in message
+
+
+def test_reset_restarts_the_lagged_motors_and_the_noise(plant_file):
+    """After a run with the thrust lag and noise, fmi2Reset and a new initialisation give the first
+    run again bit for bit: the motors start at rest again and the noise sequence restarts."""
+    params = {**ASYMMETRIC, "thrust_time_constant": 0.05, "noise_std": 1e-3, "noise_seed": 3,
+              "encoder_counts_pitch": 3000}
+    inst = start(plant_file, params)
+    try:
+        _, first = run_steps(inst, [1e-3] * 300, [12.0, -8.0, 0.0, 0.0])
+        inst.fmu.reset()
+        inst.call("setupExperiment", startTime=0.0)
+        inst.set(params)
+        inst.call("enterInitializationMode")
+        inst.call("exitInitializationMode")
+        _, again = run_steps(inst, [1e-3] * 300, [12.0, -8.0, 0.0, 0.0])
+    finally:
+        inst.free()
+    assert np.array_equal(first, again)
+    assert np.abs(first[-1, 2:]).min() > 0  # both axes moved, so both lag states were charged
+
