@@ -635,3 +635,14 @@ def test_reset_restarts_the_lagged_motors_and_the_noise(plant_file):
     assert np.array_equal(first, again)
     assert np.abs(first[-1, 2:]).min() > 0  # both axes moved, so both lag states were charged
 
+
+@pytest.mark.parametrize("params,text", [
+    ({"Jy": -0.5}, "parameter Jy = -0.5 must be > 0"),
+    ({"Dy": -0.25}, "parameter Dy = -0.25 must be >= 0"),
+    ({"phi_0": float("inf")}, "parameter phi_0 = inf is not finite"),
+    ({"pitch_stops": 1, "pitch_min": 0.4, "pitch_max": 0.3}, "parameter pitch_min = 0.4 must be below pitch_max = 0.3"),
+    ({"pitch_stops": 1, "theta_0": 0.7, "phi_0": -0.1}, "parameter theta_0 = 0.7 lies outside the pitch stops [-0.65, 0.65]"),
+], ids=["positive", "non-negative", "finite", "crossed stops", "outside the stops"])
+def test_refusals_name_the_parameter_and_its_value(plant_file, params, text):
+    assert text in init_error(plant_file, params)
+
