@@ -402,9 +402,10 @@ def rk4(f, x, h, n):
 
 
 @pytest.mark.parametrize("h,max_step,substeps,rig", [
-    (0.1, 0.1, 1, {}), (0.1, 0.02, 5, {}), (0.05, 0.02, 3, {}), (0.06, 0.01, 6, {}),
+    (0.1, 0.1, 1, {}), (0.1, 0.02, 5, {}), (0.05, 0.02, 3, {}), (0.06, 0.01, 6, {}), (0.27, 0.09, 3, {}),
     (0.05, 0.02, 3, {"thrust_time_constant": 0.07}), (0.06, 0.01, 6, {"pitch_stops": 1, "pitch_min": -3.0}),
-], ids=["one substep", "five", "ceil(2.5) = 3", "h = 6 max exactly", "lag: 3", "stops far away: 6"])
+], ids=["one substep", "five", "ceil(2.5) = 3", "h = 6 max exactly", "h / max = 3 + 4e-16", "lag: 3",
+        "stops far away: 6"])
 def test_each_step_is_the_fewest_equal_rk4_substeps(plant_file, h, max_step, substeps, rig):
     """Each communication step is ceil(h / max_internal_step) equal classical RK4 substeps (h an exact
     multiple does not round up), here long enough that another count or another RK4 weight shows."""
