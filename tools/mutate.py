@@ -406,6 +406,14 @@ def _c_term_start(toks, i) -> int:
     return 0
 
 
+def _c_in_declaration(toks, i) -> bool:
+    """Whether toks[i] lies in a declaration statement (one that starts with a type keyword)."""
+    j = i - 1
+    while j >= 0 and toks[j][1] not in (";", "{", "}"):
+        j -= 1
+    return j + 1 < len(toks) and toks[j + 1][1] in _C_TYPES
+
+
 def c_mutants(text: str, skip_functions: Sequence[str] = ()) -> List[Tuple[str, int, int, str]]:
     """(operator, start, end, replacement) for every mutant of a C file, in source order (character
     offsets; the C sources are ASCII).  Only code inside function bodies is mutated; hexadecimal and
@@ -458,9 +466,8 @@ def c_mutants(text: str, skip_functions: Sequence[str] = ()) -> List[Tuple[str, 
             for t in twins(s, known):
                 out.append(("swap", pos, end, t))
         elif kind == "number" and not re.search(r"[xXuUlL]", s):
-            declaration = prev == "[" and i >= 3 and (toks[i - 3][1] in _C_TYPES or toks[i - 3][1] == "*")
-            if declaration:
-                continue
+            if prev == "[" and _c_in_declaration(toks, i):
+                continue  # an array size
             value = float(s.rstrip("fF")) if re.search(r"[.eE]", s) else int(s)
             if prev == "[" and toks[i + 1][1] == "]" and isinstance(value, int):
                 for x, y in INDEX_PAIRS:
