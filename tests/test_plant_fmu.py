@@ -2,6 +2,8 @@
 high-accuracy integration of eqs (1)-(2), plus its FMI glue contract."""
 
 import math
+import os
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -646,4 +648,44 @@ def test_reset_restarts_the_lagged_motors_and_the_noise(plant_file):
 ], ids=["positive", "non-negative", "finite", "crossed stops", "outside the stops"])
 def test_refusals_name_the_parameter_and_its_value(plant_file, params, text):
     assert text in init_error(plant_file, params)
+
+
+def test_every_model_path_is_memory_safe(tmp_path):
+    """The plant's sources with the FMI glue and a small driver (tests/native_host/plant_memcheck.c),
+    built with AddressSanitizer and UBSan: every path of the model (plain RK4, lag, stops hit and left,
+    sensors, reset, divergence) runs without an out-of-bounds access or undefined behaviour, which no
+    comparison of outputs would see.  The diverging plants stop being stepped: refused, not non-finite."""
+    import shutil
+    import subprocess
+
+    import fmpy
+
+    from heli_cosim.build import SOURCE_ROOT, nominal_table1
+    from heli_cosim.c_model import table1_header
+    cc = shutil.which("cc") or shutil.which("gcc")
+    if cc is None:
+        pytest.skip("no C compiler")
+    for src in list((SOURCE_ROOT / "plant" / "sources").iterdir()) + [SOURCE_ROOT / "c_common" / "fmi2_glue.c",
+                                                                      SOURCE_ROOT / "c_common" / "fmi2_model.h"]:
+        shutil.copy2(src, tmp_path / src.name)
+    (tmp_path / "table1.h").write_text(table1_header(nominal_table1()))
+    driver = Path(__file__).parent / "native_host" / "plant_memcheck.c"
+    exe = tmp_path / "plant_memcheck"
+    build = subprocess.run([cc, "-O1", "-g", "-fno-omit-frame-pointer", "-fsanitize=address,undefined",
+                            "-fno-sanitize-recover=all", "-I", str(tmp_path), "-I", str(Path(fmpy.__file__).parent / "c-code"),
+                            str(tmp_path / "heli_plant.c"), str(tmp_path / "fmi2_glue.c"), str(driver), "-lm", "-o", str(exe)],
+                           capture_output=True, text=True)
+    if build.returncode != 0 and "sanitize" in build.stderr:
+        pytest.skip(f"the compiler cannot build with sanitizers: {build.stderr[:200]}")
+    assert build.returncode == 0, build.stderr
+    env = {k: v for k, v in os.environ.items() if k != "LD_PRELOAD"}
+    env["ASAN_OPTIONS"] = "detect_leaks=1:abort_on_error=0:exitcode=23"
+    proc = subprocess.run([str(exe)], capture_output=True, text=True, env=env, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    cases = dict(line.split(": ") for line in proc.stdout.splitlines())
+    assert cases["plain"] == "300 steps, 0 non-finite outputs", cases
+    assert cases["stops and lag"] == "400 steps, 0 non-finite outputs", cases
+    assert all(text.endswith(" 0 non-finite outputs") for text in cases.values()), cases
+    for case in ("diverging", "diverging rig"):
+        assert int(cases[case].split()[0]) < 50, cases  # refused once the state stops being finite
 
