@@ -182,8 +182,11 @@ def test_no_samples_every_metric_none():
 
 
 def test_axes_and_units_name_the_recorded_columns():
-    assert AXES["pitch"] == ("e_pitch", "Vp", "u_pitch", "nn_pitch")
-    assert AXES["yaw"] == ("e_yaw", "Vy", "u_yaw", "nn_yaw")
+    """Each axis reads its own columns (more may be added for new metrics)."""
+    assert set(AXES) == {"pitch", "yaw"}
+    assert {"e_pitch", "Vp", "u_pitch", "nn_pitch"} <= set(AXES["pitch"])
+    assert {"e_yaw", "Vy", "u_yaw", "nn_yaw"} <= set(AXES["yaw"])
+    assert not set(AXES["pitch"]) & set(AXES["yaw"])
     units = {"rms_error": "rad", "max_abs_error": "rad", "iae": "rad.s", "rms_voltage": "V",
              "saturated_fraction": "1", "peak_abs_u": "V", "windup_fraction": "1", "rms_nn": "rad/s2"}
     assert {k: METRIC_UNITS[k] for k in units} == units
@@ -199,8 +202,8 @@ def test_table_rows_by_hand():
     assert lines[0].split() == ["metric", "(t", ">=", "1", "s)", "a", "pitch", "a", "yaw", "b", "pitch", "b", "yaw"]
     assert set(lines[1].replace(" ", "")) == {"-"}
     assert len({len(line) for line in lines}) == 1  # padded columns
-    assert lines[2].startswith("RMS error [deg] ")  # labels left-aligned, values right-aligned
-    assert lines[2].endswith(" -")
+    rms = next(line for line in lines if line.startswith("RMS error [deg] "))  # labels left-aligned,
+    assert rms.endswith(" -")  # values right-aligned
     rows = {line[:line.index("  ")]: line[line.index("  "):].split() for line in lines[2:]}
     expect = {"RMS error [deg]": "rms_error", "max |error| [deg]": "max_abs_error", "IAE [deg s]": "iae"}
     for label, key in expect.items():
