@@ -153,6 +153,23 @@ def _causality_attributes(v: CVariable) -> str:
     return f'causality="{v.causality}" variability="{variability}"{initial}'
 
 
+def _definitions_and_variables(model: CModel, fmi: int, rows: List[str], default_experiment,
+                               extra_units=()) -> str:
+    """The part both versions' descriptions share: units, log categories, the
+    default experiment and the variables (``rows``)."""
+    nl = "\n"
+    return f'''  <UnitDefinitions>
+{_unit_definitions(model, extra_units)}
+  </UnitDefinitions>
+  <LogCategories>
+{_log_categories(fmi)}
+  </LogCategories>
+  <DefaultExperiment {_default_experiment(default_experiment)}/>
+  <ModelVariables>
+{nl.join(rows)}
+  </ModelVariables>'''
+
+
 def model_description(model: CModel, default_experiment: Mapping[str, float] = None) -> str:
     """The FMI 2.0 Co-Simulation ``modelDescription.xml`` of ``model``."""
     index = {v.name: i for i, v in enumerate(model.variables, start=1)}
@@ -166,7 +183,6 @@ def model_description(model: CModel, default_experiment: Mapping[str, float] = N
     init_xml = "\n".join(f'      <Unknown index="{index[v.name]}" dependencies="'
                          + " ".join(str(index[d]) for d in v.depends_on) + '"/>' for v in outputs)
     sources = "\n".join(f'      <File name="{f}"/>' for f in model.sources(2))
-    nl = "\n"
     return f'''<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription fmiVersion="2.0" modelName="{model.name}" guid="{model.guid}"
   description={quoteattr(model.description)}
@@ -181,16 +197,7 @@ def model_description(model: CModel, default_experiment: Mapping[str, float] = N
 {sources}
     </SourceFiles>
   </CoSimulation>
-  <UnitDefinitions>
-{_unit_definitions(model)}
-  </UnitDefinitions>
-  <LogCategories>
-{_log_categories(2)}
-  </LogCategories>
-  <DefaultExperiment {_default_experiment(default_experiment)}/>
-  <ModelVariables>
-{nl.join(rows)}
-  </ModelVariables>
+{_definitions_and_variables(model, 2, rows, default_experiment)}
   <ModelStructure>
     <Outputs>
 {out_xml}
@@ -222,7 +229,6 @@ def model_description_fmi3(model: CModel, default_experiment: Mapping[str, float
     out_xml = "\n".join(f'    <Output valueReference="{v.value_reference}" dependencies=""/>' for v in outputs)
     init_xml = "\n".join(f'    <InitialUnknown valueReference="{v.value_reference}" dependencies="'
                          + " ".join(str(by_name[d].value_reference) for d in v.depends_on) + '"/>' for v in outputs)
-    nl = "\n"
     return f'''<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription fmiVersion="3.0" modelName="{model.name}" instantiationToken="{model.guid}"
   description={quoteattr(model.description)}
@@ -233,16 +239,7 @@ def model_description_fmi3(model: CModel, default_experiment: Mapping[str, float
     canHandleVariableCommunicationStepSize="true" maxOutputDerivativeOrder="0" providesIntermediateUpdate="false"
     mightReturnEarlyFromDoStep="false" canReturnEarlyAfterIntermediateUpdate="false" hasEventMode="false"
     providesEvaluateDiscreteStates="false"/>
-  <UnitDefinitions>
-{_unit_definitions(model, ("s",))}
-  </UnitDefinitions>
-  <LogCategories>
-{_log_categories(3)}
-  </LogCategories>
-  <DefaultExperiment {_default_experiment(default_experiment)}/>
-  <ModelVariables>
-{nl.join(rows)}
-  </ModelVariables>
+{_definitions_and_variables(model, 3, rows, default_experiment, ("s",))}
   <ModelStructure>
 {out_xml}
 {init_xml}

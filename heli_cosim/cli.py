@@ -166,63 +166,62 @@ def cmd_export_ssp(args) -> int:
     return EXIT_OK
 
 
-def cmd_sweep(args) -> int:
-    from .fileio import check_folder
-    from .sweep import expand_with_fmus, load_sweep, run_sweep
+def _study_start(args, spec, folder: str):
+    """A sweep's or tune's checks before anything is written: its --out (default
+    ``results/FOLDER/<name>``), the scheduler it names; then the FMU paths of its
+    FMI version (built if needed).  Returns (out, paths)."""
     from .cluster import check_scheduler
-    spec = load_sweep(args.sweep)
+    from .fileio import check_folder
     spec.run_on(_fmi(args))
-    out = Path(args.out) if args.out else Path("results") / "sweeps" / spec.name
+    out = Path(args.out) if args.out else Path("results") / folder / spec.name
     _require(check_folder(out, "--out"))
     check_scheduler(args.scheduler)
-    paths = _fmus(args, spec.fmi_version)
+    return out, _fmus(args, spec.fmi_version)
+
+
+def _study_end(args, out: Path, summary, kept: str, done: str) -> int:
+    """A sweep's or tune's last words: how to resume after an interruption, else the summary."""
+    if summary.get("interrupted"):
+        raise _stopped(f"{kept}; run the same command again to resume")
+    if not args.quiet:
+        print((out / "summary.md").read_text(encoding="utf-8"))
+        print(done)
+    return EXIT_OK
+
+
+def cmd_sweep(args) -> int:
+    from .sweep import expand_with_fmus, load_sweep, run_sweep
+    spec = load_sweep(args.sweep)
+    out, paths = _study_start(args, spec, "sweeps")
     runs = expand_with_fmus(spec, paths)
     summary = run_sweep(spec, runs, paths, out, workers=args.workers, scheduler=args.scheduler,
                         progress=not args.quiet, notice=_notice)
-    if summary.get("interrupted"):
-        raise _stopped(f"{summary['runs']} of {len(runs)} runs are in {out / 'runs.csv'}; run the same command "
-                       "again to resume")
-    _summary(args, out, f"table: {out / 'runs.csv'}  ({summary['runs_this_session']} runs this time, "
-                        f"{summary['wall_time_s']:.1f} s)")
-    return EXIT_OK
+    return _study_end(args, out, summary, f"{summary['runs']} of {len(runs)} runs are in {out / 'runs.csv'}",
+                      f"table: {out / 'runs.csv'}  ({summary['runs_this_session']} runs this time, "
+                      f"{summary['wall_time_s']:.1f} s)")
 
 
 def _notice(text: str) -> None:
     print(text, file=sys.stderr)
 
 
-def _summary(args, out: Path, done: str) -> None:
-    """A finished sweep's or tune's last words."""
-    if not args.quiet:
-        print((out / "summary.md").read_text(encoding="utf-8"))
-        print(done)
-
-
 def cmd_tune(args) -> int:
-    from .fileio import check_folder
     from .fmuset import FmuSet
     from .tune import check_against_fmus, load_tune, plant_overrides, run_tune
     spec = load_tune(args.tunefile)
-    spec.run_on(_fmi(args))
     if args.trials:
         spec.trials = args.trials
-    out = Path(args.out) if args.out else Path("results") / "tuning" / spec.name
-    _require(check_folder(out, "--out"))
-    from .cluster import check_scheduler
-    check_scheduler(args.scheduler)
-    paths = _fmus(args, spec.fmi_version)
+    out, paths = _study_start(args, spec, "tuning")
     with FmuSet(paths, spec.fmi_version) as fmus:
         files = fmus.sections(spec.controller_fmu)
         check_against_fmus(spec, files)
         plants = plant_overrides(spec, files["plant"])
     summary = run_tune(spec, plants, paths, out, workers=args.workers, scheduler=args.scheduler,
                        progress=not args.quiet, notice=_notice)
-    if summary.get("interrupted"):
-        raise _stopped(f"{summary['trials']} of {spec.trials} trials are in {out / 'study.journal'}; run the same "
-                       "command again to resume")
-    _summary(args, out, f"best scenario: {out / 'best.toml'}  ({summary['trials'] - summary['trials_before']} "
-                        f"trials this time, {summary['wall_time_s']:.1f} s)")
-    return EXIT_OK
+    return _study_end(args, out, summary, f"{summary['trials']} of {spec.trials} trials are in "
+                                          f"{out / 'study.journal'}",
+                      f"best scenario: {out / 'best.toml'}  ({summary['trials'] - summary['trials_before']} "
+                      f"trials this time, {summary['wall_time_s']:.1f} s)")
 
 
 def cmd_reproduce(args) -> int:

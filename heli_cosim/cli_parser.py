@@ -113,27 +113,32 @@ def _add_cluster_options(p: argparse.ArgumentParser, default_out: str) -> None:
     _add_build_dir(p)
 
 
+def _study_parser(sub, command: str, help: str, description: str, file_arg: str, file_help: str,
+                  fmi_from: str, default_out: str) -> argparse.ArgumentParser:
+    """A sweep's or tune's sub-parser: its file, --fmi and the cluster options."""
+    p = sub.add_parser(command, help=help, description=description)
+    p.add_argument(file_arg, help=file_help)
+    _add_fmi(p, fmi_from)
+    _add_cluster_options(p, default_out)
+    p.set_defaults(command=command)
+    return p
+
+
 def _study_commands(sub) -> None:
     """The sub-parsers of sweep, tune, reproduce."""
     from .build import CHECKOUT, REPO_ROOT, SCENARIO_ROOT
-    p = sub.add_parser("sweep", help="run a grid / Monte Carlo sweep on dask",
-                       description="Expand a sweep file into runs and execute them on dask.distributed: "
-                                   "a local cluster of process workers, or an existing scheduler. Re-running "
-                                   "the same sweep skips the runs already in OUT/runs.csv.")
-    p.add_argument("sweep", help="sweep TOML file, e.g. scenarios/sweeps/robustness.toml")
-    _add_fmi(p, "the base scenario's simulation.fmi_version")
-    _add_cluster_options(p, "results/sweeps/<sweep name>")
-    p.set_defaults(command="sweep")
-    p = sub.add_parser("tune", help="tune a controller robustly with Optuna on dask",
-                       description="Robust parameter tuning (Optuna TPE or CMA-ES): every trial runs the tuning "
-                                   "file's scenarios on its plant samples; trials run in parallel on a local dask "
-                                   "cluster or an existing scheduler; the study is kept in OUT/study.journal, so "
-                                   "the same command resumes an interrupted tune.")
-    p.add_argument("tunefile", help="tuning TOML file, e.g. scenarios/tuning/nn_robust.toml")
+    _study_parser(sub, "sweep", "run a grid / Monte Carlo sweep on dask",
+                  "Expand a sweep file into runs and execute them on dask.distributed: a local cluster of process "
+                  "workers, or an existing scheduler. Re-running the same sweep skips the runs already in "
+                  "OUT/runs.csv.", "sweep", "sweep TOML file, e.g. scenarios/sweeps/robustness_rig.toml",
+                  "the base scenario's simulation.fmi_version", "results/sweeps/<sweep name>")
+    p = _study_parser(sub, "tune", "tune a controller robustly with Optuna on dask",
+                      "Robust parameter tuning (Optuna TPE or CMA-ES): every trial runs the tuning file's scenarios "
+                      "on its plant samples; trials run in parallel on a local dask cluster or an existing "
+                      "scheduler; the study is kept in OUT/study.journal, so the same command resumes an "
+                      "interrupted tune.", "tunefile", "tuning TOML file, e.g. scenarios/tuning/nn_rig.toml",
+                      "the scenarios' simulation.fmi_version", "results/tuning/<tuning name>")
     p.add_argument("--trials", type=positive_int, help="the budget (default: the file's budget.trials)")
-    _add_fmi(p, "the scenarios' simulation.fmi_version")
-    _add_cluster_options(p, "results/tuning/<tuning name>")
-    p.set_defaults(command="tune")
     p = sub.add_parser("reproduce", help="measure the paper's claims: report with figures and tables",
                        description="Run the paper's cases, a one-parameter scan, the ablation, the NN studies, "
                                    "every design on the scenarios beyond the paper, the Sec. 5 fan experiment, lag "

@@ -499,14 +499,6 @@ class Fmi3Instance(FmuInstance):
         names = ("fmi3SetFloat64", "fmi3DoStep", "fmi3GetFloat64")
         return FastCalls(set_reals, do_step, get_reals, names=names)
 
-    def free(self) -> None:
-        if not self._freed:
-            self._freed = True
-            try:
-                self.fmu.freeInstance()
-            except Exception:
-                pass
-
 
 # fmpy's native logger proxy (which formats FMI 2.0's variadic message) keeps ONE
 # Python logger in a C global, so every FMI 2.0 instance shares the single logger

@@ -60,19 +60,27 @@ def deferred_signals() -> Iterator[Deferred]:
     if threading.current_thread() is not threading.main_thread():
         yield record
         return
+    with _installed(lambda signum, frame: record.signals.append(signum), _active, record):
+        yield record
+
+
+@contextlib.contextmanager
+def _installed(handler, registry: List[Deferred], record: Deferred) -> Iterator[None]:
+    """``handler`` for every handled signal and ``record`` in ``registry``, for the
+    duration; the previous handlers come back afterwards."""
     previous = {}
     try:
         for sig in HANDLED:
-            previous[sig] = signal.signal(sig, lambda signum, frame: record.signals.append(signum))
+            previous[sig] = signal.signal(sig, handler)
     except ValueError:  # pragma: no cover - not the main interpreter
         pass
-    _active.append(record)
+    registry.append(record)
     try:
-        yield record
+        yield
     finally:
-        _active.remove(record)
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+        registry.remove(record)
+        for sig, old in previous.items():
+            signal.signal(sig, old)
 
 
 def pending() -> Optional[int]:
@@ -111,11 +119,5 @@ def raising_signals() -> Iterator[Deferred]:
     def handler(signum, frame):
         record.signals.append(signum)
         raise KeyboardInterrupt
-    previous = {sig: signal.signal(sig, handler) for sig in HANDLED}
-    _raising.append(record)
-    try:
+    with _installed(handler, _raising, record):
         yield record
-    finally:
-        _raising.remove(record)
-        for sig, old in previous.items():
-            signal.signal(sig, old)

@@ -186,15 +186,14 @@ def _section_nn_joint(rep: Reproduction) -> List[str]:
     if "nn_heatmap" in rep.figures:
         lines += [f"![NN error reduction over Γw × σ1]({rep.figures['nn_heatmap']})", ""]
     table = []
-    for setup in study.setups:
-        mine = [r for r in rows if r["setup"] == setup]
+    for setup, mine in _rows_by_setup(study, rows, keep_empty=True):
         ok = [r for r in mine if r["reduction_pitch"] is not None]
         failed = len(mine) - len(ok)
         if not ok:
             table.append([setup, "-", "-", "-", "-", str(failed)])
             continue
         best = max(ok, key=lambda r: r["reduction_pitch"])
-        design = f"Γw = {best['Gamma_w']:g}, σ1 = {best['sigma_1']:g}, {best['nn_nodes']} nodes, width {best['nn_width']:g}"
+        design = _nn_design(best)
         big = sum(r["reduction_pitch"] >= 0.1 for r in ok)
         table.append([setup, design, f"{_share(best['reduction_pitch'])} / {_share(best['reduction_yaw'])}",
                       f"{best['rms_pitch_deg']:.3g} / {best['rms_pitch_nn_off_deg']:.3g}",
@@ -635,10 +634,7 @@ def _section_rig_nn(rep: Reproduction) -> List[str]:
     if "rig_nn_heatmap" in rep.figures:
         lines += [f"![NN error reduction on the rig over Γw × σ1]({rep.figures['rig_nn_heatmap']})", ""]
     table = []
-    for setup in study.setups:
-        mine = [r for r in rows if r["setup"] == setup]
-        if not mine:
-            continue
+    for setup, mine in _rows_by_setup(study, rows):
         counts = _nn_counts(mine)
         ok = [r for r in mine if r["reduction_pitch"] is not None]
         off = mine[0]
@@ -646,8 +642,7 @@ def _section_rig_nn(rep: Reproduction) -> List[str]:
                     f"{str(off['verdict_nn_off']).replace('_', ' ')}")
         if ok:
             best = max(ok, key=lambda r: r["reduction_pitch"])
-            design = (f"Γw = {best['Gamma_w']:g}, σ1 = {best['sigma_1']:g}, {best['nn_nodes']} nodes, "
-                      f"width {best['nn_width']:g}")
+            design = _nn_design(best)
             red = f"{_share(best['reduction_pitch'])} / {_share(best['reduction_yaw'])}"
             on_cell = (f"{_fmt(best['rms_pitch_deg'])} / {_fmt(best['rms_yaw_deg'])}, "
                        f"{best['verdict'].replace('_', ' ')}")
@@ -850,3 +845,16 @@ def render_nn_csv(rows) -> str:
     for r in rows:
         w.writerow(["" if r[c] is None else (f"{r[c]:.6g}" if isinstance(r[c], float) else r[c]) for c in COLUMNS])
     return buf.getvalue()
+
+
+def _rows_by_setup(study, rows, keep_empty: bool = False):
+    """(setup, its rows) of an NN study, in the study's order."""
+    for setup in study.setups:
+        mine = [r for r in rows if r["setup"] == setup]
+        if mine or keep_empty:
+            yield setup, mine
+
+
+def _nn_design(row) -> str:
+    """An NN study row's design in words."""
+    return f"Γw = {row['Gamma_w']:g}, σ1 = {row['sigma_1']:g}, {row['nn_nodes']} nodes, width {row['nn_width']:g}"
