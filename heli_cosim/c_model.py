@@ -29,13 +29,22 @@ from .errors import BuildError
 __all__ = ["CVariable", "CModel", "read_model", "model_description", "model_description_fmi3", "build_description",
            "table1_header", "UNIT_DEFINITIONS", "GLUE_SOURCES", "FMI3_TYPES"]
 
-# SI base-unit exponents of every unit a C model may declare.
-UNIT_DEFINITIONS: Dict[str, Dict[str, int]] = {
-    "V": {"kg": 1, "m": 2, "s": -3, "A": -1}, "rad": {"rad": 1}, "rad/s": {"rad": 1, "s": -1},
-    "rad/s2": {"rad": 1, "s": -2}, "kg.m2": {"kg": 1, "m": 2}, "kg": {"kg": 1}, "m": {"m": 1},
-    "s": {"s": 1}, "m/s2": {"m": 1, "s": -2}, "N.m.s/rad": {"kg": 1, "m": 2, "s": -1, "rad": -1},
-    "N.m/V": {"s": 1, "A": 1},
-}
+def _unit_table() -> Dict[str, Dict[str, int]]:
+    """The SI base-unit exponents of every unit an FMU declares: the one table,
+    ``UNITS`` of ``fmu_src/common/heli_fmu_common.py`` (which the Python FMUs
+    use), read as a literal, never imported (the FMUs' modules must not enter
+    this process's ``sys.modules``)."""
+    import ast
+    from .build import SOURCE_ROOT
+    tree = ast.parse((SOURCE_ROOT / "common" / "heli_fmu_common.py").read_text(encoding="utf-8"))
+    for node in tree.body:
+        if isinstance(node, ast.Assign) and [getattr(t, "id", None) for t in node.targets] == ["UNITS"]:
+            return {unit: {base: int(e) for base, e in exps.items()}
+                    for unit, exps in ast.literal_eval(node.value).items()}
+    raise BuildError("fmu_src/common/heli_fmu_common.py defines no UNITS table")
+
+
+UNIT_DEFINITIONS: Dict[str, Dict[str, int]] = _unit_table()
 _META = ("MODEL_NAME", "MODEL_GUID", "MODEL_DESCRIPTION", "MODEL_SOURCE_FILES")
 # The shared glue each FMI version compiles beside a model's own files (fmu_src/c_common/).
 GLUE_SOURCES: Dict[int, tuple] = {2: ("glue_core.c", "fmi2_glue.c"), 3: ("glue_core.c", "fmi3_glue.c")}

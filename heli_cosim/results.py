@@ -18,16 +18,20 @@ from .errors import InputError
 from .fileio import StagedFiles, atomic_write, mkstemp_beside, temp_path
 from .master import COLUMNS, RunResult
 
-__all__ = ["run_to_folder", "RunRecord", "write_run", "load_run", "summary_s_max", "CsvSink", "UNITS", "CSV_NAME",
+__all__ = ["run_to_folder", "RunRecord", "write_run", "load_run", "summary_s_max", "CsvSink", "column_units", "CSV_NAME",
            "SUMMARY_NAME", "PLOT_NAME"]
 
 CSV_NAME, SUMMARY_NAME, PLOT_NAME = "results.csv", "summary.json", "tracking.png"
 
-UNITS = {"time": "s", "theta": "rad", "phi": "rad", "theta_dot": "rad/s", "phi_dot": "rad/s",
-         "theta_ref": "rad", "phi_ref": "rad", "theta_ref_dot": "rad/s", "phi_ref_dot": "rad/s",
-         "theta_ref_ddot": "rad/s2", "phi_ref_ddot": "rad/s2", "d_pitch": "rad/s2", "d_yaw": "rad/s2",
-         "Vp": "V", "Vy": "V", "u_pitch": "V", "u_yaw": "V", "e_pitch": "rad", "e_yaw": "rad",
-         "xi_hat_pitch": "rad/s2", "xi_hat_yaw": "rad/s2", "nn_pitch": "rad/s2", "nn_yaw": "rad/s2"}
+def column_units(controller_file, plant_file) -> Dict[str, str]:
+    """The unit of every recorded column, as the FMUs declare it (their
+    modelDescriptions are the one place units are written): the controller's
+    inputs and outputs, the plant's disturbance inputs, and time [s]."""
+    units = {"time": "s"}
+    for name in COLUMNS[1:]:
+        var = controller_file.variables.get(name) or plant_file.variables.get(name)
+        units[name] = (var.unit if var is not None else None) or "1"
+    return units
 
 
 COUPLING_TEXT = {"gauss-seidel": "Gauss-Seidel, controller first, zero-order hold over each communication step",
@@ -129,7 +133,8 @@ def _versions() -> Dict[str, str]:
     return out
 
 
-def summary_dict(result: RunResult, metrics: Dict[str, Any], fmus: Dict[str, Any], s_max: float) -> Dict[str, Any]:
+def summary_dict(result: RunResult, metrics: Dict[str, Any], fmus: Dict[str, Any], s_max: float,
+                 units: Optional[Dict[str, str]] = None) -> Dict[str, Any]:
     from .verdict import verdict
     sc = result.scenario
     simulated = result.steps_done * sc.step_size
@@ -154,13 +159,14 @@ def summary_dict(result: RunResult, metrics: Dict[str, Any], fmus: Dict[str, Any
         "plant_overrides": sc.plant,
         "controller_overrides": sc.controller,
         "fmus": fmus,
-        "columns": {name: UNITS[name] for name in COLUMNS},
+        "columns": units,
         "versions": _versions(),
     }
 
 
 def write_run(result: RunResult, out_dir, metrics: Dict[str, Any], fmus: Dict[str, Any], s_max: float,
-              plot: bool = True, sink: Optional[CsvSink] = None) -> Dict[str, Path]:
+              plot: bool = True, sink: Optional[CsvSink] = None,
+              units: Optional[Dict[str, str]] = None) -> Dict[str, Path]:
     """Write the run folder; returns the paths written.  With a ``sink`` the
     CSV was streamed during the run and is only put in place here.
 
@@ -185,7 +191,7 @@ def write_run(result: RunResult, out_dir, metrics: Dict[str, Any], fmus: Dict[st
             status = "" if result.complete else " (incomplete)"
             plot_run(plot_data, staged.stage(paths["plot"]), f"{result.scenario.name}{status}", s_max=s_max)
         with open(staged.stage(paths["summary"]), "w") as fh:
-            json.dump(_json_safe(summary_dict(result, metrics, fmus, s_max)), fh, indent=2)
+            json.dump(_json_safe(summary_dict(result, metrics, fmus, s_max, units)), fh, indent=2)
         staged.commit(obsolete=[out / PLOT_NAME])
     return paths
 
@@ -271,7 +277,7 @@ def run_to_folder(fmus, scenario, out_dir, *, plot: bool = True,
             metrics = sink.metrics.result()
             written = write_run(result, out, metrics, {scenario.controller_fmu: _fmu_info(cfile),
                                                        PLANT_FMU: _fmu_info(pfile)},
-                                s_max, plot=plot, sink=sink)
+                                s_max, plot=plot, sink=sink, units=column_units(cfile, pfile))
             claim_folder(out, "run", scenario.name)
         finally:
             sink.discard()  # nothing left when it was committed

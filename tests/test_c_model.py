@@ -50,3 +50,17 @@ def test_a_changed_row_changes_enum_defaults_and_description_together(tmp_path):
     assert 'start="12"' in model_description(model)
     theta = next(v for v in model.variables if v.name == "theta")
     assert theta.depends_on == ("theta_0", "encoder_counts_pitch") and theta.causality == "output"
+
+
+def test_table_1_names_and_units_have_one_source_each():
+    """Outside the FMUs the Table 1 names are names.TABLE1_PARAMETERS; inside, the fields of
+    heli_nominal.NominalModel and the controllers' *_nom parameters: all the same, in the same
+    order.  The units' base exponents are heli_fmu_common.UNITS for both kinds of FMU."""
+    import dataclasses
+    import heli_fmu_common
+    import heli_nominal
+    from heli_cosim.c_model import UNIT_DEFINITIONS
+    from heli_cosim.names import TABLE1_PARAMETERS
+    assert tuple(f.name for f in dataclasses.fields(heli_nominal.NominalModel)) == TABLE1_PARAMETERS
+    assert heli_fmu_common.NOMINAL_NAMES == TABLE1_PARAMETERS
+    assert UNIT_DEFINITIONS == {u: {b: int(e) for b, e in exps.items()} for u, exps in heli_fmu_common.UNITS.items()}

@@ -64,7 +64,7 @@ NOMINAL_PARAMETERS = (
     ("Kyy_nom", "N.m/V", "Nominal thrust torque constant K_yy", None, None),
     ("g_nom", "m/s2", "Nominal gravitational acceleration g", 1e-12, None),
 )
-NOMINAL_NAMES = ("Jp", "Jy", "Ma", "Dp", "Dy", "la", "Kpp", "Kpy", "Kyp", "Kyy", "g")
+NOMINAL_NAMES = tuple(name[:-len("_nom")] for name, *_ in NOMINAL_PARAMETERS)  # Jp ... g, in Table 1's order
 
 UNITS = {
     "rad": {"rad": "1"},

@@ -60,8 +60,11 @@ def _section_cases(rep: Reproduction) -> List[str]:
     sp, figs = rep.shares_printed, rep.figures
     lines = [
         "## 1. The paper's cases with the printed parameters", "",
-        "Sec. 4: k1 = diag(15, 15), k2 = diag(20, 20), Γw = 15 I, σ1 = 0.1, γ = 0.1, F = diag(15, 15), "
-        "S_max = 24 V; references x_d = [π/18 sin t, 5π/36 sin t], d(t) = [−0.2 sin t, −0.1 (sin 0.5t + sin 0.2t)].",
+        "Sec. 4, as `paper_case1.toml` states it: " + ", ".join(
+            f"{k} = {v:g}" if isinstance(v, float) else f"{k} = {v}"
+            for k, v in getattr(c1.result.scenario, "controller", {}).items())
+        + f" (S_max = {rep.s_max:g} V); references x_d = [π/18 sin t, 5π/36 sin t], "
+          "d(t) = [−0.2 sin t, −0.1 (sin 0.5t + sin 0.2t)].",
         "", _table(["run"] + METRIC_HEADER, [[r.label] + _metrics_cells(r) for r in (c1, c2)]), "",
         f"- Does the tracking error of case 1 converge to a small value? {_yes(cl.steady)} "
         f"(steady RMS {_fmt(c1.steady('pitch'))}° / {_fmt(c1.steady('yaw'))}°).",
