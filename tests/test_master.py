@@ -136,3 +136,100 @@ def test_the_divergence_time_does_not_depend_on_the_output_interval(controller_f
             assert r.status is RunStatus.DIVERGED, interval
             ends.add((r.steps_done, r.error))
     assert len(ends) == 1 and next(iter(ends))[0] % 500 != 0  # not a recorded step of the coarsest interval
+
+
+def _short(**sim):
+    return {"simulation": {"stop_time": 1.0, "step_size": 0.001, "output_interval": 0.01, **sim}}
+
+
+def test_the_recorded_rows_hold_what_each_fmu_was_given(controller_file, plant_file):
+    """Every reference input (value, rate, acceleration, per axis) and each disturbance lands in
+    its own column: the signals differ on every channel, so a reordering shows."""
+    import math
+    data = dict(_short(), reference={
+        "pitch": {"kind": "sine", "amplitude": 0.1, "omega": 1.3, "phase": 0.2},
+        "yaw": {"kind": "sine", "amplitude": 0.25, "omega": 0.7, "phase": 1.1}},
+        disturbance={"pitch": {"kind": "constant", "value": -0.3}, "yaw": {"kind": "constant", "value": 0.05}})
+    with Master(controller_file, plant_file) as m:
+        r = m.run(parse_scenario(data))
+    t = r.data["time"]
+    for name, (a, w, ph) in {"theta": (0.1, 1.3, 0.2), "phi": (0.25, 0.7, 1.1)}.items():
+        np.testing.assert_allclose(r.data[f"{name}_ref"], a * np.sin(w * t + ph), rtol=0, atol=1e-15)
+        np.testing.assert_allclose(r.data[f"{name}_ref_dot"], a * w * np.cos(w * t + ph), rtol=0, atol=1e-15)
+        np.testing.assert_allclose(r.data[f"{name}_ref_ddot"], -a * w * w * np.sin(w * t + ph), rtol=0, atol=1e-15)
+    assert np.all(r.data["d_pitch"] == -0.3) and np.all(r.data["d_yaw"] == 0.05)
+    # the controller's error outputs are what it was given, angle minus reference, per axis
+    np.testing.assert_allclose(r.data["e_pitch"], r.data["theta"] - r.data["theta_ref"], atol=1e-15)
+    np.testing.assert_allclose(r.data["e_yaw"], r.data["phi"] - r.data["phi_ref"], atol=1e-15)
+    assert math.isclose(t[1] - t[0], 0.01) and len(t) == 100
+
+
+def test_a_run_that_starts_later_keeps_its_time_base(controller_file, plant_file, monkeypatch):
+    """start_time = 2 s: rows from 2 s, the experiment's stop time at 2 s + n h (a plant asked to
+    stop earlier would refuse the steps), and an FMI error reports the time it happened."""
+    with Master(controller_file, plant_file) as m:
+        r = m.run(parse_scenario(_short(start_time=2.0, stop_time=2.5, settle_time=2.2)))
+        assert r.complete and r.steps_done == 500 and r.data["time"][0] == 2.0 and r.data["time"][-1] == 2.49
+        import heli_cosim.master as master_module
+        monkeypatch.setattr(master_module, "check_overrides", lambda *args: None)
+        bad = m.run(parse_scenario(dict(_short(start_time=2.0, stop_time=2.5, settle_time=2.2),
+                                        controller={"nn_nodes": 0})))
+    assert bad.status is RunStatus.FMI_ERROR and " at t = 2 s" in bad.error
+
+
+def test_run_checks_the_overrides_unless_the_caller_just_did(controller_file, plant_file):
+    from heli_cosim.errors import CosimError, InputError
+    scenario = parse_scenario(dict(_short(), plant={"Jp": -1.0}))
+    with Master(controller_file, plant_file) as m:
+        with pytest.raises(InputError, match="plant.Jp"):
+            m.run(scenario)
+        assert m.controller is None  # refused before any FMU call
+        with pytest.raises(CosimError, match="Jp"):  # told it was checked: the plant itself refuses it
+            m.run(scenario, checked=True)
+
+
+def test_a_run_measures_its_own_wall_time(controller_file, plant_file):
+    import time
+    with Master(controller_file, plant_file) as m:
+        started = time.perf_counter()
+        r = m.run(parse_scenario(_short()))
+        total = time.perf_counter() - started
+    assert 0.0 < r.wall_time <= total
+
+
+def test_an_instance_that_cannot_be_reset_is_made_again_from_its_own_file(controller_file, plant_file):
+    """A fatal instance cannot be reset: it is freed and the same FMU instantiated afresh (the
+    controller from the controller's file, the plant from the plant's), and the run is the same."""
+    from heli_cosim.errors import CosimError
+    scenario = parse_scenario(_short())
+    with Master(controller_file, plant_file) as m:
+        first = m.run(scenario)
+        for inst in (m.controller, m.plant):
+            def refuse():
+                raise CosimError("cannot be reset")
+            inst.reset = refuse
+        again = m.run(scenario)
+        assert m.controller.file is controller_file and m.plant.file is plant_file
+    assert first.data.tobytes() == again.data.tobytes()
+
+
+@pytest.mark.parametrize("which,name", [("controller", "S_max"), ("controller", "e_yaw"), ("controller", "phi_ref"),
+                                        ("plant", "d_yaw"), ("plant", "phi_dot")],
+                         ids=["controller S_max", "controller output", "controller input", "plant input",
+                              "plant output"])
+def test_an_fmu_without_a_variable_of_the_interface_is_refused(fmus, tmp_path, which, name):
+    import zipfile
+    from heli_cosim.errors import FmuLoadError
+    from heli_cosim.fmu import FmuFile
+    source = fmus["HeliController" if which == "controller" else "HeliPlant"]
+    target = tmp_path / source.name
+    with zipfile.ZipFile(source) as zin, zipfile.ZipFile(target, "w") as zout:
+        for info in zin.infolist():
+            data = zin.read(info)
+            if info.filename == "modelDescription.xml":
+                data = data.replace(f'name="{name}"'.encode(), f'name="{name}_renamed"'.encode())
+            zout.writestr(info, data)
+    files = {"controller": fmus["HeliController"], "plant": fmus["HeliPlant"], which: target}
+    with FmuFile(files["controller"]) as c, FmuFile(files["plant"]) as p:
+        with pytest.raises(FmuLoadError, match=f"no variable {name}"):
+            Master(c, p)
