@@ -233,3 +233,105 @@ def test_an_fmu_without_a_variable_of_the_interface_is_refused(fmus, tmp_path, w
     with FmuFile(files["controller"]) as c, FmuFile(files["plant"]) as p:
         with pytest.raises(FmuLoadError, match=f"no variable {name}"):
             Master(c, p)
+
+
+@pytest.mark.parametrize("call", [0, 1, 2], ids=["set", "doStep", "get"])
+@pytest.mark.parametrize("who", ["controller", "plant"])
+def test_a_failing_fmi_call_ends_the_run_naming_the_fmu_and_the_function(controller_file, plant_file, monkeypatch,
+                                                                       who, call):
+    """Any of the loop's six FMI calls returning an error status (here the 7th call of one kind)
+    stops the run between steps, the rows so far kept, the message naming the FMU, the function
+    and the time of the step."""
+    from heli_cosim.fmu import FastCalls, FmuInstance
+    original = FmuInstance.fast_calls
+
+    def failing_calls(self):
+        calls = original(self)
+        if self.name != who:
+            return calls
+        fns, count = list(calls[:3]), [0]
+        real = fns[call]
+
+        def fail_on_the_seventh(*args):
+            count[0] += 1
+            return 3 if count[0] == 7 else real(*args)
+        fns[call] = fail_on_the_seventh
+        return FastCalls(*fns, names=calls.names)
+    monkeypatch.setattr(FmuInstance, "fast_calls", failing_calls)
+    with Master(controller_file, plant_file) as m:
+        r = m.run(parse_scenario(_short(output_interval=0.001)))
+    name = ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal")[call]
+    # the plant's first get reads x(t0) before any step: its 7th get ends step 6, the others step 7
+    step = 5 if (who, call) == ("plant", 2) else 6
+    assert r.status is RunStatus.FMI_ERROR and r.steps_done == step
+    assert r.error.startswith(f"{who}: {name} failed with status 3 (error) at t = {step * 0.001:g} s"), r.error
+    assert len(r.data) == step + (who == "plant")  # the rows up to the failing call
+
+
+def test_jacobi_coupling_gives_the_plant_the_previous_step_s_voltage(controller_file, plant_file):
+    """Jacobi: the plant integrates [t_n, t_n + h] with u_(n-1), the first step with u = 0; Gauss-Seidel
+    with u_n.  One plant stepped by hand with the recorded voltages shows which one the master used."""
+    from heli_cosim.fmu import FmuFile
+    results = {}
+    with Master(controller_file, plant_file) as m:
+        for coupling in ("gauss-seidel", "jacobi"):
+            results[coupling] = m.run(parse_scenario(_short(stop_time=0.02, output_interval=0.001,
+                                                            coupling=coupling)))
+    for coupling, delay in (("gauss-seidel", 0), ("jacobi", 1)):
+        d = results[coupling].data
+        inst = plant_file.instantiate("by hand")
+        try:
+            inst.setup_experiment(0.0, 0.02)
+            inst.enter_initialization_mode()
+            inst.exit_initialization_mode()
+            theta = []
+            for n in range(len(d) - 1):
+                vp = d["Vp"][n - delay] if n >= delay else 0.0
+                vy = d["Vy"][n - delay] if n >= delay else 0.0
+                inst.set({"Vp": vp, "Vy": vy, "d_pitch": d["d_pitch"][n], "d_yaw": d["d_yaw"][n]})
+                inst.call("doStep", currentCommunicationPoint=n * 0.001, communicationStepSize=0.001)
+                theta.append(inst.get_real(["theta"])[0])
+        finally:
+            inst.free()
+        assert theta == list(d["theta"][1:]), coupling
+    assert results["jacobi"].data["theta"].tobytes() != results["gauss-seidel"].data["theta"].tobytes()
+
+
+def test_an_initial_state_beyond_the_guard_diverges_at_once(controller_file, plant_file):
+    with Master(controller_file, plant_file) as m:
+        r = m.run(parse_scenario(dict(_short(angle_limit=0.5), plant={"phi_0": 0.6})))
+        below = m.run(parse_scenario(dict(_short(angle_limit=0.5), plant={"theta_0": -0.6})))
+    assert r.status is RunStatus.DIVERGED and r.steps_done == 0 and r.error.endswith("at t = 0 s")
+    assert below.status is RunStatus.DIVERGED and below.steps_done == 0
+
+
+def test_a_signal_stops_the_loop_between_two_steps(controller_file, plant_file):
+    """A termination signal while the loop runs is recorded, the loop stops after the step in
+    progress, and the result says which signal and when; progress reports (done, total)."""
+    import os
+    import signal
+    seen = []
+
+    def progress(done, total):
+        seen.append((done, total))
+        if done >= 8192:
+            os.kill(os.getpid(), signal.SIGTERM)
+    with Master(controller_file, plant_file) as m:
+        r = m.run(parse_scenario(_short(stop_time=20.0, settle_time=1.0)), progress=progress)
+        whole = m.run(parse_scenario(_short(stop_time=9.0, settle_time=1.0)), progress=lambda d, t: seen.append((d, t)))
+    assert r.status is RunStatus.INTERRUPTED and r.signal == signal.SIGTERM and not r.complete
+    assert r.steps_done == 8193 and "interrupted by SIGTERM at t = 8.193 s" in r.error
+    assert len(r.data) == 820 and r.data["time"][-1] == pytest.approx(8.19)
+    assert seen[0] == (8192, 20000) and seen[-1] == (9000, 9000) and whole.complete and whole.signal is None
+
+
+def test_long_runs_cross_the_signal_and_row_chunks_without_a_seam(controller_file, plant_file):
+    """More steps than one chunk of evaluated signals (8192) and more rows than one chunk handed to
+    the sink (4096): every row in order, none lost or repeated, the references exact throughout."""
+    with Master(controller_file, plant_file) as m:
+        r = m.run(parse_scenario(dict(_short(stop_time=10.0, settle_time=1.0, output_interval=0.001),
+                                      reference={"pitch": {"kind": "sine", "amplitude": 0.1, "omega": 2.0}})))
+    t = r.data["time"]
+    assert len(t) == 10000 and np.array_equal(t, np.arange(10000) * 0.001)
+    np.testing.assert_allclose(r.data["theta_ref"], 0.1 * np.sin(2.0 * t), rtol=0, atol=1e-15)
+    assert np.all(np.diff(r.data["theta"][4090:4100]) != 0)  # a real trajectory across the row seam
