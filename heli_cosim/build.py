@@ -255,10 +255,14 @@ def _build_python_fmu(name: str, script: Path, project_files, build_dir: Path, q
         env["TMPDIR"] = str(tmp)  # the builder's own staging folder goes with ours, whatever $TMPDIR is
         proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
         built = Path(tmp) / f"{name}.fmu"
+        if not quiet:
+            print(proc.stdout + proc.stderr, end="")
         if proc.returncode != 0 or not built.is_file():
-            raise BuildError(f"{tool} failed to build {name}:\n" + (proc.stderr.strip() or proc.stdout.strip()))
-        if not quiet and proc.stdout:
-            print(proc.stdout, end="")
+            output = (proc.stderr.strip() or proc.stdout.strip()).splitlines()
+            # the builder's own traceback says nothing to the user: its last line says what went wrong
+            reason = output[-1] if output else f"exit status {proc.returncode}"
+            raise BuildError(f"{tool} failed to build {name}: {reason} (rerun 'heli-cosim build --verbose' to see "
+                             "its whole output)")
         target = atomic_copy(built, out_dir / f"{name}.fmu")
     return target
 

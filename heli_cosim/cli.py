@@ -140,8 +140,9 @@ def cmd_compare(args) -> int:
         _notice("notice: the two runs have different settle or start times: each column's metrics are from its "
                 "own run's settle time (see the table's heading)")
     labels = [str(summary.get("scenario", Path(run).name)) for run, _, summary in runs]
-    if labels[0] == labels[1]:
-        labels = [f"A: {runs[0][0]}", f"B: {runs[1][0]}"]
+    if labels[0] == labels[1]:  # the same scenario twice: tell them apart by their folders' names, kept short
+        names = [Path(run).resolve().name[:24] for run, _, _ in runs]
+        labels = [f"A: {names[0]}", f"B: {names[1]}"] if names[0] != names[1] else ["A", "B"]
     out = Path(args.out) if args.out else Path(args.run_a) / "compare.png"
     _require(check_file_target(out, "--out"))
     print(format_table({label: summary["metrics"] for label, (_, _, summary) in zip(labels, runs)}))

@@ -5,6 +5,7 @@ into place, so a folder never holds a half-written file.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import platform
@@ -258,15 +259,26 @@ def run_to_folder(fmus, scenario, out_dir, *, plot: bool = True,
     the free space of the folder's file system is refused
     (:class:`~heli_cosim.errors.InputError`) before anything runs.
     """
+    out = Path(out_dir)
+    master = fmus.master(scenario.controller_fmu)
+    master.check(scenario)  # before the folder exists
+    _check_size(scenario, out, notice)
+    created = not out.exists()
+    out.mkdir(parents=True, exist_ok=True)
+    try:
+        return _run_into(master, scenario, out, plot, progress)
+    except BaseException:
+        if created:  # a run that failed before writing anything leaves no folder of its own behind
+            with contextlib.suppress(OSError):
+                out.rmdir()
+        raise
+
+
+def _run_into(master, scenario, out: Path, plot: bool, progress) -> RunRecord:
     from .fileio import FolderLock, claim_folder
     from .names import PLANT_FMU
     from .verdict import verdict
-    out = Path(out_dir)
-    master = fmus.master(scenario.controller_fmu)
     cfile, pfile = master.controller_file, master.plant_file
-    master.check(scenario)  # before the folder exists
-    _check_size(scenario, out, notice)
-    out.mkdir(parents=True, exist_ok=True)
     with FolderLock(out):  # one writer per run folder
         claim_folder(out, "run", scenario.name, write=False)  # refused early; claimed with the first set
         sink = CsvSink(out / CSV_NAME, -(-scenario.n_steps // scenario.record_every), scenario.settle_time,
