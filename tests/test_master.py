@@ -235,6 +235,27 @@ def test_an_fmu_without_a_variable_of_the_interface_is_refused(fmus, tmp_path, w
             Master(c, p)
 
 
+def _inject(monkeypatch, who, call, status, on, every_step=True):
+    """The ``on``-th call of kind ``call`` (0 set, 1 doStep, 2 get) to ``who`` returns ``status``."""
+    from heli_cosim.fmu import FastCalls, FmuInstance
+    original = FmuInstance.fast_calls
+
+    def injected(self):
+        calls = original(self)
+        if self.name != who:
+            return calls
+        fns, count = list(calls[:3]), [0]
+        real = fns[call]
+
+        def once(*args):
+            count[0] += 1
+            result = real(*args)
+            return status if count[0] == on else result
+        fns[call] = once
+        return FastCalls(*fns, names=calls.names)
+    monkeypatch.setattr(FmuInstance, "fast_calls", injected)
+
+
 @pytest.mark.parametrize("call", [0, 1, 2], ids=["set", "doStep", "get"])
 @pytest.mark.parametrize("who", ["controller", "plant"])
 def test_a_failing_fmi_call_ends_the_run_naming_the_fmu_and_the_function(controller_file, plant_file, monkeypatch,
@@ -242,22 +263,7 @@ def test_a_failing_fmi_call_ends_the_run_naming_the_fmu_and_the_function(control
     """Any of the loop's six FMI calls returning an error status (here the 7th call of one kind)
     stops the run between steps, the rows so far kept, the message naming the FMU, the function
     and the time of the step."""
-    from heli_cosim.fmu import FastCalls, FmuInstance
-    original = FmuInstance.fast_calls
-
-    def failing_calls(self):
-        calls = original(self)
-        if self.name != who:
-            return calls
-        fns, count = list(calls[:3]), [0]
-        real = fns[call]
-
-        def fail_on_the_seventh(*args):
-            count[0] += 1
-            return 3 if count[0] == 7 else real(*args)
-        fns[call] = fail_on_the_seventh
-        return FastCalls(*fns, names=calls.names)
-    monkeypatch.setattr(FmuInstance, "fast_calls", failing_calls)
+    _inject(monkeypatch, who, call, 3, 7)
     with Master(controller_file, plant_file) as m:
         r = m.run(parse_scenario(_short(output_interval=0.001)))
     name = ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal")[call]
@@ -266,6 +272,58 @@ def test_a_failing_fmi_call_ends_the_run_naming_the_fmu_and_the_function(control
     assert r.status is RunStatus.FMI_ERROR and r.steps_done == step
     assert r.error.startswith(f"{who}: {name} failed with status 3 (error) at t = {step * 0.001:g} s"), r.error
     assert len(r.data) == step + (who == "plant")  # the rows up to the failing call
+
+
+@pytest.mark.parametrize("who,call,on,interval", [("plant", 2, 1, 0.001), ("controller", 2, 3, 0.01)],
+                         ids=["plant's initial get", "controller's get between recorded rows"])
+def test_the_calls_outside_the_recorded_steps_are_checked_too(controller_file, plant_file, monkeypatch, who, call,
+                                                            on, interval):
+    _inject(monkeypatch, who, call, 3, on)
+    with Master(controller_file, plant_file) as m:
+        r = m.run(parse_scenario(_short(output_interval=interval)))
+    assert r.status is RunStatus.FMI_ERROR and r.error.startswith(f"{who}: fmi2GetReal failed with status 3")
+
+
+@pytest.mark.parametrize("call", [0, 1, 2], ids=["set", "doStep", "get"])
+@pytest.mark.parametrize("who", ["controller", "plant"])
+def test_a_warning_is_not_a_failure(controller_file, plant_file, monkeypatch, who, call):
+    """fmi2Warning (1) from any call, on a recorded step and on one between two: the run goes on."""
+    for on in (1, 3, 7):
+        _inject(monkeypatch, who, call, 1, on)
+        with Master(controller_file, plant_file) as m:
+            r = m.run(parse_scenario(_short(output_interval=0.002)))
+        assert r.complete, (on, r.error)
+
+
+def test_the_experiment_is_set_up_with_the_scenario_s_start_and_stop(controller_file, plant_file, monkeypatch):
+    from heli_cosim.fmu import FmuInstance
+    seen = []
+    original = FmuInstance.setup_experiment
+    monkeypatch.setattr(FmuInstance, "setup_experiment",
+                        lambda self, start, stop: (seen.append((self.name, start, stop)), original(self, start, stop)))
+    with Master(controller_file, plant_file) as m:
+        m.run(parse_scenario(_short(start_time=2.0, stop_time=2.5, settle_time=2.2)))
+    assert sorted(seen) == [("controller", 2.0, 2.5), ("plant", 2.0, 2.5)]
+
+
+@pytest.mark.parametrize("plant", [{"theta_0": 0.5}, {"theta_0": -0.5}, {"phi_0": 0.5}, {"phi_0": -0.5}],
+                         ids=["theta at +limit", "theta at -limit", "phi at +limit", "phi at -limit"])
+def test_an_angle_exactly_at_the_limit_is_inside(controller_file, plant_file, plant):
+    with Master(controller_file, plant_file) as m:
+        r = m.run(parse_scenario(dict(_short(angle_limit=0.5, stop_time=0.01, settle_time=0.005), plant=plant)))
+    assert r.steps_done > 0
+
+
+def test_a_pitch_that_diverges_later_is_caught_with_its_time(controller_file, plant_file):
+    """Pitch thrust reversed (Kpp, Kpy < 0), starting at 2 s: the guard catches theta alone, at the
+    time of the state (start time included)."""
+    data = dict(_short(start_time=2.0, stop_time=12.0, settle_time=3.0, angle_limit=1.0),
+                reference={"pitch": {"kind": "constant", "value": 0.3}}, plant={"Kpp": -0.0011, "Kpy": -0.0021})
+    with Master(controller_file, plant_file) as m:
+        r = m.run(parse_scenario(data))
+    t_div = float(r.error.rsplit("t = ", 1)[1].split(" s")[0])
+    assert r.status is RunStatus.DIVERGED and 2.0 < t_div == pytest.approx(2.0 + r.steps_done * 0.001)
+    assert np.abs(r.data["phi"]).max() < 1.0 and r.data["time"][-1] < t_div
 
 
 def test_jacobi_coupling_gives_the_plant_the_previous_step_s_voltage(controller_file, plant_file):
