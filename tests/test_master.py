@@ -288,7 +288,7 @@ def test_the_calls_outside_the_recorded_steps_are_checked_too(controller_file, p
 @pytest.mark.parametrize("who", ["controller", "plant"])
 def test_a_warning_is_not_a_failure(controller_file, plant_file, monkeypatch, who, call):
     """fmi2Warning (1) from any call, on a recorded step and on one between two: the run goes on."""
-    for on in (1, 3, 7):
+    for on in (1, 2, 3, 8):
         _inject(monkeypatch, who, call, 1, on)
         with Master(controller_file, plant_file) as m:
             r = m.run(parse_scenario(_short(output_interval=0.002)))
@@ -324,6 +324,7 @@ def test_a_pitch_that_diverges_later_is_caught_with_its_time(controller_file, pl
     t_div = float(r.error.rsplit("t = ", 1)[1].split(" s")[0])
     assert r.status is RunStatus.DIVERGED and 2.0 < t_div == pytest.approx(2.0 + r.steps_done * 0.001)
     assert np.abs(r.data["phi"]).max() < 1.0 and r.data["time"][-1] < t_div
+    assert np.abs(r.data["theta"]).max() <= 1.0 and abs(r.data["theta"][-1]) > 0.8  # theta is the one that crossed
 
 
 def test_jacobi_coupling_gives_the_plant_the_previous_step_s_voltage(controller_file, plant_file):
