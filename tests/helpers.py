@@ -126,3 +126,20 @@ def zip_bomb(target: Path, base_fmu: Path, members: int, block: int = 64 << 20) 
 def with_member(target: Path, base_fmu: Path, name: str, data: bytes = b"x") -> Path:
     """``base_fmu`` plus one stored member called ``name`` (e.g. ``../escape.txt``)."""
     return write_zip(target, [*members_of(base_fmu), (name, 0, data, zlib.crc32(data), len(data))])
+
+
+def assert_host_ended_as_documented(proc: subprocess.CompletedProcess, ending: str) -> None:
+    """How a C host ends after freeing a pythonfmu (0.7) or pythonfmu3 (0.3.4)
+    controller, as docs/other-tools.md and docs/fmi3.md state it.  Both export
+    libraries release their static interpreter state twice at process exit
+    (upstream PythonFMU #228, #229): undefined behaviour, which glibc catches or
+    not depending on the heap's layout.  A host that ends with ``_exit`` after
+    freeing the instance exits 0.  One that returns from ``main`` either aborts
+    with glibc's heap message (SIGABRT; every run on the development machine)
+    or exits 0 (the CI machine): nothing else, no other signal, no other
+    status."""
+    if ending == "_exit":
+        assert proc.returncode == 0, proc.stderr
+    elif proc.returncode != 0:
+        assert proc.returncode == -6 and "free(): corrupted" in proc.stderr, (proc.returncode, proc.stderr)
+

@@ -17,7 +17,7 @@ import fmpy
 import numpy as np
 import pytest
 
-from helpers import SCENARIOS
+from helpers import SCENARIOS, assert_host_ended_as_documented
 from heli_cosim.errors import FmuLoadError
 from heli_cosim.fmu import FmuFile
 from heli_cosim.fmuset import FmuSet
@@ -228,16 +228,15 @@ def test_what_fmutool_misses_in_fmi3_and_fmpy_validate_catches(fmus3, tmp_path, 
     assert proc.returncode == 0 and "ERROR" not in proc.stdout + proc.stderr
 
 
-@pytest.mark.parametrize("ending,expect_abort", [("_exit", False), ("return", True)], ids=["_exit", "return"])
-def test_how_a_host_ends_after_freeing_a_pythonfmu3_controller(bare_hosts, fmus3, ending, expect_abort):
-    """What the README states, measured for pythonfmu3 0.3.4 as for pythonfmu 0.7
+@pytest.mark.parametrize("ending", ["_exit", "return"])
+def test_how_a_host_ends_after_freeing_a_pythonfmu3_controller(bare_hosts, fmus3, ending):
+    """What docs/fmi3.md states, for pythonfmu3 0.3.4 as for pythonfmu 0.7
     (test_native_host.py): its export library also keeps a static shared_ptr to
     its interpreter state and resets it again in an ELF destructor, so a C
-    host that returns from main after freeing the controller aborts ("free():
-    corrupted unsorted chunks", 10 of 10 runs when measured) once numpy's BLAS
-    has run; one that ends with _exit() exits cleanly (10 of 10).  When the
-    'return' case stops aborting, pythonfmu3 has fixed it and the README must
-    say so."""
+    host that returns from main after freeing the controller may abort
+    ("free(): corrupted unsorted chunks": 10 of 10 runs on the development
+    machine, none on the CI machine, whose heap differs); one that ends with
+    _exit() exits cleanly."""
     with FmuFile(fmus3["HeliController"], "HeliController", fmi_version=3) as f:
         env = host_environment()  # libpython preloaded, numpy importable
         env["HELI_HOST_RESOURCES"] = str(Path(f.unzip_dir) / "resources")
@@ -251,10 +250,7 @@ def test_how_a_host_ends_after_freeing_a_pythonfmu3_controller(bare_hosts, fmus3
                               env=env, capture_output=True, text=True, timeout=120)
     rows = np.loadtxt(proc.stdout.splitlines(), ndmin=2)
     assert rows.shape == (500, 2) and np.abs(rows[:, 1]).max() > 0  # every step ran, the NN acted
-    if expect_abort:
-        assert proc.returncode == -6 and "free(): corrupted" in proc.stderr
-    else:
-        assert proc.returncode == 0, proc.stderr
+    assert_host_ended_as_documented(proc, ending)
 
 
 # -- the SSP export of the FMI 3.0 twins -----------------------------------------------------------------

@@ -20,7 +20,7 @@ from heli_cosim.master import CONTROLLER_INPUTS, Master
 from heli_cosim.scenario import load_scenario, parse_scenario
 from heli_cosim.signal_source import OUTPUTS, parameters_for
 
-from helpers import SCENARIOS
+from helpers import SCENARIOS, assert_host_ended_as_documented
 
 HERE = Path(__file__).parent
 
@@ -120,13 +120,13 @@ def test_without_libpython_the_controller_cannot_load(host, fmus, tmp_path):
     assert proc.returncode != 0 and "undefined symbol" in proc.stderr
 
 
-@pytest.mark.parametrize("ending,expect_abort", [("_exit", False), ("return", True)], ids=["_exit", "return"])
-def test_how_a_host_ends_after_freeing_the_controller(host, fmus, tmp_path, ending, expect_abort):
-    """What the README states: pythonfmu 0.7's export library releases its static
-    interpreter state twice at process exit (upstream PythonFMU #228, #229), so a
-    host that returns from main after freeing the controller aborts once numpy's
-    BLAS has run; one that ends with _exit() exits cleanly.  When the 'return'
-    case stops aborting, pythonfmu has fixed it and the README must say so."""
+@pytest.mark.parametrize("ending", ["_exit", "return"])
+def test_how_a_host_ends_after_freeing_the_controller(host, fmus, tmp_path, ending):
+    """What docs/other-tools.md states: pythonfmu 0.7's export library releases
+    its static interpreter state twice at process exit (upstream PythonFMU #228,
+    #229), so a host that returns from main after freeing the controller may
+    abort (glibc's heap check, depending on the heap); one that ends with
+    _exit() exits cleanly.  Either way every step ran."""
     scenario = parse_scenario({"simulation": {"stop_time": 0.5, "step_size": 0.001}})
     files = {"signals": FmuFile(fmus["HeliSignals"]), "controller": FmuFile(fmus["HeliController"]),
              "plant": FmuFile(fmus["HeliPlant"])}
@@ -141,7 +141,4 @@ def test_how_a_host_ends_after_freeing_the_controller(host, fmus, tmp_path, endi
         for f in files.values():
             f.close()
     assert len(np.loadtxt(tmp_path / "out.csv", delimiter=",", skiprows=1)) == 500  # every step ran
-    if expect_abort:
-        assert proc.returncode == -6 and "free(): corrupted" in proc.stderr
-    else:
-        assert proc.returncode == 0, proc.stderr
+    assert_host_ended_as_documented(proc, ending)
