@@ -546,10 +546,11 @@ def list_mutants(name: str, root: Path = ROOT) -> Tuple[List[Mutant], int]:
 
 
 def _assemble_headers(source_dir: Path, tmp: Path) -> Path:
-    """The build's own assembly of a C model's sources and headers (table1.h, FMI headers)."""
+    """The build's own assembly of a C model's sources and headers (table1.h, FMI 2.0 headers: the
+    model's C is the same for both FMI versions, the compile check needs one)."""
     sys.path.insert(0, str(ROOT))
     from heli_cosim.build import _assemble_c_sources
-    return _assemble_c_sources(source_dir, tmp / "fmu")
+    return _assemble_c_sources(source_dir, tmp / "fmu", 2)
 
 
 def _changed_lines(original: bytes, mutated: bytes, start: int) -> Tuple[str, str]:
