@@ -340,3 +340,12 @@ def test_tuned_against_tuned_compares_errors_only_where_both_track():
     text = _tuned_against_tuned(_rig_report(beyond=beyond))[0]
     assert "both track in 1" in text and "the LQR+I in 1 (a)" in text
     assert "only the NN defaults track in 1 (b)" in text and "only the LQR+I defaults in 0" in text
+
+
+def test_the_printed_design_reads_as_the_scenario_states_it():
+    """Section 1 names every design value of paper_case1.toml in the file's order, S_max once with its
+    unit (the value the FMU runs with, not the file's), and the switches as TOML spells them."""
+    from heli_cosim.reproduce.render import printed_design_text
+    text = printed_design_text({"k1_pitch": 15.0, "gamma": 0.1, "S_max": 24.0, "use_observer": True,
+                                "use_nn": False}, 20.0)
+    assert text == "k1_pitch = 15, gamma = 0.1, S_max = 20 V, use_observer = true, use_nn = false"

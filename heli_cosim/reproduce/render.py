@@ -55,16 +55,24 @@ def _degrees(r: Row) -> str:
     return f"{_fmt(r.steady('pitch'))}° / {_fmt(r.steady('yaw'))}°"
 
 
+def printed_design_text(controller: Dict[str, object], s_max: float) -> str:
+    """The scenario's ``[controller]`` table as one sentence: the design values
+    in the file's order, S_max [V] with its unit, the switches as TOML spells
+    them (``k1_pitch = 15, …, S_max = 24 V, use_observer = true``)."""
+    values = [f"{k} = {v:g}" for k, v in controller.items()
+              if isinstance(v, (int, float)) and not isinstance(v, bool) and k != "S_max"]
+    switches = [f"{k} = {str(v).lower()}" for k, v in controller.items() if isinstance(v, bool)]
+    return ", ".join(values + [f"S_max = {s_max:g} V"] + switches)
+
+
 def _section_cases(rep: Reproduction) -> List[str]:
     c1, c2, cl = rep.cases.case1, rep.cases.case2, rep.cases.claims
     sp, figs = rep.shares_printed, rep.figures
     lines = [
         "## 1. The paper's cases with the printed parameters", "",
-        "Sec. 4, as `paper_case1.toml` states it: " + ", ".join(
-            f"{k} = {v:g}" if isinstance(v, float) else f"{k} = {v}"
-            for k, v in getattr(c1.result.scenario, "controller", {}).items())
-        + f" (S_max = {rep.s_max:g} V); references x_d = [π/18 sin t, 5π/36 sin t], "
-          "d(t) = [−0.2 sin t, −0.1 (sin 0.5t + sin 0.2t)].",
+        "Sec. 4, as `paper_case1.toml` states it: "
+        + printed_design_text(getattr(c1.result.scenario, "controller", {}), rep.s_max)
+        + "; references x_d = [π/18 sin t, 5π/36 sin t], d(t) = [−0.2 sin t, −0.1 (sin 0.5t + sin 0.2t)].",
         "", _table(["run"] + METRIC_HEADER, [[r.label] + _metrics_cells(r) for r in (c1, c2)]), "",
         f"- Does the tracking error of case 1 converge to a small value? {_yes(cl.steady)} "
         f"(steady RMS {_fmt(c1.steady('pitch'))}° / {_fmt(c1.steady('yaw'))}°).",
@@ -462,6 +470,19 @@ def _rad(x: Optional[float]) -> str:
     return "none" if x is None else f"{x:g} rad"
 
 
+def _largest_margin(lines: List[MarginLine], what: str, fmt, largest_searched: float, edge: str) -> List[str]:
+    """The finding naming the largest ``what`` margin among ``lines`` and its
+    designs (none when no design has a margin); ``edge`` when it is the
+    largest value searched."""
+    with_margin = [l for l in lines if l.margin is not None]
+    if not with_margin:
+        return []
+    top = max(l.margin for l in with_margin)
+    best = [l.design.label for l in with_margin if l.margin == top]
+    return [f"The largest {what} margin is {fmt(top)} ({', '.join(best)})"
+            + (f", {edge}" if math.isclose(top, largest_searched) else "") + "."]
+
+
 def _category(c: MarginCell) -> str:
     if c.tracks:
         return "tracks"
@@ -558,18 +579,8 @@ def _section_margins(rep: Reproduction) -> List[str]:
     if never:
         findings.append(f"{', '.join(never)} track{'s' if len(never) == 1 else ''} nowhere in the grid, not even "
                         "without a lag or without noise.")
-    with_margin = [l for l in lag_lines if l.margin is not None]
-    if with_margin:
-        top = max(l.margin for l in with_margin)
-        best = [l.design.label for l in with_margin if l.margin == top]
-        findings.append(f"The largest lag margin is {_ms(top)} ({', '.join(best)})"
-                        + (", the largest lag searched" if math.isclose(top, max(m.lags)) else "") + ".")
-    with_noise = [l for l in noise_lines if l.margin is not None]
-    if with_noise:
-        top = max(l.margin for l in with_noise)
-        best = [l.design.label for l in with_noise if l.margin == top]
-        findings.append(f"The largest noise margin is {_rad(top)} ({', '.join(best)})"
-                        + (", the largest level searched" if math.isclose(top, max(m.noises)) else "") + ".")
+    findings += _largest_margin(lag_lines, "lag", _ms, max(m.lags), "the largest lag searched")
+    findings += _largest_margin(noise_lines, "noise", _rad, max(m.noises), "the largest level searched")
     ideal = [l for l in lag_lines if l.design.key in ("nn_ideal", "lqri_ideal")]
     for l in ideal:
         zero = min(l.cells, key=lambda c: c.value)
