@@ -62,11 +62,14 @@ EXPECTED = {
     "pitch": dict(rms_error=math.sqrt((0.01 + 0.04 + 0.09 + 0.0 + 0.01) / 5), max_abs_error=0.3,
                   iae=(0.1 + 0.2 + 0.3 + 0.0 + 0.1) * DT,
                   rms_voltage=math.sqrt((4 + 4 + 576 + 576 + 1) / 5), saturated_fraction=3 / 5,
-                  peak_abs_u=30.0, windup_fraction=1 / 5, rms_nn=math.sqrt((1 + 4 + 9 + 16 + 25) / 5)),
+                  peak_abs_u=30.0, windup_fraction=1 / 5, rms_nn=math.sqrt((1 + 4 + 9 + 16 + 25) / 5),
+                  # steady sat(u) 2, 2, 24, -24, 1: changes 0, 22, -48, 25 (the 99 before the settle time pairs with none)
+                  chatter=math.sqrt((0 + 22 ** 2 + 48 ** 2 + 25 ** 2) / 4)),
     "yaw": dict(rms_error=math.sqrt((0.0025 + 0.0025 + 0.0004 + 0.0001) / 5), max_abs_error=0.05,
                 iae=(0.05 + 0.05 + 0.02 + 0.01) * DT,
                 rms_voltage=math.sqrt((1 + 0.25 + 9 + 0 + 16) / 5), saturated_fraction=1 / 5,
-                peak_abs_u=50.0, windup_fraction=1 / 5, rms_nn=math.sqrt(0.5 / 5)),
+                peak_abs_u=50.0, windup_fraction=1 / 5, rms_nn=math.sqrt(0.5 / 5),
+                chatter=math.sqrt((1.5 ** 2 + 2.5 ** 2 + 3 ** 2 + 4 ** 2) / 4)),  # -1, 0.5, 3, 0, 4
 }
 
 
@@ -128,6 +131,7 @@ def test_one_sample_has_no_interval():
     assert m["samples"] == 1
     assert m["pitch"]["iae"] == 0.0 and m["yaw"]["iae"] == 0.0  # no interval to integrate over
     assert m["pitch"]["rms_error"] == pytest.approx(0.3) and m["yaw"]["max_abs_error"] == pytest.approx(0.02)
+    assert m["pitch"]["chatter"] == 0.0 and m["yaw"]["chatter"] == 0.0  # no pair of samples, no change
 
 
 @pytest.mark.parametrize("sizes", [[1, 1, 5], [1, 0, 6], [2, 5], [0, 3, 0, 4], [7]],
