@@ -190,7 +190,14 @@ def test_pruning_prunes_and_a_torn_journal_resumes_whole(tune_file, tmp_path, fm
     proc = cli("tune", path, "--workers", "2", "--trials", "20", "--out", out, "--quiet", "--build-dir", build)
     assert proc.returncode == 0 and "last record was cut off" in proc.stderr, proc.stderr
     again = rows(out / "trials.csv")
-    assert len(again) >= 20 and [r["trial"] for r in again[:len(table) - 1]] == [r["trial"] for r in table[:-1]]
+    assert [r["trial"] for r in again[:len(table) - 1]] == [r["trial"] for r in table[:-1]]
+    # the trial whose last record was lost is interrupted, its design runs again, and it is not in the budget
+    cut = [r for r in again if r["status"] == "interrupted"]
+    assert len(cut) == 1 and cut[0]["state"] == "fail", [(r["trial"], r["state"], r["status"]) for r in again]
+    design = [c for c in cut[0] if c in ("k2", "F")]
+    redone = [r for r in again if int(r["trial"]) > int(cut[0]["trial"]) and all(r[c] == cut[0][c] for c in design)]
+    assert redone and redone[0]["status"] != "interrupted"
+    assert len([r for r in again if r["status"] != "interrupted"]) >= 20
     # damage in the middle: exit 2 naming the file and the line, nothing appended
     lines = journal.read_bytes().split(b"\n")
     lines[2] = b"{not json"

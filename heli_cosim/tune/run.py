@@ -185,11 +185,29 @@ def _quiet_optuna() -> None:
 
 
 _FINISHED = ("COMPLETE", "FAIL", "PRUNED")  # trial states that count towards the budget
+_CUT_OFF = "interrupted"  # the status attribute of a trial an interruption or a power loss cut off
 
 
 def _finished(study) -> int:
+    """Trials that count towards the budget: every finished one except those
+    cut off, whose designs are run again (:func:`_requeue_cut_off`)."""
     from optuna.trial import TrialState
-    return len(study.get_trials(deepcopy=False, states=tuple(TrialState[s] for s in _FINISHED)))
+    return sum(1 for t in study.get_trials(deepcopy=False, states=tuple(TrialState[s] for s in _FINISHED))
+               if not (t.state is TrialState.FAIL and t.user_attrs.get("status") == _CUT_OFF))
+
+
+def _requeue_cut_off(study, storage) -> int:
+    """Mark every trial left RUNNING (cut off by an interruption or a power
+    loss) as failed with status ``interrupted``, and enqueue its design again,
+    so the resumed study runs it as a new trial; returns how many."""
+    from optuna.trial import TrialState
+    cut = study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))
+    for t in cut:
+        storage.set_trial_user_attr(t._trial_id, "status", _CUT_OFF)
+        storage.set_trial_user_attr(t._trial_id, "reason", "cut off by an interruption; its design is run again")
+        storage.set_trial_state_values(t._trial_id, TrialState.FAIL)
+        study.enqueue_trial(dict(t.params), skip_if_exists=False)
+    return len(cut)
 
 
 def _pruner(spec: TuneSpec):
@@ -225,14 +243,16 @@ def _pruner(spec: TuneSpec):
 def _optimize(study_name: str, storage, spec: TuneSpec, objective: Objective, worker: int) -> int:
     """One optimiser on a worker; runs until the study holds ``spec.trials`` finished trials."""
     import optuna
-    from optuna.study import MaxTrialsCallback
-    from optuna.trial import TrialState
     _quiet_optuna()
     study = optuna.load_study(study_name=study_name, storage=storage, sampler=_sampler(spec, worker),
                               pruner=_pruner(spec))
-    stop = MaxTrialsCallback(spec.trials, states=tuple(TrialState[s] for s in _FINISHED))
     if _finished(study) >= spec.trials:
         return 0
+
+    def stop(study, trial) -> None:  # MaxTrialsCallback, less the trials run again
+        if _finished(study) >= spec.trials:
+            study.stop()
+
     study.optimize(objective, n_trials=spec.trials, callbacks=[stop], catch=(Exception,), gc_after_trial=False)
     return 1
 
@@ -242,7 +262,7 @@ def repair_journal(path: Path, notice: Callable[[str], None] = lambda text: None
 
     Optuna's journal is one JSON record per line, appended.  A last record
     cut off before its newline (a torn tail) is removed, with a ``notice``
-    (the trial it belonged to is then found RUNNING and marked failed); new
+    (the trial it belonged to is then found RUNNING: recorded as interrupted, its design run again); new
     records would otherwise be appended onto the broken line and corrupt the
     study.  Any other damage (a line that is not a JSON record) is an
     :class:`~heli_cosim.errors.InputError` naming the file and the line."""
@@ -270,7 +290,7 @@ def repair_journal(path: Path, notice: Callable[[str], None] = lambda text: None
             fh.flush()
             os.fsync(fh.fileno())
         notice(f"notice: {path}: its last record was cut off (line {len(lines) + 1}); it was removed and the "
-               "trial it belonged to is marked failed")
+               "trial it belonged to is run again")
 
 
 def run_tune(spec: TuneSpec, plants: List[Dict[str, Any]], fmu_paths: Mapping[str, Path], out_dir,
@@ -312,7 +332,6 @@ def _run_tune(spec, plants, fmu_paths, out: Path, workers, scheduler, angle_limi
     import optuna
     from optuna.storages import JournalStorage
     from optuna.storages.journal import JournalFileBackend
-    from optuna.trial import TrialState
     from optuna_integration import DaskStorage
 
     from ..progress import Progress
@@ -321,8 +340,7 @@ def _run_tune(spec, plants, fmu_paths, out: Path, workers, scheduler, angle_limi
     _quiet_optuna()
     journal = JournalStorage(JournalFileBackend(str(out / STUDY_FILE)))
     study = optuna.create_study(study_name=spec.name, storage=journal, direction="minimize", load_if_exists=True)
-    for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):  # cut off by an interruption
-        journal.set_trial_state_values(t._trial_id, TrialState.FAIL)
+    _requeue_cut_off(study, journal)
     done_before = _finished(study)
     started = time.perf_counter()
     interrupted, execution = False, 0.0
