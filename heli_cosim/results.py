@@ -353,13 +353,16 @@ def load_run(run_dir, max_rows: Optional[int] = None) -> Tuple[np.ndarray, Dict[
     if problems:
         raise InputError(problems)
     import itertools
+    import warnings
     csv_path = run / CSV_NAME
     try:
         summary = json.loads((run / SUMMARY_NAME).read_text(encoding="utf-8"))
         stride = 1 if not max_rows else max(1, -(-_count_rows(csv_path) // max_rows))
         with open(csv_path, encoding="utf-8") as fh:
             names = [n.strip().strip('"') for n in fh.readline().strip().split(",")]
-            plain = np.loadtxt(itertools.islice(fh, 0, None, stride), delimiter=",", ndmin=2)
+            with warnings.catch_warnings():  # a header-only table is our own message below, not numpy's
+                warnings.simplefilter("ignore", UserWarning)
+                plain = np.loadtxt(itertools.islice(fh, 0, None, stride), delimiter=",", ndmin=2)
     except (ValueError, OSError, UnicodeDecodeError) as exc:
         raise InputError([f"{run}: unreadable run folder ({type(exc).__name__}: {exc})"[:300]]) from None
     if not isinstance(summary, dict) or not isinstance(summary.get("metrics"), dict):

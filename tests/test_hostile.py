@@ -272,6 +272,13 @@ def test_plot_and_compare_on_damaged_or_identical_run_folders(tmp_path, paper_ru
         proc = cli("plot", run)
         no_traceback(proc)
         assert proc.returncode == 2 and "not a heli-cosim run summary" in proc.stderr
+    empty = tmp_path / "header only"
+    shutil.copytree(paper_run_folder, empty)
+    csv = empty / "results.csv"
+    csv.write_text(csv.read_text().split("\n", 1)[0] + "\n")
+    proc = cli("plot", empty)
+    assert proc.returncode == 2 and proc.stderr.strip() == f"error: {csv}: no rows to plot (the run recorded none)"
+    assert not (empty / "tracking.png").exists() or (empty / "tracking.png").stat().st_mtime <= csv.stat().st_mtime
     twin = tmp_path / "twin"
     shutil.copytree(paper_run_folder, twin)
     proc = cli("compare", paper_run_folder, twin)
