@@ -31,9 +31,9 @@ from .master import RunResult, RunStatus
 __all__ = ["Verdict", "verdict", "WOUND_UP_SHARE", "SATURATED_SHARE", "CHATTER_SHARE", "REPORT_SECTION"]
 
 WOUND_UP_SHARE = 0.5  # of the steady samples (metrics.windup_fraction)
-# Measured on rig-like plants (docs/reproduction.md): designs that track keep the saturated share
-# at or below 1.5 % and their chatter, driven by encoder steps and angle noise, at 2-12.5 V on
-# 10 ms samples; voltages that switch bang-bang give 24-31 V, authority-limited plants 3-15 %.
+# Measured on rig-like plants (docs/reproduction.md, docs/sweeps/robustness_rig): designs that
+# track keep the saturated share at or below 1.6 % and their chatter, driven by encoder steps and
+# angle noise, at or below 8.2 V on 10 ms samples; voltages that switch bang-bang give 24-31 V.
 SATURATED_SHARE = 0.02  # of the steady samples at +-S_max (metrics.saturated_fraction)
 CHATTER_SHARE = 0.5  # x S_max: RMS sample-to-sample change of sat(u) (metrics.chatter); 12 V for 24 V
 REPORT_SECTION = "docs/reproduction.md, section 1 (why the printed case 1 winds up)"

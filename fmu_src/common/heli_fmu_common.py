@@ -234,7 +234,7 @@ class ControllerCore:
 
     # -- life cycle -------------------------------------------------------------------
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
-        # pythonfmu 0.7's export library passes the start time only (FMI 2.0);
+        # pythonfmu 0.7's export library passes the start and the stop time (FMI 2.0);
         # pythonfmu3 0.3.4 never calls this (its fmi3EnterInitializationMode drops
         # the times), so there the first step sets the time base.
         self._time = float(start_time)
