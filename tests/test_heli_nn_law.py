@@ -183,12 +183,25 @@ def test_state_without_pending_terms_restores():
 @pytest.mark.parametrize("state,problem", [
     ({"weights": [[0.0, 0.0]] * 5}, "weights given"),
     ({"weights": [[0.0, 0.0]] * 6, "pending_h": [[0.0] * 6] * 2, "pending_c": [[0.0, 0.0]]}, "inconsistent"),
-], ids=["wrong shape", "pending mismatch"])
+    # 16 pending updates: the law folds them at 16, so no state of its own holds that many
+    ({"weights": [[0.0, 0.0]] * 6, "pending_h": [[0.0] * 6] * 16, "pending_c": [[0.0, 0.0]] * 16}, "inconsistent"),
+], ids=["wrong shape", "pending mismatch", "pending full"])
 def test_foreign_state_is_refused(state, problem):
     law = AdaptiveNNLaw(LawParameters(nn_nodes=6))
     base = {"z3": [0.0, 0.0], "u_prev": [0.0, 0.0], "steps": 1}
     with pytest.raises(ValueError, match=problem):
         law.set_state(dict(base, **state))
+
+
+def test_a_state_with_fifteen_pending_updates_restores():
+    """The most pending rank-one updates a law's own state holds (15: it folds at 16) restore, and the
+    restored law is W_hat = weights + pending_h^T pending_c."""
+    law = AdaptiveNNLaw(LawParameters(nn_nodes=6))
+    h = np.arange(90, dtype=float).reshape(15, 6) / 90.0
+    c = np.linspace(-1.0, 1.0, 30).reshape(15, 2)
+    law.set_state({"weights": [[0.5, -0.5]] * 6, "pending_h": h.tolist(), "pending_c": c.tolist(),
+                   "z3": [0.0, 0.0], "u_prev": [0.0, 0.0], "steps": 15})
+    assert_allclose(law.weights, np.full((6, 2), [0.5, -0.5]) + h.T @ c, rtol=1e-12, atol=1e-15)
 
 
 def test_centres_reproducible_from_seed():
@@ -443,6 +456,18 @@ def test_conditioning_is_checked_at_both_extremes_of_the_yaw_inertia(nominal, wo
                if abs(t - worst) > 1e-9 and abs(abs(t - worst) - math.pi) > 1e-9 and abs(t - worst - 2 * math.pi) > 1e-9)
     problems = LawParameters(nominal=nominal, gamma=gamma).problems()
     assert len(problems) == 1 and problems[0].startswith("gamma"), problems
+
+
+@pytest.mark.parametrize("axis", ["pitch", "yaw"])
+def test_gamma_equal_to_a_diagonal_element_of_ppt_is_accepted(axis):
+    """The conditioning check adds gamma to both diagonal elements of P P^T: with decoupled thrust
+    (Kpy = Kyp = 0) and gamma equal to one axis' own (P P^T)_ii at theta = 0, P P^T + gamma I is
+    diag(2 gamma, ...), well conditioned; a check that subtracted gamma would see a zero there."""
+    import dataclasses
+    nominal = dataclasses.replace(NominalModel(), Kpy=0.0, Kyp=0.0)
+    (p11, p12), (p21, p22) = nominal_p(nominal, 0.0)
+    gamma = p11 * p11 + p12 * p12 if axis == "pitch" else p21 * p21 + p22 * p22
+    assert LawParameters(nominal=nominal, gamma=gamma).problems() == []
 
 
 @pytest.mark.parametrize("zero_row", ["pitch", "yaw"])
