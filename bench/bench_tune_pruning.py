@@ -58,6 +58,29 @@ def study(tune: str, pruner: str, trials: int, workers: int, build: Path, out: P
             "best_saturated_pct": best.get("saturated_pct"), "best_chatter_v": best.get("chatter_v")}
 
 
+def table(tune: str, trials: int, workers: int, results: list, load: str = "") -> str:
+    """The Markdown table of ``results`` (one dict per pruner, as ``study`` returns), ratios against
+    ``none``.  The wall-time ratio depends on how the machine's load moved between the studies; the
+    runs simulated do not."""
+    base = next((r for r in results if r["pruner"] == "none"), results[0])
+    lines = [f"# Tuning with and without pruning: {tune}, {trials} trials, {workers} workers", "",
+             f"`python bench/bench_tune_pruning.py --tune {tune}`, one invocation "
+             f"({load or 'its figures rendered afterwards with --results'}; {os.cpu_count()} cores). Runs: the closed-loop runs simulated; a trial without pruning "
+             "runs every scenario on every plant. Wall time per run shows how the load differed between "
+             "the studies; the runs simulated do not depend on it.", "",
+             "| pruner | wall [s] | time / no pruning | trials (complete / pruned) | runs simulated "
+             "| runs / no pruning | wall per run [s] | best score | best: worst RMS [deg], saturated [%], chatter [V] |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    fmt = lambda v, f: "-" if v is None else format(v, f)  # noqa: E731
+    for r in results:
+        lines.append(f"| {r['pruner']} | {r['wall_s']:.0f} | {r['wall_s'] / base['wall_s']:.2f} | "
+                     f"{r['trials']} ({r['complete']} / {r['pruned']}) | {r['runs']} of {r['full_runs']} | "
+                     f"{r['runs'] / base['runs']:.2f} | {r['wall_s'] / max(1, r['runs']):.2f} | "
+                     f"{fmt(r['best_score'], '.4g')} (trial {r['best_trial']}) | {fmt(r['best_rms_deg'], '.3g')}, "
+                     f"{fmt(r['best_saturated_pct'], '.2g')}, {fmt(r['best_chatter_v'], '.3g')} |")
+    return "\n".join(lines) + "\n"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--tune", default="nn_rig")
@@ -65,32 +88,22 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--pruners", default="none,hopeless,median")
     ap.add_argument("--out", default=str(ROOT / "bench" / "results_pruning.md"))
+    ap.add_argument("--results", metavar="LOG", help="render the table from the JSON lines an earlier "
+                    "invocation printed, running nothing")
     args = ap.parse_args()
     from heli_cosim.tune import load_tune
     trials = args.trials or load_tune(args.tune).trials
-    results = []
-    with tempfile.TemporaryDirectory(prefix="bench_pruning_") as tmp:
-        build = Path(tmp) / "build"
-        for pruner in args.pruners.split(","):
-            results.append(study(args.tune, pruner, trials, args.workers, build, Path(tmp) / pruner))
-            print(json.dumps(results[-1]), flush=True)
-    base = next((r for r in results if r["pruner"] == "none"), results[0])
-    load = os.getloadavg()
-    lines = [f"# Tuning with and without pruning: {args.tune}, {trials} trials, {args.workers} workers", "",
-             f"`python bench/bench_tune_pruning.py --tune {args.tune}`, one invocation "
-             f"(load average at the end {load[0]:.1f} / {load[1]:.1f} / {load[2]:.1f} on "
-             f"{os.cpu_count()} cores). Runs: the closed-loop runs simulated; a trial without pruning "
-             "runs every scenario on every plant.", "",
-             "| pruner | wall [s] | time / no pruning | trials (complete / pruned) | runs simulated | best score "
-             "| best: worst RMS [deg], saturated [%], chatter [V] |",
-             "|---|---|---|---|---|---|---|"]
-    for r in results:
-        fmt = lambda v, f: "-" if v is None else format(v, f)  # noqa: E731
-        lines.append(f"| {r['pruner']} | {r['wall_s']:.0f} | {r['wall_s'] / base['wall_s']:.2f} | "
-                     f"{r['trials']} ({r['complete']} / {r['pruned']}) | {r['runs']} of {r['full_runs']} | "
-                     f"{fmt(r['best_score'], '.4g')} (trial {r['best_trial']}) | {fmt(r['best_rms_deg'], '.3g')}, "
-                     f"{fmt(r['best_saturated_pct'], '.2g')}, {fmt(r['best_chatter_v'], '.3g')} |")
-    text = "\n".join(lines) + "\n"
+    if args.results:
+        results = [json.loads(line) for line in Path(args.results).read_text().splitlines() if line.startswith("{")]
+    else:
+        results = []
+        with tempfile.TemporaryDirectory(prefix="bench_pruning_") as tmp:
+            build = Path(tmp) / "build"
+            for pruner in args.pruners.split(","):
+                results.append(study(args.tune, pruner, trials, args.workers, build, Path(tmp) / pruner))
+                print(json.dumps(results[-1]), flush=True)
+    load = "" if args.results else "load average at the end {:.1f} / {:.1f} / {:.1f}".format(*os.getloadavg())
+    text = table(args.tune, trials, args.workers, results, load)
     Path(args.out).write_text(text)
     print(text)
 
