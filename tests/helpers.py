@@ -143,3 +143,50 @@ def assert_host_ended_as_documented(proc: subprocess.CompletedProcess, ending: s
     elif proc.returncode != 0:
         assert proc.returncode == -6 and "free(): corrupted" in proc.stderr, (proc.returncode, proc.stderr)
 
+
+def run_fmu_probe(code: str, imports: str = "", **values) -> object:
+    """Run ``code`` in a child interpreter against built FMUs and return its last
+    JSON print, so a crash in an FMU cannot take pytest down.  The child has
+    ``json``, ``math``, ``FMICallException``, ``FmuFile``, ``CONTROLLER_INPUTS``
+    and ``CONTROLLER_OUTPUTS``, the given ``imports`` lines, every keyword
+    argument as a global (by its JSON form) and ``status(call)``: "ok", or the
+    FMI status a call raised ("discard", "error", "fatal").  It ends with
+    ``os._exit`` after flushing, as heli-cosim does (pythonfmu's export
+    libraries may corrupt the heap at exit: docs/other-tools.md)."""
+    import json
+    import textwrap
+    header = textwrap.dedent("""
+        import json, math
+        from fmpy.fmi1 import FMICallException
+        from heli_cosim.fmu import FmuFile
+        from heli_cosim.names import CONTROLLER_INPUTS, CONTROLLER_OUTPUTS
+    """) + textwrap.dedent(imports) + "".join(f"{k} = json.loads({json.dumps(json.dumps(v))})\n"
+                                              for k, v in values.items()) + textwrap.dedent("""
+        def status(call):
+            try:
+                call()
+                return "ok"
+            except FMICallException as exc:
+                return {2: "discard", 3: "error", 4: "fatal"}.get(exc.status, str(exc.status))
+    """)
+    script = header + textwrap.dedent(code) + textwrap.dedent("""
+        import os, sys
+        sys.stdout.flush()
+        os._exit(0)
+    """)
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert proc.returncode == 0, f"the FMU probe died (exit {proc.returncode}): {proc.stderr[-3000:]}"
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def with_description(target: Path, base_fmu: Path, edit) -> Path:
+    """A copy of ``base_fmu`` at ``target`` whose modelDescription.xml is
+    ``edit(text)`` (str to str); every other member as it is."""
+    with zipfile.ZipFile(base_fmu) as src, zipfile.ZipFile(target, "w") as dst:
+        for item in src.infolist():
+            data = src.read(item)
+            if item.filename == "modelDescription.xml":
+                data = edit(data.decode("utf-8")).encode("utf-8")
+            dst.writestr(item, data)
+    return target
+

@@ -8,44 +8,21 @@ Every probe runs in a child process, through raw ctypes calls where fmpy
 would not let a NULL through: a regression may kill the child by a signal,
 which the test then reports instead of dying with it."""
 
-import json
-import subprocess
-import sys
 import textwrap
 
 import pytest
 
-from helpers import ROOT
+from helpers import run_fmu_probe
 
 
 def probe(fmus3, code, fmus=None):
-    """Run ``code`` in a child interpreter against the built FMUs; its last JSON print."""
-    paths = {k: str(v) for k, v in fmus3.items()}
-    paths2 = {k: str(v) for k, v in (fmus or {}).items()}
-    script = textwrap.dedent(f"""
-        import ctypes, json, math
+    """Run ``code`` in a child interpreter against the built FMUs (``paths``: the FMI 3.0 ones,
+    ``paths2``: the FMI 2.0 ones), with ctypes at hand; its last JSON print."""
+    return run_fmu_probe(code, imports="""
+        import ctypes
         from ctypes import CFUNCTYPE, POINTER, byref, c_bool, c_char_p, c_double, c_int, c_int32, c_size_t, \\
             c_uint, c_uint8, c_void_p
-        from fmpy.fmi1 import FMICallException
-        from heli_cosim.fmu import FmuFile
-        from heli_cosim.names import CONTROLLER_INPUTS, CONTROLLER_OUTPUTS
-        paths = {json.dumps(paths)}
-        paths2 = {json.dumps(paths2)}
-        def status(call):
-            try:
-                call()
-                return "ok"
-            except FMICallException as exc:
-                return {{2: "discard", 3: "error", 4: "fatal"}}.get(exc.status, str(exc.status))
-    """) + textwrap.dedent(code) + textwrap.dedent("""
-        # end as heli-cosim does: pythonfmu's export libraries may corrupt the heap at exit (README)
-        import os, sys
-        sys.stdout.flush()
-        os._exit(0)
-    """)
-    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, cwd=ROOT, timeout=300)
-    assert proc.returncode == 0, f"the FMU probe died (exit {proc.returncode}): {proc.stderr[-3000:]}"
-    return json.loads(proc.stdout.strip().splitlines()[-1])
+    """, paths={k: str(v) for k, v in fmus3.items()}, paths2={k: str(v) for k, v in (fmus or {}).items()})
 
 
 # The C glue through raw ctypes: the FMI 3.0 functions with their C signatures.

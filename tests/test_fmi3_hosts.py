@@ -17,7 +17,7 @@ import fmpy
 import numpy as np
 import pytest
 
-from helpers import SCENARIOS, assert_host_ended_as_documented
+from helpers import SCENARIOS, assert_host_ended_as_documented, with_description
 from heli_cosim.errors import FmuLoadError
 from heli_cosim.fmu import FmuFile
 from heli_cosim.fmuset import FmuSet
@@ -184,13 +184,8 @@ def test_fmu_manipulation_toolbox_finds_no_error_in_the_fmi3_twins(fmus3, name):
 def test_the_checker_does_catch_a_broken_fmi3_fmu(fmus3, tmp_path):
     """The negative control: two variables sharing a value reference are an FMI 3.0 error to fmutool."""
     need(shutil.which("fmutool") is not None, "fmutool (pip fmu-manipulation-toolbox)")
-    bad = tmp_path / "bad.fmu"
-    with zipfile.ZipFile(fmus3["HeliPlant"]) as src, zipfile.ZipFile(bad, "w") as dst:
-        for item in src.infolist():
-            data = src.read(item)
-            if item.filename == "modelDescription.xml":
-                data = data.replace(b'name="Vy" valueReference="1"', b'name="Vy" valueReference="0"')
-            dst.writestr(item, data)
+    bad = with_description(tmp_path / "bad.fmu", fmus3["HeliPlant"],
+                           lambda text: text.replace('name="Vy" valueReference="1"', 'name="Vy" valueReference="0"'))
     proc = fmutool(bad)
     assert proc.returncode != 0 and "valueReference 0 is used by 'Vp' and 'Vy'" in proc.stdout + proc.stderr
 
@@ -214,15 +209,12 @@ def test_what_fmutool_misses_in_fmi3_and_fmpy_validate_catches(fmus3, tmp_path, 
     from fmpy.validation import validate_fmu
     need(shutil.which("fmutool") is not None, "fmutool (pip fmu-manipulation-toolbox)")
     pattern, expected = GAPS[gap]
-    bad = tmp_path / "bad.fmu"
-    with zipfile.ZipFile(fmus3["HeliPlant"]) as src, zipfile.ZipFile(bad, "w") as dst:
-        for item in src.infolist():
-            data = src.read(item)
-            if item.filename == "modelDescription.xml":
-                text, n = re.subn(pattern, "", data.decode(), count=1, flags=re.S)
-                assert n == 1
-                data = text.encode()
-            dst.writestr(item, data)
+
+    def cut(text):
+        text, n = re.subn(pattern, "", text, count=1, flags=re.S)
+        assert n == 1
+        return text
+    bad = with_description(tmp_path / "bad.fmu", fmus3["HeliPlant"], cut)
     assert any(expected in problem for problem in validate_fmu(str(bad)))
     proc = fmutool(bad)
     assert proc.returncode == 0 and "ERROR" not in proc.stdout + proc.stderr

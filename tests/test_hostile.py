@@ -11,14 +11,12 @@ import resource
 import signal
 import subprocess
 import sys
-import textwrap
 import time
-import zipfile
 
 import numpy as np
 import pytest
 
-from helpers import ROOT, SCENARIOS
+from helpers import ROOT, SCENARIOS, run_fmu_probe, with_description
 from helpers import BASE, cli, toml_text, wait_for
 
 
@@ -48,28 +46,8 @@ def no_traceback(proc):
 
 # -- numeric extremes -----------------------------------------------------------------
 def probe(fmus, code):
-    """Run ``code`` against the built FMUs in a child interpreter; its JSON print."""
-    script = textwrap.dedent(f"""
-        import json, math
-        from fmpy.fmi1 import FMICallException
-        from heli_cosim.fmu import FmuFile
-        from heli_cosim.master import CONTROLLER_INPUTS, CONTROLLER_OUTPUTS
-        paths = {json.dumps({k: str(v) for k, v in fmus.items()})}
-        def status(call):
-            try:
-                call()
-                return "ok"
-            except FMICallException as exc:
-                return {{2: "discard", 3: "error", 4: "fatal"}}.get(exc.status, str(exc.status))
-    """) + textwrap.dedent(code) + textwrap.dedent("""
-        # end as heli-cosim does: pythonfmu 0.7 may corrupt the heap at interpreter exit (README)
-        import os, sys
-        sys.stdout.flush()
-        os._exit(0)
-    """)
-    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, cwd=ROOT, timeout=300)
-    assert proc.returncode == 0, f"the FMU probe died (exit {proc.returncode}): {proc.stderr[-2000:]}"
-    return json.loads(proc.stdout.strip().splitlines()[-1])
+    """Run ``code`` against the built FMUs (``paths``) in a child interpreter; its JSON print."""
+    return run_fmu_probe(code, paths={k: str(v) for k, v in fmus.items()})
 
 
 @pytest.mark.parametrize("name", ["HeliController", "HeliLQRI"])
@@ -248,13 +226,10 @@ def test_an_fmu_with_a_renamed_variable_or_a_hostile_identifier_is_named(tmp_pat
     from heli_cosim.errors import FmuLoadError
     from heli_cosim.fmu import FmuFile
     from heli_cosim.master import Master
-    for label, old, new in (("renamed", b'name="theta_dot"', b'name="theta_rate"'),
-                            ("identifier", b'modelIdentifier="HeliPlant"', b'modelIdentifier="../var/tmp/X"')):
-        bad = tmp_path / f"{label}.fmu"
-        with zipfile.ZipFile(fmus["HeliPlant"]) as src, zipfile.ZipFile(bad, "w") as dst:
-            for item in src.infolist():
-                data = src.read(item)
-                dst.writestr(item, data.replace(old, new) if item.filename == "modelDescription.xml" else data)
+    for label, old, new in (("renamed", 'name="theta_dot"', 'name="theta_rate"'),
+                            ("identifier", 'modelIdentifier="HeliPlant"', 'modelIdentifier="../var/tmp/X"')):
+        bad = with_description(tmp_path / f"{label}.fmu", fmus["HeliPlant"],
+                               lambda text, old=old, new=new: text.replace(old, new))
         with pytest.raises(FmuLoadError) as info:
             with FmuFile(bad) as plant, FmuFile(fmus["HeliController"]) as ctrl:
                 Master(ctrl, plant)

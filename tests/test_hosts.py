@@ -7,14 +7,13 @@ test_native_host.py.)"""
 import os
 import shutil
 import subprocess
-import zipfile
 from pathlib import Path
 
 import fmpy
 import numpy as np
 import pytest
 
-from helpers import SCENARIOS
+from helpers import SCENARIOS, with_description
 from heli_cosim.fmu import FmuFile
 from heli_cosim.fmuset import FmuSet
 from heli_cosim.scenario import load_scenario, parse_scenario
@@ -188,13 +187,8 @@ def test_fmu_manipulation_toolbox_finds_no_error(fmus, name):
 def test_the_checker_does_catch_a_broken_fmu(fmus, tmp_path):
     """The negative control: a duplicated variable name is an error to fmutool."""
     need(shutil.which("fmutool") is not None, "fmutool (pip fmu-manipulation-toolbox)")
-    bad = tmp_path / "bad.fmu"
-    with zipfile.ZipFile(fmus["HeliPlant"]) as src, zipfile.ZipFile(bad, "w") as dst:
-        for item in src.infolist():
-            data = src.read(item)
-            if item.filename == "modelDescription.xml":
-                data = data.replace(b'name="phi" valueReference', b'name="theta" valueReference')
-            dst.writestr(item, data)
+    bad = with_description(tmp_path / "bad.fmu", fmus["HeliPlant"],
+                           lambda text: text.replace('name="phi" valueReference', 'name="theta" valueReference'))
     proc = fmutool(bad)
     assert proc.returncode != 0 and "used by several variables" in proc.stdout + proc.stderr
 
