@@ -17,36 +17,19 @@ import fmpy
 import numpy as np
 import pytest
 
-from helpers import SCENARIOS, assert_host_ended_as_documented, with_description
+from helpers import (HOST_H, HOST_STEPS, SCENARIOS, WINE, assert_host_ended_as_documented, fmutool, host_cases,
+                     need, needed_libraries, run_host, with_description)
 from heli_cosim.errors import FmuLoadError
 from heli_cosim.fmu import FmuFile
 from heli_cosim.fmuset import FmuSet
 from heli_cosim.scenario import load_scenario, on_fmi_version, parse_scenario
-from heli_cosim.signal_source import OUTPUTS, parameters_for
 from heli_cosim.ssp import PARAMETER_SET, export_ssp
 
 HERE = Path(__file__).parent
 INCLUDE = Path(fmpy.__file__).parent / "c-code"  # fmpy ships the FMI headers of both versions
-WINE = Path("/usr/lib/wine/wine64")  # Debian's wine64 puts it here, not on PATH
-IN_CI = os.environ.get("CI") == "true"
 
-# (parameters before initialisation, inputs held at every step, outputs) by name: the
-# experiments of test_hosts.py, so the FMI 2.0 plant's figures there compare with these
-CASES = {
-    "HeliPlant": ({"theta_0": 0.3, "phi_dot_0": 0.2, "noise_std": 1e-4, "encoder_counts_pitch": 4096},
-                  {"Vp": 5.0, "Vy": -3.0, "d_pitch": 0.1, "d_yaw": -0.05},
-                  ["theta", "phi", "theta_dot", "phi_dot", "theta_true", "phi_true"]),
-    "HeliSignals": (parameters_for(load_scenario(SCENARIOS / "paper_case1.toml")), {}, list(OUTPUTS)),
-}
-STEPS, H = 3000, 1e-3
-
-
-def need(tool_present: bool, what: str):
-    """Skip without the tool on a developer's machine; CI installs it, so there a missing tool fails."""
-    if not tool_present:
-        if IN_CI:
-            pytest.fail(f"{what} is missing in CI (.ci/run installs it)")
-        pytest.skip(f"{what} not installed")
+CASES = host_cases()
+STEPS, H = HOST_STEPS, HOST_H
 
 
 def host_args(f: FmuFile, name: str):
@@ -61,21 +44,6 @@ def host_args(f: FmuFile, name: str):
     for k in outputs:
         args += ["-o", str(f.variables[k].valueReference)]
     return args
-
-
-def run_host(cmd, cwd, env=None) -> np.ndarray:
-    proc = subprocess.run([str(c) for c in cmd], cwd=cwd, capture_output=True, text=True, env=env, timeout=600)
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    return np.loadtxt(proc.stdout.splitlines(), ndmin=2)
-
-
-def needed_libraries(binary: Path):
-    out = subprocess.run(["readelf", "-d", str(binary)], capture_output=True, text=True, check=True).stdout
-    return [line.split("[")[1].rstrip("]") for line in out.splitlines() if "(NEEDED)" in line]
-
-
-def fmutool(path: Path):
-    return subprocess.run(["fmutool", "-input", str(path), "-check"], capture_output=True, text=True)
 
 
 def host_environment():

@@ -13,35 +13,19 @@ import fmpy
 import numpy as np
 import pytest
 
-from helpers import SCENARIOS, with_description
+from helpers import (HOST_H, HOST_STEPS, SCENARIOS, WINE, fmutool, host_cases, need, needed_libraries,
+                     run_host, with_description)
 from heli_cosim.fmu import FmuFile
 from heli_cosim.fmuset import FmuSet
 from heli_cosim.scenario import load_scenario, parse_scenario
-from heli_cosim.signal_source import OUTPUTS, parameters_for
 from heli_cosim.ssp import PARAMETER_SET, export_ssp
 
 HERE = Path(__file__).parent
 INCLUDE = Path(fmpy.__file__).parent / "c-code"
-WINE = Path("/usr/lib/wine/wine64")  # Debian's wine64 puts it here, not on PATH
-IN_CI = os.environ.get("CI") == "true"
 
 
-def need(tool_present: bool, what: str):
-    """Skip without the tool on a developer's machine; CI installs it, so there a missing tool fails."""
-    if not tool_present:
-        if IN_CI:
-            pytest.fail(f"{what} is missing in CI (.ci/run installs it)")
-        pytest.skip(f"{what} not installed")
-
-
-# (parameters before initialisation, inputs held at every step, outputs) by name
-CASES = {
-    "HeliPlant": ({"theta_0": 0.3, "phi_dot_0": 0.2, "noise_std": 1e-4, "encoder_counts_pitch": 4096},
-                  {"Vp": 5.0, "Vy": -3.0, "d_pitch": 0.1, "d_yaw": -0.05},
-                  ["theta", "phi", "theta_dot", "phi_dot", "theta_true", "phi_true"]),
-    "HeliSignals": (parameters_for(load_scenario(SCENARIOS / "paper_case1.toml")), {}, list(OUTPUTS)),
-}
-STEPS, H = 3000, 1e-3
+CASES = host_cases()
+STEPS, H = HOST_STEPS, HOST_H
 
 
 def host_args(f: FmuFile, name: str):
@@ -78,12 +62,6 @@ def fmpy_reference(f: FmuFile, name: str) -> np.ndarray:
         inst.free()
 
 
-def run_host(cmd, cwd, env=None) -> np.ndarray:
-    proc = subprocess.run([str(c) for c in cmd], cwd=cwd, capture_output=True, text=True, env=env, timeout=600)
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    return np.loadtxt(proc.stdout.splitlines(), ndmin=2)
-
-
 @pytest.fixture(scope="module")
 def bare_host(tmp_path_factory):
     cc = shutil.which("cc") or shutil.which("gcc")
@@ -92,11 +70,6 @@ def bare_host(tmp_path_factory):
     subprocess.run([cc, "-O2", "-Wall", "-I", str(INCLUDE), str(HERE / "native_host" / "bare_host.c"), "-o", str(out),
                     "-ldl"], check=True)
     return out
-
-
-def needed_libraries(binary: Path):
-    out = subprocess.run(["readelf", "-d", str(binary)], capture_output=True, text=True, check=True).stdout
-    return [line.split("[")[1].rstrip("]") for line in out.splitlines() if "(NEEDED)" in line]
 
 
 @pytest.mark.parametrize("name", ["HeliPlant", "HeliSignals"])
@@ -171,10 +144,6 @@ def test_ecos_runs_the_export_with_the_scenarios_parameters(fmus, tmp_path, monk
     diff = max(np.abs(theirs[:, 0] - ours["theta"]).max(), np.abs(theirs[:, 1] - ours["phi"]).max())
     print(f"Ecos vs our master (Jacobi): max |difference| = {diff:.3g} rad")
     assert np.abs(ours["theta"]).max() > 0.05 and diff < 1e-9
-
-
-def fmutool(path: Path):
-    return subprocess.run(["fmutool", "-input", str(path), "-check"], capture_output=True, text=True)
 
 
 @pytest.mark.parametrize("name", ["HeliPlant", "HeliController", "HeliSignals", "HeliLQRI"])
