@@ -900,7 +900,12 @@ def render_report(results: List[dict]) -> str:
         for row in eq:
             out += [f"- #{row['number']} `{r['path']}:{row['line']}` ({row['operator']}): {row['equivalent']}", "",
                     "  ```diff", *("  " + x for x in _diff(row).splitlines()), "  ```", ""]
-        stale_eq = [row for row in r["mutants"] if row["status"] != "survived" and "equivalent" in row]
+        # A declaration names a text, which may stand twice in a file (the master's guard before the loop
+        # and after each step): it is stale only when no mutant it names survives.
+        needed = {(_norm(row["before"]), _norm(row["after"])) for row in r["mutants"]
+                  if row["status"] == "survived" and "equivalent" in row}
+        stale_eq = [row for row in r["mutants"] if row["status"] != "survived" and "equivalent" in row
+                    and (_norm(row["before"]), _norm(row["after"])) not in needed]
         if stale_eq:
             out += ["### Declared equivalent but killed (remove the declaration)", ""]
             out += [f"- #{row['number']} `{r['path']}:{row['line']}`: killed by {row['detail']}" for row in stale_eq]
