@@ -181,34 +181,30 @@ def run_fmu_probe(code: str, imports: str = "", **values) -> object:
 
 def with_description(target: Path, base_fmu: Path, edit) -> Path:
     """A copy of ``base_fmu`` at ``target`` whose modelDescription.xml is
-    ``edit(text)`` (str to str); every other member as it is."""
-    with zipfile.ZipFile(base_fmu) as src, zipfile.ZipFile(target, "w") as dst:
-        for item in src.infolist():
-            data = src.read(item)
-            if item.filename == "modelDescription.xml":
-                data = edit(data.decode("utf-8")).encode("utf-8")
-            dst.writestr(item, data)
-    return target
+    ``edit(text)`` (str to str); every other member as it is (all stored)."""
+    entries = []
+    for name, method, data, crc, size in members_of(base_fmu):
+        if name == "modelDescription.xml":
+            data = edit(data.decode("utf-8")).encode("utf-8")
+            crc, size = zlib.crc32(data), len(data)
+        entries.append((name, method, data, crc, size))
+    return write_zip(target, entries)
 
 
 # -- the host tests (test_hosts.py, test_fmi3_hosts.py) --------------------------------------------------
 WINE = Path("/usr/lib/wine/wine64")  # Debian's wine64 puts it here, not on PATH
 IN_CI = os.environ.get("CI") == "true"
-# (parameters before initialisation, inputs held at every step, outputs) by name: the same experiments
-# for both FMI versions, so their figures compare
-HOST_CASES = {
-    "HeliPlant": ({"theta_0": 0.3, "phi_dot_0": 0.2, "noise_std": 1e-4, "encoder_counts_pitch": 4096},
-                  {"Vp": 5.0, "Vy": -3.0, "d_pitch": 0.1, "d_yaw": -0.05},
-                  ["theta", "phi", "theta_dot", "phi_dot", "theta_true", "phi_true"]),
-}
 HOST_STEPS, HOST_H = 3000, 1e-3
 
 
 def host_cases():
-    """HOST_CASES with HeliSignals on paper case 1's signals (read when asked: it loads a scenario)."""
+    """(parameters before initialisation, inputs held at every step, outputs) by FMU name: the same
+    experiments for both FMI versions, so their figures compare (HeliSignals on paper case 1's signals)."""
     from heli_cosim.signal_source import OUTPUTS, parameters_for
-    return {**HOST_CASES, "HeliSignals": (parameters_for(load_scenario(SCENARIOS / "paper_case1.toml")), {},
-                                          list(OUTPUTS))}
+    return {"HeliPlant": ({"theta_0": 0.3, "phi_dot_0": 0.2, "noise_std": 1e-4, "encoder_counts_pitch": 4096},
+                          {"Vp": 5.0, "Vy": -3.0, "d_pitch": 0.1, "d_yaw": -0.05},
+                          ["theta", "phi", "theta_dot", "phi_dot", "theta_true", "phi_true"]),
+            "HeliSignals": (parameters_for(load_scenario(SCENARIOS / "paper_case1.toml")), {}, list(OUTPUTS))}
 
 
 def need(tool_present: bool, what: str):
@@ -219,6 +215,7 @@ def need(tool_present: bool, what: str):
             pytest.fail(f"{what} is missing in CI (.ci/run installs it)")
         pytest.skip(f"{what} not installed")
 
+
 def run_host(cmd, cwd, env=None):
     """A host's printed table of numbers (a numpy array); the host must exit 0."""
     import numpy as np
@@ -226,9 +223,11 @@ def run_host(cmd, cwd, env=None):
     assert proc.returncode == 0, proc.stderr[-2000:]
     return np.loadtxt(proc.stdout.splitlines(), ndmin=2)
 
+
 def needed_libraries(binary: Path):
     out = subprocess.run(["readelf", "-d", str(binary)], capture_output=True, text=True, check=True).stdout
     return [line.split("[")[1].rstrip("]") for line in out.splitlines() if "(NEEDED)" in line]
+
 
 def fmutool(path: Path):
     return subprocess.run(["fmutool", "-input", str(path), "-check"], capture_output=True, text=True)
