@@ -65,11 +65,13 @@ def table(tune: str, trials: int, workers: int, results: list, load: str = "") -
     base = next((r for r in results if r["pruner"] == "none"), results[0])
     lines = [f"# Tuning with and without pruning: {tune}, {trials} trials, {workers} workers", "",
              f"`python bench/bench_tune_pruning.py --tune {tune}`, one invocation "
-             f"({load or 'its figures rendered afterwards with --results'}; {os.cpu_count()} cores). Runs: the closed-loop runs simulated; a trial without pruning "
+             f"({load or 'its figures rendered afterwards with --results'}; {os.cpu_count()} cores). "
+             "Runs: the closed-loop runs simulated; a trial without pruning "
              "runs every scenario on every plant. Wall time per run shows how the load differed between "
              "the studies; the runs simulated do not depend on it.", "",
              "| pruner | wall [s] | time / no pruning | trials (complete / pruned) | runs simulated "
-             "| runs / no pruning | wall per run [s] | best score | best: worst RMS [deg], saturated [%], chatter [V] |",
+             "| runs / no pruning | wall per run [s] | best score "
+             "| best: worst RMS [deg], saturated [%], chatter [V] |",
              "|---|---|---|---|---|---|---|---|---|"]
     fmt = lambda v, f: "-" if v is None else format(v, f)  # noqa: E731
     for r in results:
@@ -94,7 +96,13 @@ def main() -> None:
     from heli_cosim.tune import load_tune
     trials = args.trials or load_tune(args.tune).trials
     if args.results:
-        results = [json.loads(line) for line in Path(args.results).read_text().splitlines() if line.startswith("{")]
+        try:
+            lines = Path(args.results).read_text().splitlines()
+        except (OSError, UnicodeDecodeError) as exc:
+            raise SystemExit(f"{args.results}: cannot read ({exc})") from None
+        results = [json.loads(line) for line in lines if line.startswith("{")]
+        if not results:
+            raise SystemExit(f"{args.results}: no study results (the JSON lines an invocation prints)")
     else:
         results = []
         with tempfile.TemporaryDirectory(prefix="bench_pruning_") as tmp:
