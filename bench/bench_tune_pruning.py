@@ -100,7 +100,10 @@ def main() -> None:
             lines = Path(args.results).read_text().splitlines()
         except (OSError, UnicodeDecodeError) as exc:
             raise SystemExit(f"{args.results}: cannot read ({exc})") from None
-        results = [json.loads(line) for line in lines if line.startswith("{")]
+        try:
+            results = [json.loads(line) for line in lines if line.startswith("{")]
+        except ValueError as exc:
+            raise SystemExit(f"{args.results}: not the JSON lines of an invocation ({exc})") from None
         if not results:
             raise SystemExit(f"{args.results}: no study results (the JSON lines an invocation prints)")
     else:
