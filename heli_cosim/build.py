@@ -40,7 +40,7 @@ from .names import FMI_VERSIONS, FMU_NAMES
 
 __all__ = ["SOURCE_ROOT", "SCENARIO_ROOT", "DEFAULT_BUILD_DIR", "CHECKOUT", "FMI_VERSIONS", "FMI_CHOICES",
            "fmi_versions", "version_dir", "build_all", "build_plant", "build_controller", "build_signals",
-           "build_lqri", "ensure_built"]
+           "build_lqri", "build_controller_c", "build_lqri_c", "ensure_built"]
 
 _PACKAGE = Path(__file__).resolve().parent
 REPO_ROOT = _PACKAGE.parent
@@ -74,7 +74,9 @@ _FMI_HEADERS = {2: ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform
 _WIN64_BINARIES = {2: "win64", 3: "x86_64-windows"}
 # -fvisibility=hidden: a binary exports its FMI functions only, so that two C FMUs loaded
 # into one process with RTLD_GLOBAL cannot bind each other's model_step or variable table.
-_C_FLAGS = "-O2 -Wall -fvisibility=hidden"
+# -ffp-contract=off: no fused multiply-adds, so that x86_64 and aarch64 binaries round alike
+# (GCC's GNU modes contract a*b + c by default; -std=c99 would too turn it off).
+_C_FLAGS = "-O2 -Wall -fvisibility=hidden -ffp-contract=off"
 
 FMI_CHOICES = ("2", "3", "both")  # what --fmi accepts
 _FMI3_DIR = "fmi3"
@@ -124,16 +126,24 @@ def nominal_table1() -> Dict[str, float]:
         sys.modules.pop(name, None)
 
 
-def _assemble_c_sources(source_dir: Path, unzip: Path, fmi_version: int) -> Path:
-    """Copy a C model's files, the shared glue of ``fmi_version``, table1.h and
-    that version's FMI headers into ``unzip/sources``; returns that folder."""
+_C_LAWS_DIR = SOURCE_ROOT / "c_laws"  # the C controllers' laws, shared by their FMUs
+
+
+def _assemble_c_sources(source_dir: Path, unzip: Path, fmi_version: int, extra_dirs=(),
+                        generated: Optional[Dict[str, str]] = None) -> Path:
+    """Copy a C model's files (and those of ``extra_dirs``), the shared glue of
+    ``fmi_version``, table1.h, the ``generated`` headers ({file name: text})
+    and that version's FMI headers into ``unzip/sources``; returns that folder."""
     import fmpy
     from .c_model import GLUE_SOURCES, table1_header
     sources = unzip / "sources"
     sources.mkdir(parents=True)
-    for src in sorted(source_dir.iterdir()):
-        if src.suffix in (".c", ".h"):
-            shutil.copy2(src, sources / src.name)
+    for folder in (source_dir, *extra_dirs):
+        for src in sorted(folder.iterdir()):
+            if src.suffix in (".c", ".h"):
+                shutil.copy2(src, sources / src.name)
+    for name, text in (generated or {}).items():
+        (sources / name).write_text(text, encoding="utf-8")
     for name in _C_HEADERS + GLUE_SOURCES[fmi_version]:
         shutil.copy2(_C_COMMON_DIR / name, sources / name)
     (sources / "table1.h").write_text(table1_header(nominal_table1()), encoding="utf-8")
@@ -165,7 +175,7 @@ def _build_win64(unzip: Path, name: str, source_files, fmi_version: int, quiet: 
     target = unzip / "binaries" / _WIN64_BINARIES[fmi_version] / f"{name}.dll"
     target.parent.mkdir(parents=True, exist_ok=True)
     sources = unzip / "sources"
-    _run_quiet([win64_compiler(), "-shared", "-O2", "-Wall", "-static-libgcc", f"-I{sources}",
+    _run_quiet([win64_compiler(), "-shared", "-O2", "-Wall", "-ffp-contract=off", "-static-libgcc", f"-I{sources}",
                 *(sources / f for f in source_files), "-o", target],
                f"cross-compiling {name} (FMI {fmi_version}.0) for win64", quiet)
 
@@ -186,7 +196,8 @@ def _build_native(unzip: Path, cmake_build: Path, name: str, fmi_version: int, q
     _run_quiet(["cmake", "--build", cmake_build, "--target", "install", "--config", "Release"], what, quiet)
 
 
-def _build_c_fmu(name: str, source_dir: Path, build_dir: Path, quiet: bool, fmi_version: int = 2) -> Path:
+def _build_c_fmu(name: str, source_dir: Path, build_dir: Path, quiet: bool, fmi_version: int = 2, extra_dirs=(),
+                 generated: Callable[[], Dict[str, str]] = dict) -> Path:
     """Assemble a C source FMU of ``fmi_version`` (sources, shared glue, FMI
     headers, and the modelDescription generated from the model's variable
     table), compile it for this platform (and for win64 when mingw-w64 is
@@ -200,7 +211,7 @@ def _build_c_fmu(name: str, source_dir: Path, build_dir: Path, quiet: bool, fmi_
     # CMake fails under a path with " or #: a scratch folder has a safe path
     with scratch.temporary_folder(f"{name.lower()}_fmi{fmi_version}_") as tmp:
         unzip = Path(tmp) / "fmu"
-        sources = _assemble_c_sources(source_dir, unzip, fmi_version)
+        sources = _assemble_c_sources(source_dir, unzip, fmi_version, extra_dirs, generated())
         model = read_model([sources])
         if model.name != name:
             raise BuildError(f"{source_dir}/model.h declares MODEL_NAME {model.name!r}, expected {name!r}")
@@ -231,6 +242,29 @@ def build_plant(build_dir: Path = DEFAULT_BUILD_DIR, quiet: bool = True, fmi_ver
 def build_signals(build_dir: Path = DEFAULT_BUILD_DIR, quiet: bool = True, fmi_version: int = 2) -> Path:
     """Build ``HeliSignals.fmu`` (reference / disturbance sources) of ``fmi_version``."""
     return _build_c_fmu("HeliSignals", SOURCE_ROOT / "signals" / "sources", build_dir, quiet, fmi_version)
+
+
+def _twin_variables(folder: str, module: str, class_name: str, model: str) -> Callable[[], Dict[str, str]]:
+    """The generated ``variables.h`` of a C twin, from its Python twin's interface (heli_cosim.interface_table)."""
+    def generate() -> Dict[str, str]:
+        from .interface_table import python_interface, variables_header
+        interface = python_interface(SOURCE_ROOT, folder, module, class_name)
+        return {"variables.h": variables_header(interface, model, f"fmu_src/{folder}/{module}.py")}
+    return generate
+
+
+def build_controller_c(build_dir: Path = DEFAULT_BUILD_DIR, quiet: bool = True, fmi_version: int = 2) -> Path:
+    """Build ``HeliControllerC.fmu``, the C twin of HeliController (the NN law in C,
+    HeliController's variable table), of ``fmi_version``; returns its path."""
+    return _build_c_fmu("HeliControllerC", SOURCE_ROOT / "controller_c" / "sources", build_dir, quiet, fmi_version,
+                        (_C_LAWS_DIR,), _twin_variables("controller", "heli_controller_interface", "NNController",
+                                                        "HeliControllerC"))
+
+
+def build_lqri_c(build_dir: Path = DEFAULT_BUILD_DIR, quiet: bool = True, fmi_version: int = 2) -> Path:
+    """Build ``HeliLQRIC.fmu``, the C twin of the LQR + integral baseline HeliLQRI, of ``fmi_version``."""
+    return _build_c_fmu("HeliLQRIC", SOURCE_ROOT / "lqri_c" / "sources", build_dir, quiet, fmi_version,
+                        (_C_LAWS_DIR,), _twin_variables("lqri", "heli_lqri_interface", "LQRIController", "HeliLQRIC"))
 
 
 # pythonfmu (FMI 2.0) and pythonfmu3 (FMI 3.0): the same command line.
@@ -295,7 +329,7 @@ def build_lqri(build_dir: Path = DEFAULT_BUILD_DIR, quiet: bool = True, fmi_vers
 
 
 _BUILDERS = {"HeliPlant": build_plant, "HeliController": build_controller, "HeliSignals": build_signals,
-             "HeliLQRI": build_lqri}
+             "HeliLQRI": build_lqri, "HeliControllerC": build_controller_c, "HeliLQRIC": build_lqri_c}
 
 
 def build_all(build_dir: Path = DEFAULT_BUILD_DIR, quiet: bool = True,
@@ -309,7 +343,8 @@ def build_all(build_dir: Path = DEFAULT_BUILD_DIR, quiet: bool = True,
     binaries only."""
     versions = fmi_versions(fmi)
     if win64_compiler() is None:
-        notice(f"notice: {WIN64_CC} not found: HeliPlant and HeliSignals get no win64 binary "
+        notice(f"notice: {WIN64_CC} not found: the C FMUs (HeliPlant, HeliSignals, HeliControllerC, HeliLQRIC) "
+               "get no win64 binary "
                "(install Debian's gcc-mingw-w64-x86-64 to add it)")
     jobs = [(name, v) for v in versions for name in FMU_NAMES]
     # Every build is a child process (CMake, the cross compiler, pythonfmu): threads overlap them.

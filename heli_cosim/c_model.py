@@ -49,7 +49,7 @@ _META = ("MODEL_NAME", "MODEL_GUID", "MODEL_DESCRIPTION", "MODEL_SOURCE_FILES")
 # The shared glue each FMI version compiles beside a model's own files (fmu_src/c_common/).
 GLUE_SOURCES: Dict[int, tuple] = {2: ("glue_core.c", "fmi2_glue.c"), 3: ("glue_core.c", "fmi3_glue.c")}
 # The FMI 3.0 type of each table type (scalars only).
-FMI3_TYPES: Dict[str, str] = {"Real": "Float64", "Integer": "Int32"}
+FMI3_TYPES: Dict[str, str] = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}
 
 
 @dataclass(frozen=True)
@@ -59,7 +59,7 @@ class CVariable:
     name: str
     value_reference: int
     causality: str  # "input", "output", "parameter"
-    type: str  # "Real", "Integer"
+    type: str  # "Real", "Integer", "Boolean"
     start: float
     unit: str
     min: str
@@ -75,6 +75,7 @@ class CModel:
     description: str
     source_files: tuple  # the model's own C files (MODEL_SOURCE_FILES)
     variables: tuple  # CVariable, in value-reference order
+    output_initial: str = "calculated"  # MODEL_OUTPUT_INITIAL: "calculated" or "exact" (outputs start at start)
 
     def sources(self, fmi_version: int) -> tuple:
         """Every C file the FMU of ``fmi_version`` (2 or 3) compiles: the model's and the shared glue."""
@@ -93,7 +94,7 @@ _STUB = r'''#include "model.h"
 #define HC_STR(x) HC_STR2(x)
 #define HC_ROW(name, causality, type, start, unit, min, max, deps, description) \
     @@(#name, #causality, #type, HC_STR(start), unit, min, max, deps, description)
-HC_META(MODEL_NAME, MODEL_GUID, MODEL_DESCRIPTION, MODEL_SOURCE_FILES)
+HC_META(MODEL_NAME, MODEL_GUID, MODEL_DESCRIPTION, MODEL_SOURCE_FILES, MODEL_OUTPUT_INITIAL)
 MODEL_VARIABLES(HC_ROW)
 '''
 
@@ -111,18 +112,26 @@ def read_model(include_dirs: Sequence[Path]) -> CModel:
     text = " ".join(proc.stdout.split("\n"))
     chunks = [c.strip() for c in text.split("@@") if c.strip()]
     meta_chunk = next(c for c in chunks if c.startswith("META"))
-    name, guid, description, sources = ast.literal_eval(meta_chunk[len("META"):])
+    name, guid, description, sources, output_initial = ast.literal_eval(meta_chunk[len("META"):])
+    if output_initial not in ("calculated", "exact"):
+        raise BuildError(f"{name}: MODEL_OUTPUT_INITIAL must be \"calculated\" or \"exact\", got {output_initial!r}")
     rows = [ast.literal_eval(c) for c in chunks if not c.startswith("META") and c.startswith("(")]
     variables = []
     for vr, (vname, causality, vtype, start, unit, vmin, vmax, deps, desc) in enumerate(rows):
         variables.append(CVariable(vname, vr, causality.lower(), vtype.capitalize(), float(ast.literal_eval(start)),
                                    unit, vmin, vmax, tuple(deps.split()), desc))
-    return CModel(name, guid, description, tuple(sources.split()), tuple(variables))
+    return CModel(name, guid, description, tuple(sources.split()), tuple(variables), output_initial)
 
 
 def _number_text(x: float, integer: bool) -> str:
     """The shortest text that reads back as ``x`` (``24``, ``0.0215``)."""
     return str(int(x)) if integer or float(x).is_integer() else repr(float(x))
+
+
+def _start_text(v: CVariable) -> str:
+    if v.type == "Boolean":
+        return "true" if v.start else "false"
+    return _number_text(v.start, v.type == "Integer")
 
 
 def _units(model: CModel, extra=()) -> List[str]:
@@ -147,18 +156,19 @@ def _log_categories(version: int) -> str:
         + '\n    <Category name="logAll" description="All messages"/>'
 
 
-def _typed_attributes(v: CVariable) -> str:
-    """start (not for outputs: initial="calculated"), unit, min, max, as the table gives them."""
-    attrs = "" if v.causality == "output" else f' start="{_number_text(v.start, v.type == "Integer")}"'
+def _typed_attributes(v: CVariable, model: CModel) -> str:
+    """start (not for calculated outputs), unit, min, max, as the table gives them."""
+    calculated = v.causality == "output" and model.output_initial == "calculated"
+    attrs = "" if calculated else f' start="{_start_text(v)}"'
     attrs += f' unit="{v.unit}"' if v.unit else ""
     attrs += f' min="{v.min}"' if v.min else ""
     attrs += f' max="{v.max}"' if v.max else ""
     return attrs
 
 
-def _causality_attributes(v: CVariable) -> str:
+def _causality_attributes(v: CVariable, model: CModel) -> str:
     variability = "fixed" if v.causality == "parameter" else "continuous"
-    initial = {"parameter": ' initial="exact"', "output": ' initial="calculated"'}.get(v.causality, "")
+    initial = {"parameter": ' initial="exact"', "output": f' initial="{model.output_initial}"'}.get(v.causality, "")
     return f'causality="{v.causality}" variability="{variability}"{initial}'
 
 
@@ -179,18 +189,24 @@ def _definitions_and_variables(model: CModel, fmi: int, rows: List[str], default
   </ModelVariables>'''
 
 
+def _initial_unknowns(rows: str) -> str:
+    """FMI 2.0's InitialUnknowns, absent when no output is calculated (the schema wants one Unknown at least)."""
+    return f"    <InitialUnknowns>\n{rows}\n    </InitialUnknowns>\n" if rows else ""
+
+
 def model_description(model: CModel, default_experiment: Mapping[str, float] = None) -> str:
     """The FMI 2.0 Co-Simulation ``modelDescription.xml`` of ``model``."""
     index = {v.name: i for i, v in enumerate(model.variables, start=1)}
     rows: List[str] = []
     for v in model.variables:
         rows.append(f'    <ScalarVariable name="{v.name}" valueReference="{v.value_reference}" '
-                    f'{_causality_attributes(v)} '
-                    f'description={quoteattr(v.description)}><{v.type}{_typed_attributes(v)}/></ScalarVariable>')
+                    f'{_causality_attributes(v, model)} '
+                    f'description={quoteattr(v.description)}><{v.type}{_typed_attributes(v, model)}/></ScalarVariable>')
     outputs = [v for v in model.variables if v.causality == "output"]
     out_xml = "\n".join(f'      <Unknown index="{index[v.name]}" dependencies=""/>' for v in outputs)
+    calculated = outputs if model.output_initial == "calculated" else []
     init_xml = "\n".join(f'      <Unknown index="{index[v.name]}" dependencies="'
-                         + " ".join(str(index[d]) for d in v.depends_on) + '"/>' for v in outputs)
+                         + " ".join(str(index[d]) for d in v.depends_on) + '"/>' for v in calculated)
     sources = "\n".join(f'      <File name="{f}"/>' for f in model.sources(2))
     return f'''<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription fmiVersion="2.0" modelName="{model.name}" guid="{model.guid}"
@@ -211,10 +227,7 @@ def model_description(model: CModel, default_experiment: Mapping[str, float] = N
     <Outputs>
 {out_xml}
     </Outputs>
-    <InitialUnknowns>
-{init_xml}
-    </InitialUnknowns>
-  </ModelStructure>
+{_initial_unknowns(init_xml)}  </ModelStructure>
 </fmiModelDescription>
 '''
 
@@ -233,11 +246,14 @@ def model_description_fmi3(model: CModel, default_experiment: Mapping[str, float
         if v.type not in FMI3_TYPES:
             raise BuildError(f"{model.name}: variable {v.name} has type {v.type}, which the C glue does not serve")
         rows.append(f'    <{FMI3_TYPES[v.type]} name="{v.name}" valueReference="{v.value_reference}" '
-                    f'{_causality_attributes(v)} description={quoteattr(v.description)}{_typed_attributes(v)}/>')
+                    f'{_causality_attributes(v, model)} description={quoteattr(v.description)}'
+                    f'{_typed_attributes(v, model)}/>')
     outputs = [v for v in model.variables if v.causality == "output"]
     out_xml = "\n".join(f'    <Output valueReference="{v.value_reference}" dependencies=""/>' for v in outputs)
+    calculated = outputs if model.output_initial == "calculated" else []
     init_xml = "\n".join(f'    <InitialUnknown valueReference="{v.value_reference}" dependencies="'
-                         + " ".join(str(by_name[d].value_reference) for d in v.depends_on) + '"/>' for v in outputs)
+                         + " ".join(str(by_name[d].value_reference) for d in v.depends_on) + '"/>'
+                         for v in calculated)
     return f'''<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription fmiVersion="3.0" modelName="{model.name}" instantiationToken="{model.guid}"
   description={quoteattr(model.description)}

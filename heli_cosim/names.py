@@ -7,16 +7,22 @@ export and the sweep workers all read these tuples.
 
 from __future__ import annotations
 
-__all__ = ["PLANT_FMU", "SIGNALS_FMU", "CONTROLLER_FMUS", "DEFAULT_CONTROLLER", "FMU_NAMES", "AXES", "ANGLES",
+__all__ = ["PLANT_FMU", "SIGNALS_FMU", "C_TWINS", "PYTHON_CONTROLLERS", "IMPLEMENTATIONS", "implementation_of",
+           "twin_of", "CONTROLLER_FMUS", "DEFAULT_CONTROLLER", "FMU_NAMES", "AXES", "ANGLES",
            "PLANT_INPUTS", "PLANT_OUTPUTS", "VOLTAGES", "DISTURBANCE_INPUTS", "REFERENCE_SIGNALS",
            "CONTROLLER_INPUTS", "CONTROLLER_OUTPUTS", "COLUMNS", "PHYSICAL_PARAMETERS", "TABLE1_PARAMETERS",
            "SHARED_CONTROLLER_PARAMETERS", "S_MAX", "FMI_VERSIONS", "DEFAULT_FMI_VERSION", "reference_channel"]
 
 PLANT_FMU = "HeliPlant"
 SIGNALS_FMU = "HeliSignals"
-CONTROLLER_FMUS = ("HeliController", "HeliLQRI")  # interchangeable: the same inputs and outputs
+# Each controller exists as a pythonfmu FMU (the readable reference) and as its C twin
+# (the same variables and law, no Python inside).
+C_TWINS = {"HeliController": "HeliControllerC", "HeliLQRI": "HeliLQRIC"}
+PYTHON_CONTROLLERS = tuple(C_TWINS)
+CONTROLLER_FMUS = PYTHON_CONTROLLERS + tuple(C_TWINS.values())  # interchangeable: the same inputs and outputs
 DEFAULT_CONTROLLER = CONTROLLER_FMUS[0]
-FMU_NAMES = (PLANT_FMU, "HeliController", SIGNALS_FMU, "HeliLQRI")  # build order
+FMU_NAMES = (PLANT_FMU, "HeliController", SIGNALS_FMU, "HeliLQRI", "HeliControllerC", "HeliLQRIC")  # build order
+IMPLEMENTATIONS = ("python", "c")  # which twin of a controller runs
 # Every FMU exists as an FMI 2.0 and an FMI 3.0 twin (same names, variables and numbers);
 # a run, a sweep or a tune runs one of the two sets.
 FMI_VERSIONS = (2, 3)
@@ -53,3 +59,19 @@ def reference_channel(name: str):
     """``(axis index, derivative order)`` of a reference input: ``phi_ref_dot`` -> (1, 1)."""
     angle, _, order = name.partition("_ref")
     return ANGLES.index(angle), {"": 0, "_dot": 1, "_ddot": 2}[order]
+
+
+def implementation_of(controller: str) -> str:
+    """"c" for a C twin, "python" for a pythonfmu controller."""
+    return "c" if controller in C_TWINS.values() else "python"
+
+
+def twin_of(controller: str, implementation: str) -> str:
+    """The controller FMU of ``implementation`` ("python" or "c") with the law of ``controller``:
+    ``twin_of("HeliLQRI", "c") == "HeliLQRIC"``."""
+    if implementation not in IMPLEMENTATIONS:
+        raise ValueError(f"implementation must be one of {', '.join(IMPLEMENTATIONS)}, got {implementation!r}")
+    python = next((p for p, c in C_TWINS.items() if controller in (p, c)), None)
+    if python is None:
+        raise ValueError(f"{controller!r} is not a controller FMU ({', '.join(CONTROLLER_FMUS)})")
+    return C_TWINS[python] if implementation == "c" else python

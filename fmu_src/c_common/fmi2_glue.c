@@ -21,6 +21,7 @@ typedef struct {
 } Fmi2Instance;
 
 typedef char fmi2_types_match[(sizeof(fmi2ValueReference) == sizeof(unsigned int) && sizeof(fmi2Integer) == sizeof(int)
+                               && sizeof(fmi2Boolean) == sizeof(int)
                                && sizeof(fmi2Real) == sizeof(double)) ? 1 : -1];
 
 #define CORE(c) ((Instance *)(c))
@@ -138,16 +139,14 @@ fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
 }
 
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[]) {
-    (void)vr; (void)value;
-    return (fmi2Status)glue_no_variables(CORE(c), "fmi2GetBoolean", nvr);
+    return (fmi2Status)glue_get_values(CORE(c), "fmi2GetBoolean", vr, nvr, TYPE_BOOLEAN, value);
 }
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[]) {
     (void)vr; (void)value;
     return (fmi2Status)glue_no_variables(CORE(c), "fmi2GetString", nvr);
 }
 fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[]) {
-    (void)vr; (void)value;
-    return (fmi2Status)glue_no_variables(CORE(c), "fmi2SetBoolean", nvr);
+    return (fmi2Status)glue_set_booleans(CORE(c), "fmi2SetBoolean", vr, nvr, value);
 }
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[]) {
     (void)vr; (void)value;

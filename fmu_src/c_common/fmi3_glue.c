@@ -2,8 +2,8 @@
  * glue_core.c as fmi2_glue.c: the same model, the same checks, the same
  * messages (named after the FMI 3.0 function), the same FMU state bytes.
  *
- * Scalars only: every variable of the table is a Float64 (REAL) or an Int32
- * (INTEGER), so nValues must equal nValueReferences.  FMI 3.0 requires an
+ * Scalars only: every variable of the table is a Float64 (REAL), an Int32
+ * (INTEGER) or a Boolean (BOOLEAN), so nValues must equal nValueReferences.  FMI 3.0 requires an
  * independent variable: ``time`` [s], the Float64 after the table
  * (VR_TIME = N_VARIABLES), read-only, the instance's communication point.  No event mode, no
  * clocks, no intermediate update, no early return, no Model Exchange: the
@@ -216,6 +216,35 @@ fmi3Status fmi3SetInt32(fmi3Instance c, const fmi3ValueReference vr[], size_t nv
     return (fmi3Status)glue_set_integers(CORE(c), "fmi3SetInt32", vr, nvr, values);
 }
 
+fmi3Status fmi3GetBoolean(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3Boolean values[],
+                          size_t nValues) {
+    size_t i;
+    if (!glue_allowed(CORE(c), "fmi3GetBoolean", ANY_MODE)) return fmi3Error;
+    if (!scalar_counts(CORE(c), "fmi3GetBoolean", nvr, nValues)) return fmi3Error;
+    if (nvr > 0 && (glue_null_arg(CORE(c), "fmi3GetBoolean", vr, "vr")
+                    || glue_null_arg(CORE(c), "fmi3GetBoolean", values, "value")))
+        return fmi3Error;
+    for (i = 0; i < nvr; i++) { /* fmi3Boolean is a bool: one at a time through the core's int */
+        int flag = 0;
+        GlueStatus s = glue_get_values(CORE(c), "fmi3GetBoolean", &vr[i], 1, TYPE_BOOLEAN, &flag);
+        if (s != GLUE_OK) return (fmi3Status)s;
+        values[i] = flag ? fmi3True : fmi3False;
+    }
+    return fmi3OK;
+}
+
+fmi3Status fmi3SetBoolean(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, const fmi3Boolean values[],
+                          size_t nValues) {
+    int flags[N_VARIABLES];
+    size_t i;
+    if (!glue_allowed(CORE(c), "fmi3SetBoolean", ANY_MODE)) return fmi3Error;
+    if (!scalar_counts(CORE(c), "fmi3SetBoolean", nvr, nValues)) return fmi3Error;
+    if (nvr > N_VARIABLES) return (fmi3Status)glue_set_booleans(CORE(c), "fmi3SetBoolean", vr, nvr, NULL);
+    if (nvr > 0 && glue_null_arg(CORE(c), "fmi3SetBoolean", values, "value")) return fmi3Error;
+    for (i = 0; i < nvr; i++) flags[i] = values[i] ? 1 : 0;
+    return (fmi3Status)glue_set_booleans(CORE(c), "fmi3SetBoolean", vr, nvr, flags);
+}
+
 /* The types the tables have none of. */
 #define NO_VARIABLES_GETTER(T, type)                                                                         \
     fmi3Status fmi3Get##T(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, type values[],         \
@@ -238,7 +267,6 @@ NO_VARIABLES(UInt16, fmi3UInt16)
 NO_VARIABLES(UInt32, fmi3UInt32)
 NO_VARIABLES(Int64, fmi3Int64)
 NO_VARIABLES(UInt64, fmi3UInt64)
-NO_VARIABLES(Boolean, fmi3Boolean)
 NO_VARIABLES(String, fmi3String)
 
 fmi3Status fmi3GetBinary(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, size_t valueSizes[],

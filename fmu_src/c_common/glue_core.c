@@ -18,7 +18,7 @@ const int VARIABLE_CAUSALITY[N_VARIABLES] = {MODEL_VARIABLES(CAUSALITY_OF)};
 const int VARIABLE_TYPE[N_VARIABLES] = {MODEL_VARIABLES(TYPE_OF)};
 
 #define STATE_MAGIC MODEL_STATE_MAGIC
-#define STATE_VERSION 2u
+#define STATE_VERSION 3u
 
 /* An FMU state: the model's data and the glue's, by value. */
 typedef struct {
@@ -46,7 +46,7 @@ const char *glue_category(GlueStatus status) {
 }
 
 void glue_log(const Instance *inst, GlueStatus status, const char *fmt, ...) {
-    char buf[512];
+    char buf[MODEL_MESSAGE_LEN + 512];
     va_list args;
     if (!inst || !inst->emit) return;
     /* Errors are always reported; other messages only with logging on. */
@@ -81,6 +81,7 @@ void glue_set_defaults(Instance *inst) {
     inst->glue.stop_time = 0.0;
     inst->glue.stop_time_defined = 0;
     inst->glue.mode = MODE_INSTANTIATED;
+    inst->glue.refusal[0] = '\0';
     model_apply_initial_state(&inst->data, inst->glue.time);
 }
 
@@ -114,10 +115,19 @@ GlueStatus glue_setup_experiment(Instance *inst, const char *fn, double start_ti
 }
 
 GlueStatus glue_exit_initialization(Instance *inst, const char *fn) {
-    char msg[256];
+    char msg[MODEL_MESSAGE_LEN];
+    inst->glue.refusal[0] = '\0';
     if (!model_check_parameters(&inst->data, msg, sizeof(msg))) {
+#if MODEL_REFUSES_PARAMETERS_AT_STEP
+        /* as a pythonfmu controller: initialisation ends, every step is refused */
+        glue_log(inst, GLUE_ERROR, "%s", msg);
+        memcpy(inst->glue.refusal, msg, sizeof(msg));
+        inst->glue.mode = MODE_STEP_COMPLETE;
+        return GLUE_OK;
+#else
         glue_log(inst, GLUE_ERROR, "%s: %s", fn, msg);
         return GLUE_ERROR; /* stays in initialization mode: the parameter can be corrected */
+#endif
     }
     model_apply_initial_state(&inst->data, inst->glue.time);
     inst->glue.mode = MODE_STEP_COMPLETE;
@@ -148,7 +158,7 @@ GlueStatus glue_get_values(Instance *inst, const char *fn, const unsigned int vr
     if (inst->glue.mode & (MODE_INSTANTIATED | MODE_INITIALIZATION)) model_apply_initial_state(&inst->data, inst->glue.time);
     for (i = 0; i < nvr; i++) {
         if (type == TYPE_REAL) ((double *)out)[i] = inst->data.v[vr[i]];
-        else ((int *)out)[i] = (int)inst->data.v[vr[i]];
+        else ((int *)out)[i] = (int)inst->data.v[vr[i]]; /* Integers and Booleans */
     }
     return GLUE_OK;
 }
@@ -192,6 +202,19 @@ GlueStatus glue_set_integers(Instance *inst, const char *fn, const unsigned int 
     return glue_set_values(inst, fn, vr, nvr, TYPE_INTEGER, buf);
 }
 
+GlueStatus glue_set_booleans(Instance *inst, const char *fn, const unsigned int vr[], size_t nvr,
+                             const int *values) {
+    double buf[N_VARIABLES];
+    size_t i;
+    if (nvr > N_VARIABLES) {
+        glue_log(inst, GLUE_ERROR, "%s: %zu values for %d variables", fn, nvr, N_VARIABLES);
+        return GLUE_ERROR;
+    }
+    if (nvr > 0 && values == NULL) return glue_set_values(inst, fn, vr, nvr, TYPE_BOOLEAN, NULL);
+    for (i = 0; i < nvr; i++) buf[i] = values[i] ? 1.0 : 0.0;
+    return glue_set_values(inst, fn, vr, nvr, TYPE_BOOLEAN, buf);
+}
+
 GlueStatus glue_no_variables(Instance *inst, const char *fn, size_t nvr) {
     if (!glue_allowed(inst, fn, ANY_MODE)) return GLUE_ERROR;
     if (nvr > 0) {
@@ -212,8 +235,13 @@ GlueStatus glue_not_provided(Instance *inst, const char *fn, const char *why) {
 GlueStatus glue_do_step(Instance *inst, const char *fn, double t, double h) {
     GlueState *m;
     double end, tol, substeps;
+    char msg[MODEL_MESSAGE_LEN];
     if (!glue_allowed(inst, fn, MODE_STEP_COMPLETE)) return GLUE_ERROR;
     m = &inst->glue;
+    if (m->refusal[0]) {
+        glue_log(inst, GLUE_ERROR, "%s; state unchanged", m->refusal);
+        return GLUE_DISCARD;
+    }
     if (!(h > 0.0) || !isfinite(h)) {
         glue_log(inst, GLUE_ERROR, "%s: communication step size %g must be > 0", fn, h);
         return GLUE_ERROR;
@@ -234,6 +262,10 @@ GlueStatus glue_do_step(Instance *inst, const char *fn, double t, double h) {
         glue_log(inst, GLUE_ERROR, "%s: a step of %g s needs %.3g internal substeps, more than the %.0e one call "
                  "may take; use shorter communication steps", fn, h, substeps, MODEL_MAX_SUBSTEPS);
         return GLUE_ERROR;
+    }
+    if (model_refuse_step(&inst->data, m->time, h, msg, sizeof(msg))) {
+        glue_log(inst, GLUE_ERROR, "%s", msg);
+        return GLUE_DISCARD;
     }
     if (!model_step(&inst->data, m->time, h)) {
         glue_log(inst, GLUE_ERROR, "%s: state became non-finite in [%.17g, %.17g] s", fn, t, end);

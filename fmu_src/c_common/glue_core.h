@@ -42,6 +42,9 @@ typedef struct {
     double stop_time;      /* [s], meaningful when stop_time_defined */
     int stop_time_defined;
     int mode;              /* ModelMode */
+    /* Why every step is refused (MODEL_REFUSES_PARAMETERS_AT_STEP: the invalid
+     * parameters found at initialisation), or "" */
+    char refusal[MODEL_MESSAGE_LEN];
 } GlueState;
 
 typedef struct Instance Instance;
@@ -88,14 +91,18 @@ GlueStatus glue_setup_experiment(Instance *inst, const char *fn, double start_ti
 /* Checks the parameters; MODE_STEP_COMPLETE when they are valid. */
 GlueStatus glue_exit_initialization(Instance *inst, const char *fn);
 
-/* Getters and setters of one table type (TYPE_REAL: values are double; TYPE_INTEGER:
- * int).  A refused call changes nothing: the whole call is validated first. */
+/* Getters and setters of one table type (TYPE_REAL: values are double; TYPE_INTEGER
+ * and TYPE_BOOLEAN: int, a Boolean 0 or 1).  A refused call changes nothing: the whole
+ * call is validated first. */
 GlueStatus glue_get_values(Instance *inst, const char *fn, const unsigned int vr[], size_t nvr, int type,
                            void *out);
 GlueStatus glue_set_values(Instance *inst, const char *fn, const unsigned int vr[], size_t nvr, int type,
                            const double *values);
 /* Setters of integers, converted to the table's double storage. */
 GlueStatus glue_set_integers(Instance *inst, const char *fn, const unsigned int vr[], size_t nvr,
+                             const int *values);
+/* Setters of Booleans (any non-zero is true), stored as 0 / 1. */
+GlueStatus glue_set_booleans(Instance *inst, const char *fn, const unsigned int vr[], size_t nvr,
                              const int *values);
 /* A getter or setter of a type the table has none of: OK for nvr = 0. */
 GlueStatus glue_no_variables(Instance *inst, const char *fn, size_t nvr);
@@ -104,7 +111,9 @@ GlueStatus glue_not_provided(Instance *inst, const char *fn, const char *why);
 
 /* One communication step from ``t`` over ``h`` [s]: refused when h <= 0 or not
  * finite, when t is off the instance's time, when it would pass the stop time
- * or need more than MODEL_MAX_SUBSTEPS internal substeps. */
+ * or need more than MODEL_MAX_SUBSTEPS internal substeps (Error); refused with
+ * Discard, state unchanged, when initialisation found invalid parameters
+ * (MODEL_REFUSES_PARAMETERS_AT_STEP) or the model refuses it (model_refuse_step). */
 GlueStatus glue_do_step(Instance *inst, const char *fn, double t, double h);
 
 /* FMU state: a by-value copy of the model's and the glue's data. */

@@ -11,7 +11,7 @@ defaults, and step the one law.  No FMI import here: the version's slave
 """
 
 from heli_fmu_common import NOMINAL_NAMES, NOMINAL_PARAMETERS
-from heli_nn_law import PRINTED, AdaptiveNNLaw, LawParameters, NominalModel
+from heli_nn_law import NN_MAX_NODES, PRINTED, AdaptiveNNLaw, LawParameters, NominalModel
 
 __all__ = ["NNController", "REAL_PARAMETERS", "INTEGER_BOUNDS", "AUTHOR", "DESCRIPTION"]
 
@@ -37,7 +37,7 @@ REAL_PARAMETERS = (
     ("nn_scale_rate", "rad/s", "NN input scaling of rates and reference rates", 1e-12, None),
     ("nn_scale_u", "V", "NN input scaling of the previous control u", 1e-12, None),
 ) + NOMINAL_PARAMETERS
-INTEGER_BOUNDS = {"nn_nodes": (1, 100000), "nn_seed": (0, None)}
+INTEGER_BOUNDS = {"nn_nodes": (1, NN_MAX_NODES), "nn_seed": (0, None)}
 AUTHOR = "heli-cosim"
 DESCRIPTION = ("Adaptive RBF neural-network control with disturbance observer and input "
                "saturation for a 2-DOF helicopter (pitch, yaw). Defaults: the design tuned on rig-like plants by "

@@ -98,6 +98,7 @@ from heli_nominal import NominalModel, nominal_p, nominal_q
 
 __all__ = [
     "PRINTED",
+    "NN_MAX_NODES",
     "NominalModel",
     "LawParameters",
     "LawOutput",
@@ -110,6 +111,9 @@ __all__ = [
 ]
 
 NN_INPUTS = 10  # X = [x1 (2), x2 (2), xd (2), xd_dot (2), u (2)]  (15)
+# The most RBF nodes: the C twin keeps its weights in the instance (a byte-copy FMU
+# state, no heap after instantiation), so both twins bound the network alike.
+NN_MAX_NODES = 1024
 
 
 def saturate(u: float, s_max: float) -> float:
@@ -189,6 +193,8 @@ class LawParameters:
                 out.append(f"{name} must be a finite number > 0, got {value!r}")
         if not (isinstance(self.nn_nodes, int) and self.nn_nodes >= 1):
             out.append(f"nn_nodes must be an integer >= 1, got {self.nn_nodes!r}")
+        if isinstance(self.nn_nodes, int) and self.nn_nodes > NN_MAX_NODES:
+            out.append(f"nn_nodes must be at most {NN_MAX_NODES}, got {self.nn_nodes!r}")
         if not (isinstance(self.nn_seed, int) and self.nn_seed >= 0):
             out.append(f"nn_seed must be an integer >= 0, got {self.nn_seed!r}")
         for f in fields(NominalModel):

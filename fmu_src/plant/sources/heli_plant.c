@@ -207,6 +207,11 @@ static void step_rig(ModelData *m, const Rhs *r, double *x, long n, double dt) {
     }
 }
 
+int model_refuse_step(const ModelData *m, double time, double h, char *msg, size_t len) {
+    (void)m; (void)time; (void)h; (void)msg; (void)len;
+    return 0; /* any step the glue accepts is taken (model_substeps bounds its work) */
+}
+
 double model_substeps(const ModelData *m, double h) {
     return ceil(h / m->v[VR_max_internal_step] * (1.0 - 1e-12));
 }

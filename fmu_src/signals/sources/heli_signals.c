@@ -82,6 +82,11 @@ static void evaluate_all(ModelData *m, double t) {
 
 void model_apply_initial_state(ModelData *m, double time) { evaluate_all(m, time); }
 
+int model_refuse_step(const ModelData *m, double time, double h, char *msg, size_t len) {
+    (void)m; (void)time; (void)h; (void)msg; (void)len;
+    return 0; /* any step the glue accepts is taken */
+}
+
 double model_substeps(const ModelData *m, double h) {
     (void)m;
     (void)h;
