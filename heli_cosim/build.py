@@ -40,7 +40,7 @@ from .names import FMI_VERSIONS, FMU_NAMES
 
 __all__ = ["SOURCE_ROOT", "SCENARIO_ROOT", "DEFAULT_BUILD_DIR", "CHECKOUT", "FMI_VERSIONS", "FMI_CHOICES",
            "fmi_versions", "version_dir", "build_all", "build_plant", "build_controller", "build_signals",
-           "build_lqri", "build_controller_c", "build_lqri_c", "ensure_built"]
+           "build_lqri", "build_controller_c", "build_lqri_c", "BUILDERS", "ensure_built"]
 
 _PACKAGE = Path(__file__).resolve().parent
 REPO_ROOT = _PACKAGE.parent
@@ -328,7 +328,7 @@ def build_lqri(build_dir: Path = DEFAULT_BUILD_DIR, quiet: bool = True, fmi_vers
     return _build_python_fmu("HeliLQRI", script, files, build_dir, quiet, fmi_version)
 
 
-_BUILDERS = {"HeliPlant": build_plant, "HeliController": build_controller, "HeliSignals": build_signals,
+BUILDERS = {"HeliPlant": build_plant, "HeliController": build_controller, "HeliSignals": build_signals,
              "HeliLQRI": build_lqri, "HeliControllerC": build_controller_c, "HeliLQRIC": build_lqri_c}
 
 
@@ -349,7 +349,7 @@ def build_all(build_dir: Path = DEFAULT_BUILD_DIR, quiet: bool = True,
     jobs = [(name, v) for v in versions for name in FMU_NAMES]
     # Every build is a child process (CMake, the cross compiler, pythonfmu): threads overlap them.
     with ThreadPoolExecutor(max_workers=min(len(jobs), max(2, os.cpu_count() or 1))) as pool:
-        futures = {job: pool.submit(_BUILDERS[job[0]], build_dir, quiet, job[1]) for job in jobs}
+        futures = {job: pool.submit(BUILDERS[job[0]], build_dir, quiet, job[1]) for job in jobs}
         built = {job: future.result() for job, future in futures.items()}
     first = versions[0]
     return {name: built[(name, first)] for name in FMU_NAMES}

@@ -19,12 +19,11 @@ class _SessionBuild(Mapping):
     (tools/mutate.py runs the plant's tests once per mutant).  Iterating over the paths builds all."""
 
     def __init__(self, folder: Path):
-        from heli_cosim.build import build_controller, build_lqri, build_plant, build_signals
+        from heli_cosim.build import BUILDERS
         from heli_cosim.names import FMU_NAMES
         self.folder = folder
         self._names = FMU_NAMES
-        self._builders = {"HeliPlant": build_plant, "HeliController": build_controller,
-                          "HeliSignals": build_signals, "HeliLQRI": build_lqri}
+        self._builders = BUILDERS
         self._paths = {}
 
     def __getitem__(self, name):
@@ -47,7 +46,8 @@ class _SessionBuild(Mapping):
 
 @pytest.fixture(scope="session")
 def fmus(tmp_path_factory):
-    """Paths of the freshly built FMI 2.0 FMUs (HeliPlant, HeliController, HeliSignals, HeliLQRI), by name."""
+    """Paths of the freshly built FMI 2.0 FMUs (names.FMU_NAMES: the plant, the signals, both controllers
+    and their C twins), by name."""
     return _SessionBuild(tmp_path_factory.mktemp("build"))
 
 
