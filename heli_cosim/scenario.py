@@ -21,7 +21,7 @@ from .errors import InputError
 from . import keypaths
 from .errors import DeprecatedSpelling
 from .names import (AXES, CONTROLLER_FMUS, DEFAULT_CONTROLLER, DEFAULT_FMI_VERSION, FMI_VERSIONS,
-                    SHARED_CONTROLLER_PARAMETERS)
+                    SHARED_CONTROLLER_PARAMETERS, twin_of)
 from .signals import Constant, FilteredStep, Signal, Sine, SmoothStep, Table, Zero
 from .validation import Problems, check_parameters, read_toml
 
@@ -396,6 +396,14 @@ def parse_scenario(data: Dict[str, Any], where: str = "<scenario>", base_dir: Pa
                     where=where, **sim)
 
 
+def _law_of(controller) -> Any:
+    """The Python twin of a controller FMU name (the law it runs), or the name itself when it is none."""
+    try:
+        return twin_of(controller, "python")
+    except ValueError:
+        return controller
+
+
 def derive(base: Union[Scenario, Mapping[str, Any]], *, name: Optional[str] = None,
            controller_fmu: Optional[str] = None, controller: Optional[Mapping[str, Any]] = None,
            plant: Optional[Mapping[str, Any]] = None, simulation: Optional[Mapping[str, Any]] = None,
@@ -412,7 +420,9 @@ def derive(base: Union[Scenario, Mapping[str, Any]], *, name: Optional[str] = No
     * ``controller_fmu`` selects the controller; when it is another controller
       than the base's, the base's ``[controller]`` values are kept only for the
       parameters every controller declares (``S_max`` and the nominal model
-      ``*_nom``): the others belong to the other controller's design;
+      ``*_nom``): the others belong to the other controller's design.  A
+      controller's C twin (``names.C_TWINS``) runs the same law with the same
+      variables: between twins every value is kept;
     * ``simulation``, ``plant`` and ``controller`` are ``key = value`` overlays
       on the base's tables (the overlay wins);
     * ``assign`` sets ``"key.path" = value`` pairs last (a sweep's grid and
@@ -438,9 +448,10 @@ def derive(base: Union[Scenario, Mapping[str, Any]], *, name: Optional[str] = No
     if name is not None:
         data["name"] = name
     if controller_fmu is not None and controller_fmu != data.get("controller_fmu", DEFAULT_CONTROLLER):
+        same_law = _law_of(controller_fmu) == _law_of(data.get("controller_fmu", DEFAULT_CONTROLLER))
         data["controller_fmu"] = controller_fmu
         kept = data.get("controller", {})
-        if isinstance(kept, dict):
+        if isinstance(kept, dict) and not same_law:  # a C twin takes its Python twin's whole design
             data["controller"] = {k: v for k, v in kept.items() if k in SHARED_CONTROLLER_PARAMETERS}
     for section, overlay in (("simulation", simulation), ("plant", plant), ("controller", controller)):
         if overlay:

@@ -12,7 +12,11 @@ from the controller's own nominal parameters, when the law is created:
   R = r I (defaults by Bryson's rule: 1 deg of angle error, 0.2 rad/s of rate
   error, 0.01 rad s of integrated error and 24 V each cost as much as the
   others); K = R^-1 B^T X with X the stabilising solution of the continuous
-  algebraic Riccati equation (Hamiltonian stable subspace, numpy only);
+  algebraic Riccati equation, by the matrix sign function of the Hamiltonian
+  (:func:`care_sign`, scalar arithmetic in the order of the C twin's
+  ``fmu_src/c_laws/heli_lqri_law.c``, so that both twins get the same gain to
+  the last bit; :func:`care`, the Hamiltonian's stable eigenvectors, is the
+  same solution by another route, and the tests hold the two together);
 * control  u = u_ff(theta) - K e, u_ff = P(theta)^-1 [Ma g la cos(theta)/Jp'', 0]
   (Jp'' at the current theta), applied as sat(u) with S_max;
 * anti-windup: the integrators are frozen while either input saturates
@@ -31,7 +35,7 @@ import numpy as np
 
 from heli_nominal import NominalModel as Nominal, nominal_p
 
-__all__ = ["LQRIParameters", "LQRILaw", "care", "design", "Nominal"]
+__all__ = ["LQRIParameters", "LQRILaw", "care", "care_sign", "design", "Nominal"]
 
 
 # Bryson's rule: 1 deg of angle error, 0.2 rad/s of rate error, 0.01 rad s of
@@ -97,6 +101,120 @@ def care(a: np.ndarray, b: np.ndarray, q: np.ndarray, r: np.ndarray) -> np.ndarr
     return 0.5 * (x + x.T)
 
 
+def _invert(a: List[float], n: int) -> bool:
+    """Invert the n x n row-major ``a`` in place by Gauss-Jordan with partial
+    pivoting (the C twin's ``invert``, operation for operation); False when singular."""
+    inv = [1.0 if i == j else 0.0 for i in range(n) for j in range(n)]
+    for k in range(n):
+        pivot, best = k, abs(a[k * n + k])
+        for i in range(k + 1, n):
+            if abs(a[i * n + k]) > best:
+                pivot, best = i, abs(a[i * n + k])
+        if not best > 0.0:
+            return False
+        if pivot != k:
+            for j in range(n):
+                a[k * n + j], a[pivot * n + j] = a[pivot * n + j], a[k * n + j]
+                inv[k * n + j], inv[pivot * n + j] = inv[pivot * n + j], inv[k * n + j]
+        f = 1.0 / a[k * n + k]
+        for j in range(n):
+            a[k * n + j] *= f
+            inv[k * n + j] *= f
+        for i in range(n):
+            g = a[i * n + k]
+            if i == k or g == 0.0:
+                continue
+            for j in range(n):
+                a[i * n + j] -= g * a[k * n + j]
+                inv[i * n + j] -= g * inv[k * n + j]
+    a[:] = inv
+    return True
+
+
+def _det_scale(a: List[float], n: int) -> float:
+    """|det a|^(1/n) by LU with partial pivoting (the C twin's ``det_scale``)."""
+    lu, log_det = list(a), 0.0
+    for k in range(n):
+        pivot = k
+        for i in range(k + 1, n):
+            if abs(lu[i * n + k]) > abs(lu[pivot * n + k]):
+                pivot = i
+        if lu[pivot * n + k] == 0.0:
+            return 1.0
+        if pivot != k:
+            for j in range(n):
+                lu[k * n + j], lu[pivot * n + j] = lu[pivot * n + j], lu[k * n + j]
+        log_det += math.log(abs(lu[k * n + k]))
+        for i in range(k + 1, n):
+            f = lu[i * n + k] / lu[k * n + k]
+            for j in range(k, n):
+                lu[i * n + j] -= f * lu[k * n + j]
+    return math.exp(log_det / n)
+
+
+def care_sign(a, g, q) -> List[List[float]]:
+    """Stabilising solution X of A^T X + X A - X G X + Q = 0 (G = B R^-1 B^T)
+    by the matrix sign function W = sign(H) of the Hamiltonian
+    H = [[A, -G], [-Q, -A^T]] (Newton's iteration with determinant scaling):
+    W + I vanishes on the stable subspace [I; X], so X solves
+    [W12; W22 + I] X = -[W11 + I; W21], here by its normal equations.
+
+    ``a``, ``g``, ``q``: n x n nested lists.  Scalar arithmetic in the C twin's
+    order, so that both compute the same bits.  ValueError when the iteration
+    does not converge or X is not finite."""
+    n = len(a)
+    n2 = 2 * n
+    z = [0.0] * (n2 * n2)
+    for i in range(n):
+        for j in range(n):
+            z[i * n2 + j] = a[i][j]
+            z[i * n2 + n + j] = -g[i][j]
+            z[(n + i) * n2 + j] = -q[i][j]
+            z[(n + i) * n2 + n + j] = -a[j][i]
+    converged = False
+    for _ in range(100):
+        c = _det_scale(z, n2)
+        zi = list(z)
+        if not _invert(zi, n2):
+            break
+        change = size = 0.0
+        for i in range(n2 * n2):
+            nxt = 0.5 * (z[i] / c + c * zi[i])
+            change += abs(nxt - z[i])
+            size += abs(nxt)
+            z[i] = nxt
+        converged = change <= 1e-13 * size
+        if converged:
+            break
+    if not converged:
+        raise ValueError("the Riccati equation has no stabilising solution (not stabilisable)")
+    lhs, rhs = [0.0] * (n * n), [0.0] * (n * n)
+    for i in range(n):
+        for j in range(n):
+            left = right = 0.0
+            for k in range(n):
+                w12_ki, w22i_ki = z[k * n2 + n + i], z[(n + k) * n2 + n + i] + (1.0 if k == i else 0.0)
+                w12_kj, w22i_kj = z[k * n2 + n + j], z[(n + k) * n2 + n + j] + (1.0 if k == j else 0.0)
+                left += w12_ki * w12_kj + w22i_ki * w22i_kj
+                right -= w12_ki * ((1.0 if k == j else 0.0) + z[k * n2 + j]) + w22i_ki * z[(n + k) * n2 + j]
+            lhs[i * n + j], rhs[i * n + j] = left, right
+    if not _invert(lhs, n):
+        raise ValueError("the Riccati equation has no stabilising solution (not stabilisable)")
+    x = [[0.0] * n for _ in range(n)]
+    for i in range(n):
+        for j in range(n):
+            s = 0.0
+            for k in range(n):
+                s += lhs[i * n + k] * rhs[k * n + j]
+            x[i][j] = s
+    for i in range(n):
+        for j in range(i):
+            x[i][j] = x[j][i] = 0.5 * (x[i][j] + x[j][i])
+    if not all(math.isfinite(v) for row in x for v in row):
+        raise ValueError("the Riccati equation has no stabilising solution (not stabilisable)")
+    return x
+
+
 def design(params: LQRIParameters) -> np.ndarray:
     """The gain K (2 x 6) for the linearisation at theta = 0."""
     m = params.nominal
@@ -109,9 +227,20 @@ def design(params: LQRIParameters) -> np.ndarray:
     b = np.zeros((6, 2))
     b[2:4] = _p(m, 0.0)
     q = np.diag([params.q_angle] * 2 + [params.q_rate] * 2 + [params.q_int] * 2)
-    r = params.r * np.eye(2)
-    x = care(a, b, q, r)
-    return np.linalg.solve(r, b.T @ x)
+    r = params.r
+    bl = b.tolist()
+    g = [[(bl[i][0] * bl[j][0] + bl[i][1] * bl[j][1]) / r for j in range(6)] for i in range(6)]  # B R^-1 B^T
+    x = care_sign(a.tolist(), g, q.tolist())
+    # K = R^-1 B^T X, each entry summed in the C twin's order
+    return np.array([[sum_in_order(bl[k][i] * x[k][j] for k in range(6)) / r for j in range(6)] for i in range(2)])
+
+
+def sum_in_order(terms) -> float:
+    """Left-to-right sum from 0.0 (as a C loop ``s += term`` adds)."""
+    s = 0.0
+    for t in terms:
+        s += t
+    return s
 
 
 class LQRIOutput(NamedTuple):
