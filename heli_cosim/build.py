@@ -34,34 +34,17 @@ from concurrent.futures import ThreadPoolExecutor
 from typing import Callable, Dict, Optional, Tuple, Union
 
 from . import scratch
-from .errors import BuildError
-from .fileio import atomic_copy, atomic_write
-from .names import FMI_VERSIONS, FMU_NAMES
+from .c_model import GLUE_SOURCES, build_description, model_description, model_description_fmi3, read_model, \
+    table1_header
+from .errors import BuildError, InputError
+from .fileio import atomic_copy, atomic_write, check_folder
+from .names import FMI_CHOICES, FMI_VERSIONS, FMU_NAMES
+# The paths were first defined here; they stay importable from build for existing callers.
+from .paths import CHECKOUT, DEFAULT_BUILD_DIR, REPO_ROOT, SCENARIO_ROOT, SOURCE_ROOT, version_dir
 
 __all__ = ["SOURCE_ROOT", "SCENARIO_ROOT", "DEFAULT_BUILD_DIR", "CHECKOUT", "FMI_VERSIONS", "FMI_CHOICES",
            "fmi_versions", "version_dir", "build_all", "build_plant", "build_controller", "build_signals",
            "build_lqri", "ensure_built"]
-
-_PACKAGE = Path(__file__).resolve().parent
-REPO_ROOT = _PACKAGE.parent
-# A checkout (editable install) has fmu_src/ and scenarios/ beside the package;
-# a wheel carries them inside it (pyproject.toml maps them there).
-CHECKOUT = (REPO_ROOT / "fmu_src").is_dir() and not (_PACKAGE / "fmu_src").is_dir()
-SOURCE_ROOT = REPO_ROOT / "fmu_src" if CHECKOUT else _PACKAGE / "fmu_src"
-SCENARIO_ROOT = REPO_ROOT / "scenarios" if CHECKOUT else _PACKAGE / "scenarios"
-
-
-def _default_build_dir() -> Path:
-    """A checkout builds into its build/ folder; an installed package into a
-    per-user cache folder, so that 'heli-cosim run' works from any folder."""
-    if CHECKOUT:
-        return REPO_ROOT / "build"
-    from . import __version__
-    cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
-    return cache / "heli-cosim" / __version__ / "build"
-
-
-DEFAULT_BUILD_DIR = _default_build_dir()
 
 _PLANT_DIR = SOURCE_ROOT / "plant"
 _CONTROLLER_DIR = SOURCE_ROOT / "controller"
@@ -76,22 +59,12 @@ _WIN64_BINARIES = {2: "win64", 3: "x86_64-windows"}
 # into one process with RTLD_GLOBAL cannot bind each other's model_step or variable table.
 _C_FLAGS = "-O2 -Wall -fvisibility=hidden"
 
-FMI_CHOICES = ("2", "3", "both")  # what --fmi accepts
-_FMI3_DIR = "fmi3"
-
 
 def fmi_versions(fmi: Union[int, str]) -> Tuple[int, ...]:
     """The FMI versions of a ``--fmi`` choice: 2, 3 or "both" (ValueError otherwise)."""
     if str(fmi) not in FMI_CHOICES:
         raise ValueError(f"FMI version must be one of {', '.join(FMI_CHOICES)}, got {fmi!r}")
     return FMI_VERSIONS if str(fmi) == "both" else (int(fmi),)
-
-
-def version_dir(build_dir: Path, fmi_version: int) -> Path:
-    """Where the FMUs of ``fmi_version`` are: the build folder (FMI 2.0) or its ``fmi3/`` (FMI 3.0)."""
-    if fmi_version not in FMI_VERSIONS:
-        raise ValueError(f"FMI version must be 2 or 3, got {fmi_version!r}")
-    return Path(build_dir) if fmi_version == 2 else Path(build_dir) / _FMI3_DIR
 
 
 def _require_sources() -> None:
@@ -128,7 +101,6 @@ def _assemble_c_sources(source_dir: Path, unzip: Path, fmi_version: int) -> Path
     """Copy a C model's files, the shared glue of ``fmi_version``, table1.h and
     that version's FMI headers into ``unzip/sources``; returns that folder."""
     import fmpy
-    from .c_model import GLUE_SOURCES, table1_header
     sources = unzip / "sources"
     sources.mkdir(parents=True)
     for src in sorted(source_dir.iterdir()):
@@ -192,7 +164,6 @@ def _build_c_fmu(name: str, source_dir: Path, build_dir: Path, quiet: bool, fmi_
     table), compile it for this platform (and for win64 when mingw-w64 is
     installed) and zip it into the version's folder of build_dir."""
     import fmpy
-    from .c_model import build_description, model_description, model_description_fmi3, read_model
 
     _require_sources()
     out_dir = version_dir(Path(build_dir).resolve(), fmi_version)
@@ -348,8 +319,6 @@ def ensure_built(build_dir: Path = DEFAULT_BUILD_DIR, fmi: int = 2,
         stale = [name for name, p in paths.items() if p.stat().st_mtime < newest]
     if not missing and not stale:
         return paths
-    from .errors import InputError
-    from .fileio import check_folder
     why = (f"{', '.join(missing)} missing" if missing else
            f"{', '.join(stale)} older than {SOURCE_ROOT}")
     problems = check_folder(Path(build_dir), what)

@@ -25,6 +25,7 @@ from xml.sax.saxutils import quoteattr
 
 from . import scratch
 from .errors import BuildError
+from .paths import SOURCE_ROOT
 
 __all__ = ["CVariable", "CModel", "read_model", "model_description", "model_description_fmi3", "build_description",
            "table1_header", "UNIT_DEFINITIONS", "GLUE_SOURCES", "FMI3_TYPES"]
@@ -34,8 +35,6 @@ def _unit_table() -> Dict[str, Dict[str, int]]:
     ``UNITS`` of ``fmu_src/common/heli_fmu_common.py`` (which the Python FMUs
     use), read as a literal, never imported (the FMUs' modules must not enter
     this process's ``sys.modules``)."""
-    import ast
-    from .build import SOURCE_ROOT
     tree = ast.parse((SOURCE_ROOT / "common" / "heli_fmu_common.py").read_text(encoding="utf-8"))
     for node in tree.body:
         if isinstance(node, ast.Assign) and [getattr(t, "id", None) for t in node.targets] == ["UNITS"]:

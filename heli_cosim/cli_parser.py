@@ -6,6 +6,9 @@ from __future__ import annotations
 
 import argparse
 
+from .names import FMI_CHOICES, FMI_VERSIONS
+from .paths import DEFAULT_BUILD_DIR, DOCS_ROOT, SCENARIO_ROOT
+
 __all__ = ["create_parser", "positive_int"]
 
 
@@ -21,11 +24,10 @@ def positive_int(text: str) -> int:
 
 
 def _add_build_dir(p: argparse.ArgumentParser, help: str = "where the FMUs are") -> None:
-    from .build import DEFAULT_BUILD_DIR
     p.add_argument("--build-dir", default=str(DEFAULT_BUILD_DIR), help=f"{help} (default: %(default)s)")
 
 
-RUN_FMI_CHOICES = ("2", "3")  # what --fmi of run, export-ssp, sweep and tune accepts
+RUN_FMI_CHOICES = tuple(str(v) for v in FMI_VERSIONS)  # what --fmi of run, export-ssp, sweep and tune accepts
 
 
 def _add_fmi(p: argparse.ArgumentParser, default_from: str) -> None:
@@ -50,7 +52,6 @@ def create_parser() -> argparse.ArgumentParser:
 
 def _fmu_commands(sub) -> None:
     """The sub-parsers of build, info, export-ssp."""
-    from .build import FMI_CHOICES
     p = sub.add_parser("build", help="build the FMUs (plant, controller, baseline, signal source)",
                        description="Build HeliPlant.fmu and HeliSignals.fmu (C, compiled here) and "
                                    "HeliController.fmu and HeliLQRI.fmu (pythonfmu / pythonfmu3), as FMI 2.0 "
@@ -126,7 +127,6 @@ def _study_parser(sub, command: str, help: str, description: str, file_arg: str,
 
 def _study_commands(sub) -> None:
     """The sub-parsers of sweep, tune, reproduce."""
-    from .build import CHECKOUT, REPO_ROOT, SCENARIO_ROOT
     _study_parser(sub, "sweep", "run a grid / Monte Carlo sweep on dask",
                   "Expand a sweep file into runs and execute them on dask.distributed: a local cluster of process "
                   "workers, or an existing scheduler. Re-running the same sweep skips the runs already in "
@@ -145,7 +145,7 @@ def _study_commands(sub) -> None:
                                    "and noise margins on a rig-like plant and the Quanser rig; write report.md, "
                                    "metrics.csv, metrics.md and the figures.")
     p.add_argument("--out", default="results/reproduction", help="report folder (default: %(default)s)")
-    p.add_argument("--docs", default=str(REPO_ROOT / "docs") if CHECKOUT else "",
+    p.add_argument("--docs", default=str(DOCS_ROOT) if DOCS_ROOT else "",
                    help="also write DOCS/reproduction.md and its figures in DOCS/reproduction/ "
                         "(default: a checkout's docs/; none for an installed package)")
     p.add_argument("--no-docs", action="store_true", help="write only the report folder")

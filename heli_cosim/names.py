@@ -10,7 +10,8 @@ from __future__ import annotations
 __all__ = ["PLANT_FMU", "SIGNALS_FMU", "CONTROLLER_FMUS", "DEFAULT_CONTROLLER", "FMU_NAMES", "AXES", "ANGLES",
            "PLANT_INPUTS", "PLANT_OUTPUTS", "VOLTAGES", "DISTURBANCE_INPUTS", "REFERENCE_SIGNALS",
            "CONTROLLER_INPUTS", "CONTROLLER_OUTPUTS", "COLUMNS", "PHYSICAL_PARAMETERS", "TABLE1_PARAMETERS",
-           "SHARED_CONTROLLER_PARAMETERS", "S_MAX", "FMI_VERSIONS", "DEFAULT_FMI_VERSION", "reference_channel"]
+           "SHARED_CONTROLLER_PARAMETERS", "S_MAX", "FMI_VERSIONS", "FMI_CHOICES", "DEFAULT_FMI_VERSION",
+           "reference_channel"]
 
 PLANT_FMU = "HeliPlant"
 SIGNALS_FMU = "HeliSignals"
@@ -20,6 +21,7 @@ FMU_NAMES = (PLANT_FMU, "HeliController", SIGNALS_FMU, "HeliLQRI")  # build orde
 # Every FMU exists as an FMI 2.0 and an FMI 3.0 twin (same names, variables and numbers);
 # a run, a sweep or a tune runs one of the two sets.
 FMI_VERSIONS = (2, 3)
+FMI_CHOICES = tuple(str(v) for v in FMI_VERSIONS) + ("both",)  # what build's --fmi accepts
 DEFAULT_FMI_VERSION = 2
 
 AXES = ("pitch", "yaw")  # the helicopter's two degrees of freedom

@@ -22,6 +22,7 @@ from . import keypaths
 from .errors import DeprecatedSpelling
 from .names import (AXES, CONTROLLER_FMUS, DEFAULT_CONTROLLER, DEFAULT_FMI_VERSION, FMI_VERSIONS,
                     SHARED_CONTROLLER_PARAMETERS)
+from .paths import SCENARIO_ROOT
 from .signals import Constant, FilteredStep, Signal, Sine, SmoothStep, Table, Zero
 from .validation import Problems, check_parameters, read_toml
 
@@ -465,7 +466,6 @@ def derive(base: Union[Scenario, Mapping[str, Any]], *, name: Optional[str] = No
 def shipped_scenarios_dir() -> Path:
     """The folder of the scenario files that come with heli-cosim (a checkout's
     ``scenarios/``, or the installed package's copy)."""
-    from .build import SCENARIO_ROOT
     return SCENARIO_ROOT
 
 
