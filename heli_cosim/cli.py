@@ -13,8 +13,15 @@ import sys
 from pathlib import Path
 from typing import List, Optional
 
+from .build import DEFAULT_BUILD_DIR, build_all, ensure_built, fmi_versions, version_dir
 from .cli_parser import create_parser
-from .errors import HeliCosimError, InputError, Interrupted
+from .cluster import check_scheduler
+from .errors import DeprecatedSpelling, HeliCosimError, InputError, Interrupted
+from .fileio import check_file_target, check_folder
+from .interrupts import deferred_signals, exit_code, pending, raising_signals, signal_name
+from .names import FMU_NAMES
+from .progress import Progress
+from .scratch import remove_process_folder
 
 __all__ = ["main", "create_parser"]
 
@@ -30,7 +37,6 @@ def _require(problems: List[str]) -> None:
 
 def _build_dir(args) -> Path:
     """The --build-dir of `build`, checked to be a folder we can write (exit 2 otherwise)."""
-    from .fileio import check_folder
     path = Path(args.build_dir)
     _require(check_folder(path, "--build-dir"))
     return path
@@ -39,7 +45,6 @@ def _build_dir(args) -> Path:
 def _fmus(args, fmi: int = 2):
     """The FMU paths of the build folder, built first if needed (only then must
     the folder be writable; ensure_built says that it builds)."""
-    from .build import DEFAULT_BUILD_DIR, ensure_built
     path = Path(args.build_dir)
     given = Path(args.build_dir) != DEFAULT_BUILD_DIR
     what = "--build-dir" if given else "build folder"
@@ -49,7 +54,6 @@ def _fmus(args, fmi: int = 2):
 
 def _stopped(what: str) -> Interrupted:
     """The error of a command that a termination signal stopped."""
-    from .interrupts import pending
     signum = pending() or signal.SIGINT
     return Interrupted(what, signum)
 
@@ -60,8 +64,6 @@ def _fmi(args) -> Optional[int]:
 
 
 def cmd_build(args) -> int:
-    from .build import build_all, fmi_versions, version_dir
-    from .names import FMU_NAMES
     build_dir = _build_dir(args)
     build_all(build_dir, quiet=not args.verbose, fmi=args.fmi)
     for version in fmi_versions(args.fmi):  # FMI 2.0 in BUILD_DIR, FMI 3.0 in BUILD_DIR/fmi3
@@ -71,11 +73,9 @@ def cmd_build(args) -> int:
 
 
 def cmd_run(args) -> int:
-    from .fileio import check_folder
-    from .fmuset import FmuSet
-    from .progress import Progress
-    from .results import run_to_folder
-    from .scenario import load_scenario, on_fmi_version
+    from .fmuset import FmuSet  # heavy
+    from .results import run_to_folder  # heavy
+    from .scenario import load_scenario, on_fmi_version  # heavy
 
     scenario = load_scenario(args.scenario)  # bad input stops here, before any build or write
     if _fmi(args) is not None:  # the option overrides the file
@@ -88,7 +88,7 @@ def cmd_run(args) -> int:
     progress.close()
     result = record.result
     if not args.quiet:
-        from .metrics import format_table
+        from .metrics import format_table  # heavy
         sim = result.steps_done * scenario.step_size
         print(f"{scenario.name}: {result.steps_done} steps, {sim:g} s simulated in "
               f"{result.wall_time:.2f} s wall (x{sim / max(result.wall_time, 1e-9):.0f} real time)")
@@ -101,16 +101,14 @@ def cmd_run(args) -> int:
         print(f"{record.verdict.text}; results up to that point are in {out} (marked incomplete in summary.json)",
               file=sys.stderr)
         if result.interrupted:
-            from .interrupts import exit_code
             return exit_code(result.signal or signal.SIGINT)
         return EXIT_FAILED
     return EXIT_OK
 
 
 def cmd_plot(args) -> int:
-    from .fileio import check_file_target
-    from .plots import plot_run
-    from .results import PLOT_NAME, PLOT_ROWS, load_run, summary_s_max
+    from .plots import plot_run  # heavy
+    from .results import PLOT_NAME, PLOT_ROWS, load_run, summary_s_max  # heavy
     data, summary = load_run(args.run, max_rows=PLOT_ROWS)
     _require([] if len(data) else [f"{Path(args.run) / 'results.csv'}: no rows to plot (the run recorded none)"])
     out = Path(args.out) if args.out else Path(args.run) / PLOT_NAME
@@ -121,10 +119,9 @@ def cmd_plot(args) -> int:
 
 
 def cmd_compare(args) -> int:
-    from .fileio import check_file_target
-    from .metrics import format_table
-    from .plots import plot_compare
-    from .results import PLOT_ROWS, load_run, summary_s_max
+    from .metrics import format_table  # heavy
+    from .plots import plot_compare  # heavy
+    from .results import PLOT_ROWS, load_run, summary_s_max  # heavy
     runs = []
     problems: List[str] = []
     for run in (args.run_a, args.run_b):
@@ -153,9 +150,8 @@ def cmd_compare(args) -> int:
 
 
 def cmd_export_ssp(args) -> int:
-    from .fileio import check_file_target
-    from .scenario import load_scenario, on_fmi_version
-    from .ssp import export_ssp
+    from .scenario import load_scenario, on_fmi_version  # heavy
+    from .ssp import export_ssp  # heavy
     scenario = load_scenario(args.scenario)
     if _fmi(args) is not None:
         scenario = on_fmi_version(scenario, _fmi(args))
@@ -171,8 +167,6 @@ def _study_start(args, spec, folder: str):
     """A sweep's or tune's checks before anything is written: its --out (default
     ``results/FOLDER/<name>``), the scheduler it names; then the FMU paths of its
     FMI version (built if needed).  Returns (out, paths)."""
-    from .cluster import check_scheduler
-    from .fileio import check_folder
     spec.run_on(_fmi(args))
     out = Path(args.out) if args.out else Path("results") / folder / spec.name
     _require(check_folder(out, "--out"))
@@ -191,7 +185,7 @@ def _study_end(args, out: Path, summary, kept: str, done: str) -> int:
 
 
 def cmd_sweep(args) -> int:
-    from .sweep import expand_with_fmus, load_sweep, run_sweep
+    from .sweep import expand_with_fmus, load_sweep, run_sweep  # heavy
     spec = load_sweep(args.sweep)
     out, paths = _study_start(args, spec, "sweeps")
     runs = expand_with_fmus(spec, paths)
@@ -207,8 +201,8 @@ def _notice(text: str) -> None:
 
 
 def cmd_tune(args) -> int:
-    from .fmuset import FmuSet
-    from .tune import check_against_fmus, load_tune, plant_overrides, run_tune
+    from .fmuset import FmuSet  # heavy
+    from .tune import check_against_fmus, load_tune, plant_overrides, run_tune  # heavy
     spec = load_tune(args.tunefile)
     if args.trials:
         spec.trials = args.trials
@@ -226,8 +220,7 @@ def cmd_tune(args) -> int:
 
 
 def cmd_reproduce(args) -> int:
-    from .fileio import check_folder
-    from .reproduce import FULL, REDUCED, reproduce
+    from .reproduce import FULL, REDUCED, reproduce  # heavy
     _require(check_folder(Path(args.out), "--out")
              + ([] if args.no_docs or not args.docs else check_folder(Path(args.docs), "--docs")))
     paths = _fmus(args)
@@ -239,7 +232,7 @@ def cmd_reproduce(args) -> int:
 
 
 def cmd_info(args) -> int:
-    from .fmu import FmuFile
+    from .fmu import FmuFile  # heavy
     with FmuFile(args.fmu, fmi_version=None) as f:  # either version
         md = f.model_description
         print(f"{md.modelName} (FMI {md.fmiVersion} Co-Simulation, {md.generationTool})")
@@ -269,7 +262,6 @@ _SHOW_WARNING = None  # Python's own warning display, for warnings that are not 
 def _show_notice(message, category, filename, lineno, file=None, line=None) -> None:
     """Warnings of our own (an earlier release's spelling in an input file) as one notice line each;
     any other as Python shows it."""
-    from .errors import DeprecatedSpelling
     if issubclass(category, DeprecatedSpelling):
         print(f"notice: {message}", file=sys.stderr)
     else:
@@ -278,8 +270,6 @@ def _show_notice(message, category, filename, lineno, file=None, line=None) -> N
 
 def main(argv: Optional[List[str]] = None) -> int:
     import warnings
-    from .errors import DeprecatedSpelling
-    from .interrupts import deferred_signals, exit_code, raising_signals, signal_name
     warnings.simplefilter("default", DeprecatedSpelling)  # once per file and key
     if warnings.showwarning is not _show_notice:
         global _SHOW_WARNING
@@ -363,7 +353,6 @@ def entry_point() -> None:  # pragma: no cover - what `heli-cosim` and `python -
     import os
     _usable_streams()
     code = main()
-    from .scratch import remove_process_folder
     remove_process_folder()  # what atexit would do: os._exit below skips it
     try:
         sys.stdout.flush()

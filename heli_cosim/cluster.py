@@ -16,6 +16,7 @@ from typing import Any, Dict, Iterator, Mapping, Optional
 
 from .errors import CosimError, InputError
 from .names import CONTROLLER_FMUS, DEFAULT_FMI_VERSION, PLANT_FMU
+from .scratch import private_folder
 
 __all__ = ["connect", "check_scheduler", "fmu_blobs", "worker_master", "SCHEDULER_TIMEOUT"]
 
@@ -42,7 +43,7 @@ def worker_master(blobs: Mapping[str, bytes], controller: str, fmi_version: int 
     other version is an :class:`~heli_cosim.errors.FmuLoadError`), created
     once per FMU content and reused across runs (its instances are reset, not
     re-created)."""
-    from .fmuset import FmuSet
+    from .fmuset import FmuSet  # heavy
     digest = hashlib.sha256(blobs[controller] + blobs[PLANT_FMU] + bytes([fmi_version])).hexdigest()
     fmus = _WORKER_FMUS.get(digest)
     if fmus is None:
@@ -62,7 +63,6 @@ def _local_cluster(n_workers: int, log_level: int):
     import threading
     import dask
     from dask.distributed import LocalCluster
-    from .scratch import private_folder
     ignore = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if ignore else None
     try:

@@ -16,6 +16,9 @@ import tempfile
 from pathlib import Path
 from typing import IO, Iterator
 
+from .errors import InputError
+from .interrupts import blocked
+
 __all__ = ["atomic_write", "atomic_copy", "write_text", "temp_path", "StagedFiles", "check_folder", "check_file_target",
            "FolderLock", "claim_folder", "OWNER_FILE", "TEMP_SUFFIX"]
 
@@ -126,7 +129,6 @@ class StagedFiles:
         self._staged[Path(target)] = Path(tmp)
 
     def commit(self, obsolete=()) -> None:
-        from .interrupts import blocked
         with blocked():
             for target, tmp in self._staged.items():
                 os.chmod(tmp, 0o644)
@@ -199,7 +201,6 @@ class FolderLock:
 
     def acquire(self) -> "FolderLock":
         import fcntl
-        from .errors import InputError
         while True:
             fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
             try:
@@ -254,7 +255,6 @@ def claim_folder(folder, kind: str, name: str, fingerprint: str = "", write: boo
     holding the folder's :class:`FolderLock`.
     """
     import json
-    from .errors import InputError
     folder = Path(folder)
     path = folder / OWNER_FILE
     mine = {"kind": kind, "name": name, "fingerprint": fingerprint}

@@ -31,6 +31,7 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 from fmpy.fmi2 import fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE
 
+from . import scratch
 from .errors import CosimError, FmuLoadError
 
 __all__ = ["FmuFile", "FmuInstance", "Fmi3Instance", "Variable", "FastCalls"]
@@ -212,7 +213,6 @@ class FmuFile:
         written for the system's reasons (full disk, file-size limit, quota,
         read-only) is a write failure, an ``OSError``; anything else wrong with
         the archive is an :class:`FmuLoadError` naming the file."""
-        from . import scratch
         folder = scratch.private_folder(f"{self.model_identifier}_")
         member = target = None
         try:
@@ -279,7 +279,6 @@ class FmuFile:
     def close(self) -> None:
         """Delete the extracted files (instances must be freed first)."""
         if self._tmp:
-            from . import scratch
             scratch.remove(self._tmp)
             self._tmp, self._unzip_dir = None, None
 

@@ -14,10 +14,12 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Dict, Mapping, Optional
 
+from . import scratch
+from .errors import FmuLoadError
 from .fmu import FmuFile
 from .master import Master, ProgressCallback, RunResult
 from .names import DEFAULT_CONTROLLER, DEFAULT_FMI_VERSION, PLANT_FMU
-from .scenario import Scenario
+from .scenario import Scenario, fmi_version_problem
 
 __all__ = ["FmuSet", "simulate"]
 
@@ -28,7 +30,6 @@ class FmuSet:
     :class:`~heli_cosim.errors.FmuLoadError` naming it and both versions."""
 
     def __init__(self, paths: Mapping[str, Path], fmi_version: int = DEFAULT_FMI_VERSION):
-        from .scenario import fmi_version_problem
         if fmi_version_problem(fmi_version):
             raise ValueError(f"FMI version must be 2 or 3, got {fmi_version!r}")
         self.fmi_version = fmi_version
@@ -44,7 +45,6 @@ class FmuSet:
         sweep worker receives), written once into ``folder``; by default into a
         new private temporary folder that the set owns and removes on
         :meth:`close`."""
-        from . import scratch
         owned = folder is None
         folder = scratch.private_folder("fmus_") if owned else Path(folder)
         try:
@@ -65,7 +65,6 @@ class FmuSet:
         when it is missing, unreadable, of another model or of another FMI version)."""
         if name not in self._files:
             if name not in self.paths:
-                from .errors import FmuLoadError
                 raise FmuLoadError(f"no {name}.fmu in this build (run 'heli-cosim build')")
             self._files[name] = FmuFile(self.paths[name], name, fmi_version=self.fmi_version)
         return self._files[name]
@@ -88,7 +87,6 @@ class FmuSet:
         self._masters.clear()
         self._files.clear()
         if self._owned_folder is not None:
-            from . import scratch
             scratch.remove(self._owned_folder)
             self._owned_folder = None
 

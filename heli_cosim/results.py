@@ -16,8 +16,11 @@ from typing import Any, Callable, Dict, Optional, Tuple
 import numpy as np
 
 from .errors import InputError
-from .fileio import StagedFiles, atomic_write, mkstemp_beside, temp_path
+from .fileio import FolderLock, StagedFiles, atomic_write, claim_folder, mkstemp_beside, temp_path
 from .master import COLUMNS, RunResult
+from .metrics import MetricsAccumulator
+from .names import PLANT_FMU
+from .verdict import verdict
 
 __all__ = ["run_to_folder", "RunRecord", "write_run", "load_run", "summary_s_max", "CsvSink", "column_units", "CSV_NAME",
            "SUMMARY_NAME", "PLOT_NAME"]
@@ -67,7 +70,6 @@ class CsvSink:
     """
 
     def __init__(self, path, expected_rows: int, settle_time: float, dt: float, plot_rows: int = 20000):
-        from .metrics import MetricsAccumulator
         self.path = Path(path)
         self.tmp: Optional[Path] = None
         self.metrics = MetricsAccumulator(settle_time, dt)
@@ -136,7 +138,6 @@ def _versions() -> Dict[str, str]:
 
 def summary_dict(result: RunResult, metrics: Dict[str, Any], fmus: Dict[str, Any], s_max: float,
                  units: Optional[Dict[str, str]] = None) -> Dict[str, Any]:
-    from .verdict import verdict
     sc = result.scenario
     simulated = result.steps_done * sc.step_size
     return {
@@ -187,7 +188,7 @@ def write_run(result: RunResult, out_dir, metrics: Dict[str, Any], fmus: Dict[st
             write_csv(staged.stage(paths["csv"]), result.data)
             plot_data = result.data
         if plot and len(plot_data):
-            from .plots import plot_run
+            from .plots import plot_run  # heavy
             paths["plot"] = out / PLOT_NAME
             status = "" if result.complete else " (incomplete)"
             plot_run(plot_data, staged.stage(paths["plot"]), f"{result.scenario.name}{status}", s_max=s_max)
@@ -275,9 +276,6 @@ def run_to_folder(fmus, scenario, out_dir, *, plot: bool = True,
 
 
 def _run_into(master, scenario, out: Path, plot: bool, progress) -> RunRecord:
-    from .fileio import FolderLock, claim_folder
-    from .names import PLANT_FMU
-    from .verdict import verdict
     cfile, pfile = master.controller_file, master.plant_file
     with FolderLock(out):  # one writer per run folder
         claim_folder(out, "run", scenario.name, write=False)  # refused early; claimed with the first set

@@ -29,9 +29,13 @@ from typing import Callable, Dict, Mapping, Optional
 from ..fileio import atomic_copy, write_text
 from ..fmuset import FmuSet
 from . import studies
+from .batch import shared_cluster
 from .config import FULL, REDUCED, Config
+from .nn_study import run_nn_study
 from .records import CLAIM_RATIO, CLAIM_RMS_DEG, Claims, Reproduction, Row
-from .render import render_margins_csv, render_metrics_csv, render_metrics_md, render_nn_csv, render_report
+from .render import (margin_panels, render_margins_csv, render_metrics_csv, render_metrics_md, render_nn_csv,
+                     render_report)
+from .rig import margins, rig_nn_setups
 
 __all__ = ["reproduce", "run_studies", "Row", "Claims", "Reproduction", "CLAIM_RMS_DEG", "CLAIM_RATIO", "Config",
            "FULL", "REDUCED"]
@@ -43,8 +47,6 @@ def run_studies(fmus: FmuSet, scenario_dir: Path, log: Callable[[str], None] = p
     (the crossed NN studies, the margins) run through the sweep engine on one
     local dask cluster of ``workers`` into ``out/`` (a rerun resumes); without
     ``out`` they are skipped."""
-    from .nn_study import run_nn_study
-    from .rig import margins, rig_nn_setups
     started = time.perf_counter()
     timings: Dict[str, float] = {}
 
@@ -72,7 +74,6 @@ def run_studies(fmus: FmuSet, scenario_dir: Path, log: Callable[[str], None] = p
     fan = timed("fan", studies.fan, runner, by_key["nn_rig"])
     joint = costs = margins_ = quanser_lags = rig_nn = None
     if out is not None:
-        from .batch import shared_cluster
         with shared_cluster(workers) as scheduler:
             log("NN study, Gamma_w x sigma_1 x nodes x width on dask")
             joint = timed("NN crossed", run_nn_study, fmus.paths, scenario_dir, mismatch, Path(out) / "nn_study",
@@ -108,7 +109,7 @@ def run_studies(fmus: FmuSet, scenario_dir: Path, log: Callable[[str], None] = p
 
 def _figures(rep: Reproduction, out: Path) -> Dict[str, str]:
     """Draw the report's figures into ``out``; returns {role: file name}."""
-    from ..plots import plot_compare, plot_run, plot_signals
+    from ..plots import plot_compare, plot_run, plot_signals  # heavy
     figs: Dict[str, str] = {}
 
     def fig2(row: Row, name: str, title: str, role: str) -> None:
@@ -124,7 +125,7 @@ def _figures(rep: Reproduction, out: Path) -> Dict[str, str]:
         fig2(best.case1, "fig2_case1_changed.png", f"Case 1, {best.label} = {best.value:g}", "fig2c")
         fig2(best.case2, "fig3_case2_changed.png", f"Case 2, {best.label} = {best.value:g}", "fig3c")
     if rep.nn_joint is not None:
-        from ..plots import plot_nn_heatmap
+        from ..plots import plot_nn_heatmap  # heavy
         plot_nn_heatmap(rep.nn_joint.rows, rep.nn_joint.grid, out / "nn_study_heatmap.png")
         figs["nn_heatmap"] = "nn_study_heatmap.png"
     for e in rep.beyond:
@@ -146,13 +147,12 @@ def _figures(rep: Reproduction, out: Path) -> Dict[str, str]:
                      s_max=f.observer_on.s_max)
         figs["fan_compare"] = "rig_fan_compare.png"
     if rep.margins is not None:
-        from ..plots import plot_margins
-        from .render import margin_panels
+        from ..plots import plot_margins  # heavy
         plot_margins(margin_panels(rep.margins, rep.quanser), out / "margins.png",
                      f"Where each design tracks on {rep.margins.scenario} (and the Quanser rig): verdict per run")
         figs["margins"] = "margins.png"
     if rep.rig_nn is not None:
-        from ..plots import plot_nn_heatmap
+        from ..plots import plot_nn_heatmap  # heavy
         plot_nn_heatmap(rep.rig_nn.rows, rep.rig_nn.grid, out / "rig_nn_study_heatmap.png")
         figs["rig_nn_heatmap"] = "rig_nn_study_heatmap.png"
     if rep.quanser is not None:

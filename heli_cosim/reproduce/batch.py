@@ -14,11 +14,17 @@ from typing import Any, Dict, Iterator, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
+from ..cluster import connect
 from ..errors import InputError, Interrupted
+from ..interrupts import pending
 from ..master import COLUMNS, RunResult, RunStatus
+from ..metrics import METRIC_UNITS
 from ..names import S_MAX
 from ..scenario import Scenario, check_overrides
+from ..sweep.execution import CLUSTER_CONFIG, read_table, run_sweep
 from ..sweep.report import number
+from ..sweep.spec import Run, SweepSpec, scenario_key
+from ..verdict import verdict
 
 __all__ = ["run_batch", "row_metrics", "row_verdict", "shared_cluster", "quiet_summary_plots", "s_max_of",
            "DIVERGENCE_BOUND"]
@@ -40,8 +46,6 @@ def quiet_summary_plots() -> Iterator[None]:
 def shared_cluster(workers: Optional[int]) -> Iterator[Optional[str]]:
     """One local dask cluster for every grid study of the report (the address
     of its scheduler), so that workers start, and extract the FMUs, once."""
-    from ..cluster import connect
-    from ..sweep.execution import CLUSTER_CONFIG
     with connect(workers, None, CLUSTER_CONFIG) as client:
         yield client.scheduler.address
 
@@ -62,8 +66,6 @@ def run_batch(name: str, cases: Sequence[Tuple[Dict[str, Any], Scenario]], fmus,
     order of ``cases``.  Every scenario is checked against the FMUs of
     ``fmus`` (a :class:`~heli_cosim.fmuset.FmuSet`) before anything runs;
     rows already in the folder's table are not run again."""
-    from ..sweep.execution import read_table, run_sweep
-    from ..sweep.spec import Run, SweepSpec, scenario_key
     problems: List[str] = []
     runs: List[Run] = []
     keys: List[str] = []
@@ -92,7 +94,6 @@ def run_batch(name: str, cases: Sequence[Tuple[Dict[str, Any], Scenario]], fmus,
     with quiet_summary_plots():
         summary = run_sweep(spec, runs, fmus.paths, folder, workers=workers, scheduler=scheduler, progress=False)
     if summary.get("interrupted"):
-        from ..interrupts import pending
         raise Interrupted(f"interrupted during {name} ({folder} resumes); no report was written", pending() or 2)
     by_key = {r["key"]: r for r in read_table(folder / "runs.csv")}
     return [by_key[k] for k in keys]
@@ -100,7 +101,6 @@ def run_batch(name: str, cases: Sequence[Tuple[Dict[str, Any], Scenario]], fmus,
 
 def row_metrics(row: Mapping[str, str], settle_time: float) -> Dict[str, Any]:
     """A run table row's metrics in the shape of :func:`heli_cosim.metrics.compute_metrics`."""
-    from ..metrics import METRIC_UNITS
     out: Dict[str, Any] = {"settle_time": settle_time}
     for axis in ("pitch", "yaw"):
         out[axis] = {k: number(row.get(f"{axis}_{k}")) for k in METRIC_UNITS}
@@ -109,7 +109,6 @@ def row_metrics(row: Mapping[str, str], settle_time: float) -> Dict[str, Any]:
 
 def row_verdict(row: Mapping[str, str], settle_time: float, s_max: float):
     """The :class:`~heli_cosim.verdict.Verdict` of a run table row, as ``heli-cosim run`` would say it."""
-    from ..verdict import verdict
     status = RunStatus.read(row["status"])
     result = RunResult(None, np.zeros(0, dtype=[(c, float) for c in COLUMNS]), status, row.get("error") or None,
                        0.0, 0)

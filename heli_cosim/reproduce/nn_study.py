@@ -14,8 +14,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Dict, List, Mapping, Optional, Tuple, Union
 
+from ..errors import Interrupted
+from ..fmuset import FmuSet
+from ..interrupts import pending
 from ..scenario import derive, load_scenario
+from ..sweep.execution import read_table, run_sweep
 from ..sweep.report import number as _num
+from ..sweep.spec import SweepSpec, expand_with_fmus
+from .batch import quiet_summary_plots, row_verdict, s_max_of
 from .config import NN_GRID
 
 __all__ = ["GRID", "SETUPS", "Setup", "run_nn_study", "nn_table", "NnStudy", "COLUMNS"]
@@ -60,10 +66,6 @@ def run_nn_study(fmu_paths: Mapping[str, Path], scenario_dir: Path, mismatch: Ma
     (a rerun resumes).  ``setups``: names of :data:`SETUPS`, or ``{name: Setup}``;
     ``simulation``: an overlay of every run's ``[simulation]`` table."""
     import time
-    from ..sweep.execution import read_table, run_sweep
-    from ..sweep.spec import SweepSpec, expand_with_fmus
-    from ..fmuset import FmuSet
-    from .batch import quiet_summary_plots, row_verdict, s_max_of
     started = time.perf_counter()
     grid = grid or GRID
     chosen: Dict[str, Setup] = (dict(setups) if isinstance(setups, Mapping)
@@ -86,8 +88,6 @@ def run_nn_study(fmu_paths: Mapping[str, Path], scenario_dir: Path, mismatch: Ma
                     summary = run_sweep(spec, runs, fmu_paths, folder, workers=workers, scheduler=scheduler,
                                         progress=False)
                 if summary.get("interrupted"):
-                    from ..errors import Interrupted
-                    from ..interrupts import pending
                     raise Interrupted(f"interrupted during the NN study ({folder} resumes); no report was written",
                                       pending() or 2)
                 tables[setup, nn] = read_table(folder / "runs.csv")

@@ -12,6 +12,7 @@ from typing import Any, Dict, List, Optional, Tuple
 import numpy as np
 
 from ..master import RunResult
+from ..verdict import verdict
 
 __all__ = ["Row", "Claims", "PaperCases", "ScanEntry", "Scan", "AblationEntry", "NnEntry", "BeyondEntry",
            "GainShares", "NnEvidence", "NnCosts", "Design", "FanStudy", "MarginCell", "MarginLine", "Margins",
@@ -66,7 +67,6 @@ class Row:
     @property
     def verdict(self):
         """The run's :class:`~heli_cosim.verdict.Verdict` (tracks, saturates, chatters, ...)."""
-        from ..verdict import verdict
         return verdict(self.result, self.metrics, self.s_max)
 
     def worst(self, key: str) -> Optional[float]:

@@ -10,6 +10,7 @@ import math
 from typing import Dict, List, Optional
 
 from ..verdict import CHATTER_SHARE, SATURATED_SHARE, WOUND_UP_SHARE
+from .nn_study import COLUMNS
 from .records import (AXES, CLAIM_RATIO, CLAIM_RMS_DEG, RIG_RMS_DEG, Design, MarginCell, MarginLine, Margins,
                       QuanserStudy, Reproduction, Row)
 
@@ -852,7 +853,6 @@ def render_metrics_csv(rows: List[Row]) -> str:
 
 def render_nn_csv(rows) -> str:
     """``nn_study.csv``: one row per design and setup (errors in degrees)."""
-    from .nn_study import COLUMNS
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(COLUMNS)

@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 from ..scenario import derive, load_scenario
+from ..sweep.report import number
 from .batch import DIVERGENCE_BOUND, row_verdict, run_batch, s_max_of
 from .config import Config
 from .nn_study import Setup
@@ -44,7 +45,6 @@ def _lines(scenario_dir: Path, scenario: str, designs: Sequence[Design],
 
 def _cell(row: Dict[str, str], scenario, s_max: float, value: float) -> MarginCell:
     import math
-    from ..sweep.report import number
     deg = tuple(None if number(row[f"{a}_rms_error"]) is None or row["status"] != "ok"
                 else math.degrees(number(row[f"{a}_rms_error"])) for a in ("pitch", "yaw"))
     worst = lambda key: max((v for v in (number(row.get(f"{a}_{key}")) for a in ("pitch", "yaw"))  # noqa: E731

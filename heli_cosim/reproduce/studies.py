@@ -11,12 +11,15 @@ from typing import Any, Callable, Dict, List, Mapping, Optional
 
 import numpy as np
 
+from ..errors import Interrupted
 from ..fmuset import FmuSet
+from ..interrupts import pending
 from ..metrics import compute_metrics
 from ..names import DEFAULT_CONTROLLER, PHYSICAL_PARAMETERS, TABLE1_PARAMETERS
 from ..scenario import derive, load_scenario
+from ..tune.spec import load_tune
 from .records import (AXES, CLAIM_RATIO, CLAIM_RMS_DEG, AblationEntry, BeyondEntry, Claims, Design, FanStudy,
-                      GainShares, NnEntry, NnEvidence, PaperCases, QuanserStudy, Row, Scan, ScanEntry)
+                      GainShares, NnCosts, NnEntry, NnEvidence, PaperCases, QuanserStudy, Row, Scan, ScanEntry)
 
 __all__ = ["Runner", "claims", "paper_cases", "parameter_scan", "ablation", "nn_study", "beyond", "nn_costs",
            "designs", "design", "quanser_design", "fan", "quanser", "nominal_of",
@@ -73,8 +76,6 @@ class Runner:
         started = time.perf_counter()
         result = self.fmus.master(sc.controller_fmu).run(sc)
         if result.interrupted:  # a signal: stop the whole study, write no report
-            from ..errors import Interrupted
-            from ..interrupts import pending
             raise Interrupted(f"{result.error}; no report was written", pending() or 2)
         row = Row(label, scenario, sc.controller_fmu, ", ".join(changes) or "printed",
                   result, compute_metrics(result.data, sc.settle_time), self.fmus.master(sc.controller_fmu).s_max(sc))
@@ -198,7 +199,6 @@ def design(scenario_dir: Path, key: str, label: str, file: str) -> Design:
 
 def _defaults(fmus: FmuSet, scenario_dir: Path, key: str, label: str, fmu: str, tuning: str) -> Design:
     """The controller FMU's defaults for every key that ``tuning/<tuning>.toml`` tunes."""
-    from ..tune.spec import load_tune
     spec = load_tune(Path(scenario_dir) / "tuning" / f"{tuning}.toml")
     variables = fmus.file(fmu).variables
     return Design(key, label, fmu, {k: float(variables[k].start) for x in spec.parameters for k in x.keys},
@@ -267,7 +267,6 @@ def nn_costs(runner: Runner, study, mismatch: Mapping[str, float], base: Design,
     it costs: sensor sensitivity (sensor_realism.toml, NN on and off), the
     NN term's drift over one hour (``hour_s``), its peak voltage (in the study
     table).  ``base``: the design the study's setups start from (γ = 0.02)."""
-    from .records import NnCosts
     rows = [r for r in study.rows if r["reduction_pitch"] is not None]
     if not rows:
         return None

@@ -29,11 +29,13 @@ from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence
 
 from ..cluster import connect, fmu_blobs, worker_master
 from ..errors import InputError
-from ..fileio import write_text
+from ..fileio import FolderLock, OWNER_FILE, claim_folder, write_text
+from ..interrupts import pending
 from ..master import RunStatus
 from ..metrics import METRIC_UNITS, compute_metrics
 from ..progress import Progress
 from ..scenario import parse_scenario
+from .report import summarize, write_summary
 from .spec import Run, SweepSpec
 
 __all__ = ["run_sweep", "execute_run", "read_table", "write_table", "table_columns", "TABLE_NAME",
@@ -197,7 +199,6 @@ class _Dispatcher:
         slots = max(1, sum(self.client.nthreads().values()))
         for _ in range(min(slots, len(self.queue))):
             self.submit()
-        from ..interrupts import pending
         last_write = time.perf_counter()
         failed = sum(1 for r in self.rows if r.get("status") != RunStatus.OK.value)
         for fut in self.completed:
@@ -239,7 +240,6 @@ def run_sweep(spec: SweepSpec, runs: List[Run], fmu_paths: Mapping[str, Path], o
     another process writing it, or another sweep's results in it, is an
     :class:`~heli_cosim.errors.InputError` and nothing is touched.
     """
-    from ..fileio import FolderLock
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     with FolderLock(out):
@@ -250,7 +250,6 @@ def run_sweep(spec: SweepSpec, runs: List[Run], fmu_paths: Mapping[str, Path], o
 def _claim(spec: SweepSpec, out: Path) -> None:
     """The folder is this sweep's: claimed, or a resume of it.  A table from
     before folders had owners is adopted when its columns are this sweep's."""
-    from ..fileio import OWNER_FILE, claim_folder
     table = out / TABLE_NAME
     if not (out / OWNER_FILE).exists() and table.is_file():
         with open(table, newline="", encoding="utf-8", errors="replace") as fh:
@@ -262,7 +261,6 @@ def _claim(spec: SweepSpec, out: Path) -> None:
 
 
 def _run_sweep(spec, runs, fmu_paths, out: Path, workers, scheduler, progress, run_function, notice):
-    from .report import summarize, write_summary
     table = out / TABLE_NAME
     value_columns = spec.value_columns
     wanted = {r.key for r in runs}

@@ -134,7 +134,7 @@ def render_markdown(summary: Dict[str, Any]) -> str:
 
 def write_summary(out: Path, summary: Dict[str, Any], rows: List[Dict[str, str]]) -> None:
     """``summary.json``, ``summary.md`` and the figures, each written atomically."""
-    from ..plots import plot_sweep_distribution, plot_sweep_influence
+    from ..plots import plot_sweep_distribution, plot_sweep_influence  # heavy
     write_text(out / SUMMARY_NAME, json.dumps(summary, indent=2))
     write_text(out / SUMMARY_MD, render_markdown(summary))
     ok = [r for r in rows if r["status"] == "ok"]

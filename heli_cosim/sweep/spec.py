@@ -22,6 +22,7 @@ from typing import Any, Dict, List, Mapping, Optional
 import numpy as np
 
 from ..errors import InputError
+from ..fmuset import FmuSet
 from ..names import CONTROLLER_FMUS, DEFAULT_CONTROLLER, PLANT_FMU
 from ..plants import PlantSpec, parse_plants
 from ..scenario import (check_overrides, derive, fmi_version_of, fmi_version_problem, resolve_scenario_path,
@@ -248,7 +249,6 @@ def expand_with_fmus(spec: SweepSpec, fmu_paths: Mapping[str, Path]) -> List[Run
     """:func:`expand`, checking every run against the FMUs in ``fmu_paths``
     (FMI ``spec.fmi_version`` FMUs: one of the other version is an
     :class:`~heli_cosim.errors.FmuLoadError` naming it)."""
-    from ..fmuset import FmuSet
     with FmuSet(fmu_paths, spec.fmi_version) as fmus:
         files = {name: fmus.file(name) for name in (PLANT_FMU, *CONTROLLER_FMUS) if name in fmu_paths}
         return expand(spec, files)

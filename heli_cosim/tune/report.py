@@ -47,7 +47,7 @@ def _design(spec: TuneSpec, params: Dict[str, Any]) -> Dict[str, Any]:
 
 
 def write_report(spec: TuneSpec, study, plants, out: Path) -> Dict[str, Any]:
-    from ..plots import plot_tune_history, plot_tune_importance
+    from ..plots import plot_tune_history, plot_tune_importance  # heavy
     rows = _rows(spec, study)
     columns = ["trial", "state", "score", *[x.name for x in spec.parameters], *_ATTRIBUTE_COLUMNS]
     buf = io.StringIO()

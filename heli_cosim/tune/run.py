@@ -30,9 +30,12 @@ import warnings
 
 from ..cluster import connect, fmu_blobs, worker_master
 from ..errors import InputError
+from ..fileio import FolderLock, claim_folder, write_text
 from ..master import RunStatus
 from ..metrics import compute_metrics
+from ..progress import Progress
 from ..scenario import derive
+from .report import write_report
 from .spec import WORST_KEYS, Objective as Scoring, TuneSpec
 
 __all__ = ["Objective", "run_tune", "STUDY_FILE", "evaluate", "repair_journal"]
@@ -302,7 +305,6 @@ def run_tune(spec: TuneSpec, plants: List[Dict[str, Any]], fmu_paths: Mapping[st
     The folder belongs to this study (:func:`heli_cosim.fileio.claim_folder`):
     another process writing it, or another study's journal in it, is an
     :class:`~heli_cosim.errors.InputError` and nothing is touched."""
-    from ..fileio import FolderLock, claim_folder
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     with FolderLock(out):
@@ -334,8 +336,6 @@ def _run_tune(spec, plants, fmu_paths, out: Path, workers, scheduler, angle_limi
     from optuna.storages.journal import JournalFileBackend
     from optuna_integration import DaskStorage
 
-    from ..progress import Progress
-    from .report import write_report
 
     _quiet_optuna()
     journal = JournalStorage(JournalFileBackend(str(out / STUDY_FILE)))
@@ -369,7 +369,6 @@ def _run_tune(spec, plants, fmu_paths, out: Path, workers, scheduler, angle_limi
     summary.update(interrupted=interrupted, trials_before=done_before, wall_time_s=time.perf_counter() - started,
                    execution_wall_time_s=execution, fmi_version=spec.fmi_version)
     import json
-    from ..fileio import write_text
     write_text(out / "summary.json", json.dumps(summary, indent=2, default=str))
     return summary
 

@@ -13,7 +13,7 @@ from ..errors import InputError
 from ..names import CONTROLLER_FMUS, DEFAULT_CONTROLLER, DEFAULT_FMI_VERSION, PHYSICAL_PARAMETERS
 from ..plants import PlantSpec, parse_plants
 from ..scenario import derive, fmi_version_of, resolve_scenario_path, with_fmi_version
-from ..validation import Problems, open_input, read_toml
+from ..validation import Problems, check_value, open_input, read_toml
 
 __all__ = ["TuneSpec", "Parameter", "Objective", "load_tune", "check_against_fmus", "plant_overrides", "SAMPLERS",
            "PRUNERS", "PLANT_PARAMETERS"]
@@ -321,7 +321,6 @@ def check_against_fmus(spec: TuneSpec, files) -> None:
     """Every tuned key is a parameter of the controller FMU, every range within
     its declared bounds, every plant sample's value within the plant FMU's
     (``files``: {"plant": FmuFile, "controller": FmuFile})."""
-    from ..validation import check_value
     p = Problems(str(spec.source))
     ctrl = files["controller"]
     params = {n: ctrl.variables[n] for n in ctrl.names("parameter")}
