@@ -44,7 +44,6 @@ def _unit_table() -> Dict[str, Dict[str, int]]:
 
 
 UNIT_DEFINITIONS: Dict[str, Dict[str, int]] = _unit_table()
-_META = ("MODEL_NAME", "MODEL_GUID", "MODEL_DESCRIPTION", "MODEL_SOURCE_FILES")
 # The shared glue each FMI version compiles beside a model's own files (fmu_src/c_common/).
 GLUE_SOURCES: Dict[int, tuple] = {2: ("glue_core.c", "fmi2_glue.c"), 3: ("glue_core.c", "fmi3_glue.c")}
 # The FMI 3.0 type of each table type (scalars only).

@@ -8,7 +8,7 @@ The kinds: a run that did not reach its stop time takes its
 ``interrupted``, ``failed``); a complete run is judged on its steady samples
 (t >= settle time), the first that applies:
 
-* ``wound_up``: |u| more than ten times sat(u) in more than half of them
+* ``wound_up``: |u| more than ``metrics.WINDUP_RATIO`` times sat(u) in more than half of them
   (:data:`WOUND_UP_SHARE`; the loop is lost, the voltage merely clipped);
 * ``chatters``: the applied voltage jumps by more than
   :data:`CHATTER_SHARE` x S_max RMS from one recorded sample to the next
@@ -27,6 +27,7 @@ from dataclasses import asdict, dataclass
 from typing import Any, Dict, Optional
 
 from .master import RunResult, RunStatus
+from .metrics import WINDUP_RATIO
 
 __all__ = ["Verdict", "verdict", "WOUND_UP_SHARE", "SATURATED_SHARE", "CHATTER_SHARE", "REPORT_SECTION"]
 
@@ -74,7 +75,7 @@ def verdict(result: RunResult, metrics: Dict[str, Any], s_max: float) -> Verdict
     peak = max(p["peak_abs_u"], y["peak_abs_u"])
     wound = max(p["windup_fraction"], y["windup_fraction"])
     if wound > WOUND_UP_SHARE:
-        return Verdict("wound_up", f"wound up: |u| was more than ten times S_max = {s_max:g} V in {_pct(wound)} of "
+        return Verdict("wound_up", f"wound up: |u| was more than {WINDUP_RATIO:g} times S_max = {s_max:g} V in {_pct(wound)} of "
                                    f"the samples after t = {settle:g} s (peak {peak:.3g} V); the applied voltage "
                                    f"stays bounded but the loop is lost ({errors}); see {REPORT_SECTION}")
     saturated = f"{_pct(p['saturated_fraction'])} / {_pct(y['saturated_fraction'])}"

@@ -56,7 +56,7 @@ def test_the_printed_case_1_ends_with_a_wound_up_verdict(tmp_path, build_dir):
     proc = cli("run", scenario, "--out", tmp_path / "c1", "--no-plot", "--build-dir", build_dir)
     assert proc.returncode == 0, proc.stderr
     last = proc.stdout.strip().splitlines()[-1]
-    assert last.startswith("wound up: |u| was more than ten times S_max = 24 V") and "docs/reproduction.md" in last
+    assert last.startswith("wound up: |u| was more than 10 times S_max = 24 V") and "docs/reproduction.md" in last
     assert json.loads((tmp_path / "c1" / "summary.json").read_text())["verdict"]["kind"] == "wound_up"
 
 

@@ -405,7 +405,7 @@ def test_tiny_gamma_with_a_rank_deficient_nominal_p_is_refused():
 
 def test_tuned_defaults_are_the_documented_trial():
     """LawParameters' design defaults are the best trial of nn_rig.toml rounded to three digits, on both
-    axes (scenarios/tuning/README.md), and PRINTED is the paper's Section 4."""
+    axes (scenarios/tuning/README.md), and PRINTED is the paper's Section 4 as paper_case1.toml states it."""
     import csv
     from pathlib import Path
     root = Path(__file__).resolve().parent.parent
@@ -418,8 +418,10 @@ def test_tuned_defaults_are_the_documented_trial():
     assert (d.S_max, d.nn_nodes, d.nn_width, d.nn_seed) == (24.0, 32, 2.0, 1)
     assert (d.nn_scale_angle, d.nn_scale_rate, d.nn_scale_u) == (0.5, 1.0, 24.0)
     assert d.use_observer is True and d.use_nn is True and d.nominal == NominalModel()
-    assert PRINTED == dict(k1_pitch=15.0, k1_yaw=15.0, k2_pitch=20.0, k2_yaw=20.0, gamma=0.1, F_pitch=15.0,
-                           F_yaw=15.0, Gamma_w=15.0, sigma_1=0.1, S_max=24.0)
+    import tomllib
+    with open(root / "scenarios" / "paper_case1.toml", "rb") as fh:
+        stated = tomllib.load(fh)["controller"]
+    assert PRINTED == {k: v for k, v in stated.items() if not isinstance(v, bool)}
 
 
 @pytest.mark.parametrize("value", [None, "1.0", [1.0]], ids=["None", "string", "list"])

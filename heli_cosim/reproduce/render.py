@@ -9,6 +9,7 @@ import io
 import math
 from typing import Dict, List, Optional
 
+from ..metrics import WINDUP_RATIO
 from ..verdict import CHATTER_SHARE, SATURATED_SHARE, WOUND_UP_SHARE
 from .nn_study import COLUMNS
 from .records import (AXES, CLAIM_RATIO, CLAIM_RMS_DEG, RIG_RMS_DEG, Design, MarginCell, MarginLine, Margins,
@@ -85,11 +86,11 @@ def _section_cases(rep: Reproduction) -> List[str]:
     if cl.all:
         return lines
     lines.append("**As printed, case 1 does not reproduce the paper's Fig. 2.**")
-    if c1.peak_u > 10 * rep.s_max:
+    if c1.peak_u > WINDUP_RATIO * rep.s_max:
         lines[-1] += (f" The evidence, in the controller's own outputs: u before saturation grows to "
                       f"{_fmt(c1.peak_u)} V, far past S_max, and the observer estimate Ξ̂ grows with it:")
     lines += ["", f"![signals of case 1]({figs['evidence']})", ""]
-    if max(sp.shares) < 0.5 and c1.peak_u > 10 * rep.s_max:
+    if max(sp.shares) < 0.5 and c1.peak_u > WINDUP_RATIO * rep.s_max:
         lines += [
             f"Why: the eigenvalues of P Pᵀ at θ = 0 are {sp.eigenvalues[0]:.4f} and {sp.eigenvalues[1]:.4f}, "
             f"small against γ = {sp.gamma:g}, so (P Pᵀ + γI)⁻¹ P Pᵀ passes only {100 * sp.shares[0]:.0f} % and "
@@ -344,7 +345,7 @@ def _section_beyond(rep: Reproduction) -> List[str]:
     lines += [f"Verdicts as `heli-cosim run` prints them (`heli_cosim/verdict.py`): *saturates* when the applied "
               f"voltage sits at ±S_max in more than {100 * SATURATED_SHARE:g} % of the steady samples, *chatters* when "
               f"it jumps by more than {CHATTER_SHARE:g} S_max RMS between recorded samples, *wound up* when |u| "
-              f"exceeds ten times S_max in more than {100 * WOUND_UP_SHARE:g} % of them.", ""]
+              f"exceeds {WINDUP_RATIO:g} times S_max in more than {100 * WOUND_UP_SHARE:g} % of them.", ""]
     findings = _tuned_against_tuned(rep)
     for key in ("nn_rig", "lqri_rig", "nn_ideal", "lqri_ideal", "gamma", "printed"):
         rows = [(e.scenario, e.rows[key]) for e in rep.beyond if key in e.rows]
