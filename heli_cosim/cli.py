@@ -1,9 +1,8 @@
-"""The ``heli-cosim`` command line.
-
-Exit codes: 0 success, 1 the simulation (or a build) failed, 2 bad input
-(scenario, run folder or FMU file), 128 + N stopped by signal N (130 SIGINT,
-143 SIGTERM, 129 SIGHUP).  Errors are
-printed as one line per problem, without a traceback.
+"""The ``heli-cosim`` command line: one function per command, and the table
+that names them.  The parsers are in :mod:`heli_cosim.cli_parser`; notices,
+the exit codes (0 ok, 1 failed, 2 bad input, 128 + N stopped by signal N) and
+the error messages, one line per problem without a traceback, in
+:mod:`heli_cosim.terminal`.
 """
 
 from __future__ import annotations
@@ -16,17 +15,14 @@ from typing import List, Optional
 from .build import DEFAULT_BUILD_DIR, build_all, ensure_built, fmi_versions, version_dir
 from .cli_parser import create_parser
 from .cluster import check_scheduler
-from .errors import DeprecatedSpelling, HeliCosimError, InputError, Interrupted
+from .errors import InputError
 from .fileio import check_file_target, check_folder
-from .interrupts import deferred_signals, exit_code, pending, raising_signals, signal_name
+from .interrupts import exit_code
 from .names import FMU_NAMES
 from .progress import Progress
-from .scratch import remove_process_folder
+from .terminal import EXIT_FAILED, EXIT_OK, end_process, notice, run_guarded, show_notices, stopped, usable_streams
 
 __all__ = ["main", "create_parser"]
-
-
-EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
 
 def _require(problems: List[str]) -> None:
@@ -49,13 +45,7 @@ def _fmus(args, fmi: int = 2):
     given = Path(args.build_dir) != DEFAULT_BUILD_DIR
     what = "--build-dir" if given else "build folder"
     _require([f"{what} {path}: is not a folder"] if path.exists() and not path.is_dir() else [])
-    return ensure_built(path, fmi=fmi, notice=_notice, what=what)
-
-
-def _stopped(what: str) -> Interrupted:
-    """The error of a command that a termination signal stopped."""
-    signum = pending() or signal.SIGINT
-    return Interrupted(what, signum)
+    return ensure_built(path, fmi=fmi, notice=notice, what=what)
 
 
 def _fmi(args) -> Optional[int]:
@@ -84,7 +74,7 @@ def cmd_run(args) -> int:
     _require(check_folder(out, "--out"))
     progress = Progress(not args.quiet)
     with FmuSet(_fmus(args, scenario.fmi_version), scenario.fmi_version) as fmus:
-        record = run_to_folder(fmus, scenario, out, plot=not args.no_plot, progress=progress, notice=_notice)
+        record = run_to_folder(fmus, scenario, out, plot=not args.no_plot, progress=progress, notice=notice)
     progress.close()
     result = record.result
     if not args.quiet:
@@ -134,7 +124,7 @@ def cmd_compare(args) -> int:
     _require(problems)
     settles = {(s["metrics"].get("settle_time"), (s.get("simulation") or {}).get("start_time")) for _, _, s in runs}
     if len(settles) > 1:
-        _notice("notice: the two runs have different settle or start times: each column's metrics are from its "
+        notice("notice: the two runs have different settle or start times: each column's metrics are from its "
                 "own run's settle time (see the table's heading)")
     labels = [str(summary.get("scenario", Path(run).name)) for run, _, summary in runs]
     if labels[0] == labels[1]:  # the same scenario twice: tell them apart by their folders' names, kept short
@@ -177,7 +167,7 @@ def _study_start(args, spec, folder: str):
 def _study_end(args, out: Path, summary, kept: str, done: str) -> int:
     """A sweep's or tune's last words: how to resume after an interruption, else the summary."""
     if summary.get("interrupted"):
-        raise _stopped(f"{kept}; run the same command again to resume")
+        raise stopped(f"{kept}; run the same command again to resume")
     if not args.quiet:
         print((out / "summary.md").read_text(encoding="utf-8"))
         print(done)
@@ -190,14 +180,10 @@ def cmd_sweep(args) -> int:
     out, paths = _study_start(args, spec, "sweeps")
     runs = expand_with_fmus(spec, paths)
     summary = run_sweep(spec, runs, paths, out, workers=args.workers, scheduler=args.scheduler,
-                        progress=not args.quiet, notice=_notice)
+                        progress=not args.quiet, notice=notice)
     return _study_end(args, out, summary, f"{summary['runs']} of {len(runs)} runs are in {out / 'runs.csv'}",
                       f"table: {out / 'runs.csv'}  ({summary['runs_this_session']} runs this time, "
                       f"{summary['wall_time_s']:.1f} s)")
-
-
-def _notice(text: str) -> None:
-    print(text, file=sys.stderr)
 
 
 def cmd_tune(args) -> int:
@@ -212,7 +198,7 @@ def cmd_tune(args) -> int:
         check_against_fmus(spec, files)
         plants = plant_overrides(spec, files["plant"])
     summary = run_tune(spec, plants, paths, out, workers=args.workers, scheduler=args.scheduler,
-                       progress=not args.quiet, notice=_notice)
+                       progress=not args.quiet, notice=notice)
     return _study_end(args, out, summary, f"{summary['trials']} of {spec.trials} trials are in "
                                           f"{out / 'study.journal'}",
                       f"best scenario: {out / 'best.toml'}  ({summary['trials'] - summary['trials_before']} "
@@ -256,113 +242,20 @@ COMMANDS = {"build": cmd_build, "run": cmd_run, "plot": cmd_plot, "compare": cmd
             "export-ssp": cmd_export_ssp, "sweep": cmd_sweep, "tune": cmd_tune, "reproduce": cmd_reproduce}
 
 
-_SHOW_WARNING = None  # Python's own warning display, for warnings that are not ours
-
-
-def _show_notice(message, category, filename, lineno, file=None, line=None) -> None:
-    """Warnings of our own (an earlier release's spelling in an input file) as one notice line each;
-    any other as Python shows it."""
-    if issubclass(category, DeprecatedSpelling):
-        print(f"notice: {message}", file=sys.stderr)
-    else:
-        _SHOW_WARNING(message, category, filename, lineno, file, line)
-
-
 def main(argv: Optional[List[str]] = None) -> int:
-    import warnings
-    warnings.simplefilter("default", DeprecatedSpelling)  # once per file and key
-    if warnings.showwarning is not _show_notice:
-        global _SHOW_WARNING
-        _SHOW_WARNING, warnings.showwarning = warnings.showwarning, _show_notice
+    show_notices()
     parser = create_parser()
     args = parser.parse_args(argv)
     args.func = COMMANDS[args.command]
     # A sweep's or tune's own process runs no FMU: signals may interrupt it anywhere.
     # Every other command defers them to safe points (see heli_cosim.interrupts).
-    guard = raising_signals() if args.func in (cmd_sweep, cmd_tune) else deferred_signals()
-    with guard as signals:
-        try:
-            code = args.func(args)
-        except InputError as exc:
-            for problem in exc.problems:
-                print(f"error: {problem}", file=sys.stderr)
-            code = EXIT_BAD_INPUT
-        except Interrupted as exc:
-            print(f"interrupted by {signal_name(exc.signum)}: {exc}", file=sys.stderr)
-            code = exc.exit_code
-        except HeliCosimError as exc:
-            print(f"error: {exc}", file=sys.stderr)
-            code = exc.exit_code
-        except BrokenPipeError:  # `heli-cosim info X | head`: the reader has what it wanted
-            import os
-            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-            code = EXIT_OK
-        except OSError as exc:  # a full disk, a folder removed under us, ...
-            where = f": {exc.filename}" if exc.filename else ""
-            print(f"error: {exc.strerror or exc}{where}; nothing half-written was left", file=sys.stderr)
-            code = EXIT_FAILED
-        except KeyboardInterrupt:
-            print("interrupted: nothing half-written was left behind", file=sys.stderr)
-            code = exit_code(signals.received or signal.SIGINT)
-        if signals and code in (EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT):
-            name = signal_name(signals.received)
-            print(f"interrupted by {name}: what was finished is complete on disk", file=sys.stderr)
-            code = exit_code(signals.received)
-    return code
-
-
-_ASCII = {"°": " deg", "±": "+-", "×": "x", "·": "*", "≤": "<=", "≥": ">=", "−": "-", "θ": "theta", "φ": "phi",
-          "…": "...", "⁻": "^-", "¹": "1", "²": "2", "³": "3", "⁰": "0", "⁴": "4", "⁵": "5", "⁶": "6", "⁷": "7",
-          "⁸": "8", "⁹": "9", "Γ": "Gamma", "σ": "sigma", "γ": "gamma", "Ξ": "Xi", "’": "'", "–": "-", "—": "-"}
-
-
-def _ascii_fallback(exc: UnicodeEncodeError):
-    """An encoding error handler: what an ASCII (or other narrow) terminal can show of our symbols."""
-    text = exc.object[exc.start:exc.end]
-    return "".join(_ASCII.get(c, "?") for c in text), exc.end
-
-
-def _usable_streams() -> None:
-    """Standard streams every message can go to: a closed one (``>&-``) goes to
-    the null device, and one whose encoding cannot show a character
-    (``LC_ALL=C``, ``PYTHONIOENCODING=ascii``) spells it in ASCII."""
-    import codecs
-    import os
-    codecs.register_error("heli_cosim_ascii", _ascii_fallback)
-    for name in ("stdout", "stderr"):
-        stream = getattr(sys, name)
-        if stream is None:  # the descriptor was closed when the process started
-            setattr(sys, name, open(os.devnull, "w", encoding="utf-8"))
-        elif hasattr(stream, "reconfigure"):
-            try:
-                stream.reconfigure(errors="heli_cosim_ascii")
-            except (ValueError, OSError):  # pragma: no cover - a stream that cannot be reconfigured
-                pass
+    return run_guarded(args.func, args, raising=args.func in (cmd_sweep, cmd_tune))
 
 
 def entry_point() -> None:  # pragma: no cover - what `heli-cosim` and `python -m heli_cosim.cli` run
-    """Run :func:`main` and end the process with its exit code, without the
-    interpreter's exit-time teardown.
-
-    pythonfmu 0.7's export library releases its static interpreter state twice
-    at process exit (upstream PythonFMU #228, #229); in a Python host that has
-    loaded a pythonfmu FMU the heap is then corrupt, and the process
-    sometimes aborts after its work is done ("corrupted double-linked list",
-    SIGABRT).  Every file is closed and every FMU freed when main returns, so
-    the process flushes its streams and ends with os._exit instead."""
-    import os
-    _usable_streams()
-    code = main()
-    remove_process_folder()  # what atexit would do: os._exit below skips it
-    try:
-        sys.stdout.flush()
-    except (OSError, ValueError):  # a closed pipe: the reader has gone
-        pass
-    try:
-        sys.stderr.flush()
-    except (OSError, ValueError):
-        pass
-    os._exit(code)
+    """Run :func:`main` and end the process with its exit code (see :func:`~heli_cosim.terminal.end_process`)."""
+    usable_streams()
+    end_process(main())
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -38,7 +38,6 @@ controller's input buffer and vice versa, so nothing is allocated per step.
 
 from __future__ import annotations
 
-import enum
 import time as _time
 from ctypes import c_double, c_uint
 from dataclasses import dataclass
@@ -52,6 +51,7 @@ from .fmu import FmuFile, FmuInstance
 from .interrupts import Deferred, deferred_signals, signal_name
 from .names import (COLUMNS, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, DISTURBANCE_INPUTS, PLANT_INPUTS, PLANT_OUTPUTS,
                     REFERENCE_SIGNALS, S_MAX, VOLTAGES, reference_channel)
+from .outcomes import RunStatus  # importable from master too
 from .scenario import Scenario, check_overrides
 from .signals import stack
 
@@ -60,30 +60,6 @@ __all__ = ["RunResult", "RunStatus", "Master", "Sink", "MemorySink", "COLUMNS", 
 
 _CHUNK = 8192  # steps of signals evaluated at once (bounded memory on long runs)
 _CHUNK_ROWS = 4096  # recorded rows handed to the sink at once
-
-
-class RunStatus(str, enum.Enum):
-    """How a run ended: the one vocabulary of ``summary.json``, a sweep's run
-    table, a tune's trials and the verdict.  The value is what files hold."""
-
-    OK = "ok"  # ran to the stop time
-    DIVERGED = "diverged"  # |theta| or |phi| passed simulation.angle_limit
-    FMI_ERROR = "fmi_error"  # an FMU returned an error status
-    INTERRUPTED = "interrupted"  # stopped by SIGINT, SIGTERM or SIGHUP between two steps
-    FAILED = "failed"  # could not run: a scenario or design the FMUs refuse, an error outside the FMUs
-    CRASHED = "crashed"  # the process running it died (a sweep or tune worker)
-    PRUNED = "pruned"  # a tune stopped the trial early: its intermediate score was hopeless
-
-    @property
-    def redo(self) -> bool:
-        """Whether the outcome says nothing about the scenario itself (the
-        run was cut off from outside), so that a resumed study runs it again."""
-        return self in (RunStatus.INTERRUPTED, RunStatus.CRASHED)
-
-    @classmethod
-    def read(cls, text: str) -> "RunStatus":
-        """The status a file holds (``ValueError`` for an unknown one)."""
-        return cls(text)
 
 
 @dataclass

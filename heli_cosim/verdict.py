@@ -26,8 +26,9 @@ import math
 from dataclasses import asdict, dataclass
 from typing import Any, Dict, Optional
 
-from .master import RunResult, RunStatus
+from .master import RunResult
 from .metrics import WINDUP_RATIO
+from .outcomes import RunStatus
 
 __all__ = ["Verdict", "verdict", "WOUND_UP_SHARE", "SATURATED_SHARE", "CHATTER_SHARE", "REPORT_SECTION"]
 

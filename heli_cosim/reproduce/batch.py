@@ -17,9 +17,10 @@ import numpy as np
 from ..cluster import connect
 from ..errors import InputError, Interrupted
 from ..interrupts import pending
-from ..master import COLUMNS, RunResult, RunStatus
+from ..master import COLUMNS, RunResult
 from ..metrics import METRIC_UNITS
 from ..names import S_MAX
+from ..outcomes import RunStatus
 from ..scenario import Scenario, check_overrides
 from ..sweep.execution import CLUSTER_CONFIG, read_table, run_sweep
 from ..sweep.report import number

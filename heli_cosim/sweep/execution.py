@@ -31,8 +31,8 @@ from ..cluster import connect, fmu_blobs, worker_master
 from ..errors import InputError
 from ..fileio import FolderLock, OWNER_FILE, claim_folder, write_text
 from ..interrupts import pending
-from ..master import RunStatus
 from ..metrics import METRIC_UNITS, compute_metrics
+from ..outcomes import RunStatus
 from ..progress import Progress
 from ..scenario import parse_scenario
 from .report import summarize, write_summary

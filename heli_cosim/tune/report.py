@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any, Dict, List
 
 from ..fileio import write_text
-from ..master import RunStatus
+from ..outcomes import RunStatus
 from ..scenario import derive
 from ..tomlwrite import dumps
 from .spec import TuneSpec

@@ -31,8 +31,8 @@ import warnings
 from ..cluster import connect, fmu_blobs, worker_master
 from ..errors import InputError
 from ..fileio import FolderLock, claim_folder, write_text
-from ..master import RunStatus
 from ..metrics import compute_metrics
+from ..outcomes import RunStatus
 from ..progress import Progress
 from ..scenario import derive
 from .report import write_report
