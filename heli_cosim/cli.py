@@ -219,17 +219,13 @@ def cmd_reproduce(args) -> int:
 
 def cmd_info(args) -> int:
     from .fmu import FmuFile  # heavy
+    from .interfaces import INFO_COLUMNS, variable_rows  # heavy
     with FmuFile(args.fmu, fmi_version=None) as f:  # either version
         md = f.model_description
         print(f"{md.modelName} (FMI {md.fmiVersion} Co-Simulation, {md.generationTool})")
         if md.description:
             print(md.description)
-        rows = [("name", "causality", "type", "start", "unit", "min", "max", "description")]
-        order = {"input": 0, "output": 1, "parameter": 2}
-        for v in sorted(f.variables.values(), key=lambda v: order.get(v.causality, 3)):
-            rows.append((v.name, v.causality, v.type, "" if v.start is None else str(v.start),
-                         v.unit or "", "" if v.min is None else f"{v.min:g}",
-                         "" if v.max is None else f"{v.max:g}", v.description))
+        rows = [INFO_COLUMNS] + variable_rows(f)
         widths = [max(len(r[i]) for r in rows) for i in range(7)]
         for i, r in enumerate(rows):
             print("  ".join(c.ljust(w) for c, w in zip(r[:7], widths)) + "  " + r[7])

@@ -185,7 +185,10 @@ def duplicated_facts() -> List[Tuple[str, int]]:
         for relative, pattern in places:
             path = ROOT / relative
             if path.exists():
-                count += len(re.findall(pattern, path.read_text(encoding="utf-8"), re.MULTILINE))
+                # A table generated from the FMUs (python3 -m heli_cosim.interfaces) is no copy by hand.
+                text = re.sub(r"<!-- the variables of .*?<!-- end of the variables of [^>]*-->", "",
+                              path.read_text(encoding="utf-8"), flags=re.DOTALL)
+                count += len(re.findall(pattern, text, re.MULTILINE))
         out.append((fact, count))
     return out
 
