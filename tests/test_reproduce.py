@@ -268,8 +268,8 @@ def test_the_not_landed_note_only_when_the_defaults_equal_the_old_design():
       "verdict_nn_off": "tracks"}, "diverged"),
 ], ids=["helps", "verdict-worse", "yaw-worse", "neutral", "diverged"])
 def test_what_counts_as_help_on_the_rig(r, effect):
-    from heli_cosim.reproduce.render import _nn_effect
-    assert _nn_effect(r) == effect
+    from heli_cosim.reproduce.findings import nn_effect
+    assert nn_effect(r) == effect
 
 
 def test_the_gamma_sentence_needs_both_share_measurements():
@@ -349,3 +349,64 @@ def test_the_printed_design_reads_as_the_scenario_states_it():
     text = printed_design_text({"k1_pitch": 15.0, "gamma": 0.1, "S_max": 24.0, "use_observer": True,
                                 "use_nn": False}, 20.0)
     assert text == "k1_pitch = 15, gamma = 0.1, S_max = 20 V, use_observer = true, use_nn = false"
+
+
+# -- findings: the rules, without prose ------------------------------------------------
+@pytest.mark.parametrize("peak_u,shares,wound_up,starved", [
+    (1e6, (0.1, 0.2), True, True), (30.0, (0.1, 0.2), False, False), (1e6, (0.8, 0.9), True, False),
+    (240.0, (0.1, 0.2), False, False),  # exactly WINDUP_RATIO x S_max is not past it
+], ids=["starved", "no-windup", "large-shares", "at-the-ratio"])
+def test_case_findings(peak_u, shares, wound_up, starved):
+    from heli_cosim.reproduce.findings import case_findings
+    f = case_findings(_report(row(5.0, v=24.0, u=peak_u), row(1.0), GainShares(0.1, (0.01, 0.02), shares)))
+    assert (f.wound_up, f.starved, f.case1_better, f.case2_tracks) == (wound_up, starved, False, True)
+
+
+def test_a_region_is_where_the_nn_halves_the_error():
+    from heli_cosim.reproduce.findings import region
+    rows = [{"Gamma_w": g, "sigma_1": s, "reduction_pitch": red}
+            for g, s, red in ((1.0, 0.1, 0.1), (10.0, 0.01, 0.6), (100.0, 0.001, 0.7), (100.0, 0.1, -0.5))]
+    r = region("rig", rows)
+    assert (r.finished, r.halves, r.gamma_from, r.sigma_up_to, r.in_box) == (4, 2, 10.0, 0.01, 2)
+    assert (r.best, r.worse, r.worst_ratio) == (None, 1, 1.5)
+    none = region("rig", rows[:1])
+    assert (none.halves, none.best, none.worse) == (0, 0.1, 0)
+    assert region("rig", []).finished == 0
+
+
+@pytest.mark.parametrize("on,off,claim", [(0.05, 0.1, "holds"), (0.2, 0.1, "fails")],
+                         ids=["observer-helps", "observer-hurts"])
+def test_fan_findings(on, off, claim):
+    from heli_cosim.reproduce.findings import fan_findings
+    from heli_cosim.reproduce.records import Design, FanStudy
+    d = Design("nn_rig", "NN defaults", "HeliController", {"gamma": 0.01}, "x")
+    f = fan_findings(_rig_report(fan=FanStudy(d, _rig_row(on), _rig_row(off))))
+    assert f.claim == claim and f.better == (["pitch", "yaw"] if claim == "holds" else [])
+
+
+def test_margin_categories_and_the_printed_design_nowhere():
+    from heli_cosim.reproduce.findings import margin_category, margin_findings
+    from heli_cosim.reproduce.records import Margins
+    assert [margin_category(c) for c in (_cell(0.0), _cell(0.0, rms=(0.3, 0.1)), _cell(0.0, "wound_up"),
+                                         _cell(0.0, "diverged", (None, None), "diverged"))] == \
+        ["tracks", "loose", "wound_up", "ended"]
+    lines = [_line([_cell(0.0, "wound_up"), _cell(0.05, "wound_up")], key="printed", label="NN printed"),
+             _line([_cell(0.0), _cell(1e-4)], key="printed", label="NN printed", variable="noise", held=0.05)]
+    f = margin_findings(_rig_report(margins=Margins("rig_realism", (0.0, 0.05), 1e-4, (0.0, 1e-4), 0.05, 20.0,
+                                                    10.0, lines)))
+    assert f.printed_nowhere and f.at_rig == [] and f.nowhere == [] and f.largest_lag is None
+    assert f.largest_noise.designs == ["NN printed"] and f.largest_noise.at_edge
+
+
+def test_the_printed_gamma_starves_one_rig_only_when_both_shares_say_so():
+    from heli_cosim.reproduce.findings import quanser_findings
+    from heli_cosim.reproduce.records import QuanserStudy
+    small = GainShares(0.1, (0.011, 0.023), (0.1, 0.18))
+    for quanser, starves in ((GainShares(0.1, (0.03, 5.7), (0.3, 0.98)), False),
+                             (GainShares(0.1, (0.6, 5.7), (0.86, 0.98)), True)):
+        q = QuanserStudy(_rig_row(0.1, label="a", scenario="quanser_2dof"), _rig_row(0.05, label="b"),
+                         _rig_row(30.0, v=24.0, u=1e6, label="c"), [], {}, {"gamma": 2e-4}, small, quanser,
+                         GainShares(2e-4, (0.6, 5.7), (0.9997, 1.0)))
+        f = quanser_findings(_rig_report(quanser=q))
+        assert f.gamma_starves_table1_only is starves and f.printed_lag is None
+

@@ -1,6 +1,8 @@
 """The reproduction report as text: a pure function of a
-:class:`~.records.Reproduction`.  Every number comes from the record; an
-explanatory sentence is printed only when the measurement it states holds."""
+:class:`~.records.Reproduction`.  Every number comes from the record; what
+each section concludes (and every rule or threshold that decides it) comes
+from :mod:`.findings`, so an explanatory sentence is printed only when the
+finding it states holds.  Prose and tables only."""
 
 from __future__ import annotations
 
@@ -11,6 +13,9 @@ from typing import Dict, List, Optional
 
 from ..metrics import WINDUP_RATIO
 from ..verdict import CHATTER_SHARE, SATURATED_SHARE, WOUND_UP_SHARE
+from .findings import (NN_EFFECT, Region, ablation_pairs, case_findings, design_verdicts, fan_findings, grid_runs,
+                       margin_category, margin_findings, nn_drift, nn_factor_findings, nn_grid_findings, not_landed,
+                       quanser_findings, rig_nn_findings, run_lengths, scan_findings, tuned_against_tuned)
 from .nn_study import COLUMNS
 from .records import (AXES, CLAIM_RATIO, CLAIM_RMS_DEG, RIG_RMS_DEG, Design, MarginCell, MarginLine, Margins,
                       QuanserStudy, Reproduction, Row)
@@ -70,6 +75,7 @@ def printed_design_text(controller: Dict[str, object], s_max: float) -> str:
 def _section_cases(rep: Reproduction) -> List[str]:
     c1, c2, cl = rep.cases.case1, rep.cases.case2, rep.cases.claims
     sp, figs = rep.shares_printed, rep.figures
+    f = case_findings(rep)
     lines = [
         "## 1. The paper's cases with the printed parameters", "",
         "Sec. 4, as `paper_case1.toml` states it: "
@@ -79,18 +85,18 @@ def _section_cases(rep: Reproduction) -> List[str]:
         f"- Does the tracking error of case 1 converge to a small value? {_yes(cl.steady)} "
         f"(steady RMS {_fmt(c1.steady('pitch'))}° / {_fmt(c1.steady('yaw'))}°).",
         f"- Is |sat(u)| ≤ {rep.s_max:g} V? {_yes(cl.bounded)} (max {_fmt(c1.max_sat)} V and {_fmt(c2.max_sat)} V).",
-        f"- Is case 1 better than case 2? {_yes(all(c1.steady(a) < c2.steady(a) for a in AXES))}; "
+        f"- Is case 1 better than case 2? {_yes(f.case1_better)}; "
         f"at least {CLAIM_RATIO:g}× better? {_yes(cl.better)}.", "",
         f"![Fig. 2 layout, case 1 printed]({figs['fig2']})", "",
         f"![Fig. 3 layout, case 2 printed]({figs['fig3']})", ""]
     if cl.all:
         return lines
     lines.append("**As printed, case 1 does not reproduce the paper's Fig. 2.**")
-    if c1.peak_u > WINDUP_RATIO * rep.s_max:
+    if f.wound_up:
         lines[-1] += (f" The evidence, in the controller's own outputs: u before saturation grows to "
                       f"{_fmt(c1.peak_u)} V, far past S_max, and the observer estimate Ξ̂ grows with it:")
     lines += ["", f"![signals of case 1]({figs['evidence']})", ""]
-    if max(sp.shares) < 0.5 and c1.peak_u > WINDUP_RATIO * rep.s_max:
+    if f.starved:
         lines += [
             f"Why: the eigenvalues of P Pᵀ at θ = 0 are {sp.eigenvalues[0]:.4f} and {sp.eigenvalues[1]:.4f}, "
             f"small against γ = {sp.gamma:g}, so (P Pᵀ + γI)⁻¹ P Pᵀ passes only {100 * sp.shares[0]:.0f} % and "
@@ -99,7 +105,7 @@ def _section_cases(rep: Reproduction) -> List[str]:
             "supply most of the control, through a loop whose gain is that same small share. Under the "
             f"{rep.s_max:g} V saturation the observer keeps integrating the saturation error Δu (nothing in "
             "(18)–(19) stops it), Ξ̂ and u wind up and the loop is lost.", ""]
-    if c2.result.complete and c2.max_sat < rep.s_max and max(c2.steady(a) for a in AXES) < 10.0:
+    if f.case2_tracks:
         lines += ["Case 2 has no observer, hence no windup: it tracks within the voltage bound, with errors "
                   f"of {_fmt(c2.steady('pitch'))}° / {_fmt(c2.steady('yaw'))}° RMS.", ""]
     return lines
@@ -115,17 +121,18 @@ def _section_scan(rep: Reproduction) -> List[str]:
                     [[e.label, f"{e.value:g} ({e.printed:g})", _pair(e.case1), _pair(e.case2),
                       _yes(e.claims.steady), _yes(e.claims.bounded), _yes(e.claims.better), _yes(e.claims.all)]
                      for e in scan.entries]), ""]
-    best = scan.best
+    f = scan_findings(rep)
+    best = f.best
     if best is None:
         return lines + ["**No single-parameter change in the scan reproduces every claim.**", ""]
     a, b = best.case1, best.case2
     text = (f"**The smallest change: {best.label} = {best.value:g} instead of {best.printed:g}** (the passing "
             f"value closest to the printed one, in ratio). With it case 1 tracks to {_fmt(a.steady('pitch'))}° / "
             f"{_fmt(a.steady('yaw'))}° RMS, |sat(u)| stays ≤ {_fmt(a.max_sat)} V, and case 2 ({_degrees(b)}) is "
-            f"{_fmt(b.steady('pitch') / a.steady('pitch'))}× and {_fmt(b.steady('yaw') / a.steady('yaw'))}× "
+            f"{_fmt(f.worse_by[0])}× and {_fmt(f.worse_by[1])}× "
             "worse: every qualitative claim of Sec. 4 holds.")
     sc = rep.shares_changed
-    if best.label == "gamma" and sc is not None and min(sc.shares) > max(rep.shares_printed.shares):
+    if f.gamma_explains:
         text += (f" Why it works: with γ = {best.value:g} the share of the command reaching the plant rises to "
                  f"{100 * sc.shares[0]:.0f} % / {100 * sc.shares[1]:.0f} %, so the observer no longer has to "
                  "carry the control and does not wind up.")
@@ -140,11 +147,10 @@ def _section_ablation(rep: Reproduction) -> List[str]:
              _table(["parameters", "plant", "observer", "NN"] + METRIC_HEADER,
                     [[e.params, e.plant, "on" if e.observer else "off", "on" if e.nn else "off"]
                      + _metrics_cells(e.row) for e in rep.ablation]), ""]
-    if rep.scan.changed:
-        by = {(e.params, e.plant, e.observer, e.nn): e.row for e in rep.ablation}
-        findings = [f"{pl} plant, observer {'on' if obs else 'off'}: NN on {_degrees(by['changed', pl, obs, True])}, "
-                    f"off {_degrees(by['changed', pl, obs, False])}"
-                    for pl in ("nominal", "mismatch") for obs in (True, False)]
+    pairs = ablation_pairs(rep)
+    if pairs:
+        findings = [f"{pl} plant, observer {'on' if obs else 'off'}: NN on {_degrees(on)}, off {_degrees(off)}"
+                    for pl, obs, on, off in pairs]
         lines += ["What the NN contributes (changed parameters, steady RMS pitch / yaw): " + "; ".join(findings) + ".", ""]
     return lines
 
@@ -158,22 +164,21 @@ def _section_nn(rep: Reproduction) -> List[str]:
                     [[e.key + ("" if e.value is None else f" = {e.value:g}"), _pair(e.on), _pair(e.off),
                       " / ".join("-" if e.reduction(a) is None else _fmt(100 * e.reduction(a), 3) for a in AXES)]
                      for e in rep.nn]), ""]
-    measured = [e for e in rep.nn if e.reduction("pitch") is not None]
-    if not measured:
+    f = nn_factor_findings(rep)
+    best = f.best
+    if best is None:
         return lines + ["No NN study run completed on both sides.", ""]
-    best = max(measured, key=lambda e: e.reduction("pitch"))
-    default = rep.nn[0]
-    text = (f"With the default NN design the NN reduces the pitch error by {_fmt(100 * (default.reduction('pitch') or 0), 3)} %. "
+    text = (f"With the default NN design the NN reduces the pitch error by {_fmt(100 * f.default_reduction, 3)} %. "
             f"The largest reduction in the study is {_fmt(100 * best.reduction('pitch'), 3)} % "
             f"({best.key}{'' if best.value is None else f' = {best.value:g}'}).")
-    ev = rep.nn_evidence
-    if best.reduction("pitch") > 0.1:
+    ev = f.evidence
+    if f.helps:
         text += " The NN measurably reduces the error under these conditions."
     elif ev is not None:
         text += (" Over this one-factor study, the NN does not measurably reduce the tracking "
                  f"error: its term F⁻¹ŴᵀH has an RMS of {ev.nn[0]:.2g} rad/s² on pitch and {ev.nn[1]:.2g} rad/s² "
-                 f"on yaw after the settle time, {100 * ev.nn[0] / ev.disturbance[0]:.2g} % and "
-                 f"{100 * ev.nn[1] / ev.disturbance[1]:.2g} % of the RMS external disturbance alone "
+                 f"on yaw after the settle time, {100 * f.share_of_disturbance[0]:.2g} % and "
+                 f"{100 * f.share_of_disturbance[1]:.2g} % of the RMS external disturbance alone "
                  f"({ev.disturbance[0]:.2g} and {ev.disturbance[1]:.2g} rad/s²).")
     return lines + [text, ""]
 
@@ -198,58 +203,50 @@ def _section_nn_joint(rep: Reproduction) -> List[str]:
                "with the NN off; the table is [nn_study.csv](nn_study.csv), one row per design and setup.", ""]
     if "nn_heatmap" in rep.figures:
         lines += [f"![NN error reduction over Γw × σ1]({rep.figures['nn_heatmap']})", ""]
+    f = nn_grid_findings(study)
     table = []
-    for setup, mine in _rows_by_setup(study, rows, keep_empty=True):
-        ok = [r for r in mine if r["reduction_pitch"] is not None]
-        failed = len(mine) - len(ok)
-        if not ok:
-            table.append([setup, "-", "-", "-", "-", str(failed)])
+    for e in f.setups:
+        if e.best is None:
+            table.append([e.setup, "-", "-", "-", "-", str(e.failed)])
             continue
-        best = max(ok, key=lambda r: r["reduction_pitch"])
-        design = _nn_design(best)
-        big = sum(r["reduction_pitch"] >= 0.1 for r in ok)
-        table.append([setup, design, f"{_share(best['reduction_pitch'])} / {_share(best['reduction_yaw'])}",
+        best = e.best
+        table.append([e.setup, _nn_design(best), f"{_share(best['reduction_pitch'])} / {_share(best['reduction_yaw'])}",
                       f"{best['rms_pitch_deg']:.3g} / {best['rms_pitch_nn_off_deg']:.3g}",
-                      f"{big} of {len(ok)}", str(failed)])
+                      f"{e.large} of {e.finished}", str(e.failed)])
     lines += [_table(["setup", "largest pitch reduction at", "reduction p / y", "pitch RMS NN on / off [deg]",
-                      "designs with ≥ 10 % pitch reduction", "designs that diverged or failed"], table), ""]
-    ok = [r for r in rows if r["reduction_pitch"] is not None]
+                      f"designs with ≥ {100 * NN_EFFECT:g} % pitch reduction", "designs that diverged or failed"],
+                     table), ""]
     findings = []
-    if ok:
-        best = max(ok, key=lambda r: r["reduction_pitch"])
+    if f.best is not None:
+        best = f.best
         findings.append(f"Over the whole searched space the largest reduction of the pitch error is "
                         f"{_share(best['reduction_pitch'])} (`{best['setup']}`, Γw = {best['Gamma_w']:g}, "
                         f"σ1 = {best['sigma_1']:g}, {best['nn_nodes']} nodes, width {best['nn_width']:g}); the median "
-                        f"over all designs and setups is {_share(sorted(r['reduction_pitch'] for r in ok)[len(ok) // 2])}.")
-        for setup in study.setups:
-            findings.append(_region_sentence(setup, [r for r in ok if r["setup"] == setup]))
-    bad = [r for r in rows if r["reduction_pitch"] is None]
-    if bad:
-        findings.append(f"{len(bad)} designs diverged or failed, all with Γw ≥ {min(r['Gamma_w'] for r in bad):g} "
-                        f"(σ1 from {min(r['sigma_1'] for r in bad):g} to {max(r['sigma_1'] for r in bad):g}).")
+                        f"over all designs and setups is {_share(f.median)}.")
+        findings += [_region_sentence(r) for r in f.regions]
+    if f.failed:
+        gamma_from, (sigma_from, sigma_to) = f.failed_ranges
+        findings.append(f"{len(f.failed)} designs diverged or failed, all with Γw ≥ {gamma_from:g} "
+                        f"(σ1 from {sigma_from:g} to {sigma_to:g}).")
     lines += ["Measured, in the searched space only: " + " ".join(findings), ""]
     return lines + _section_nn_costs(rep)
 
 
-def _region_sentence(setup: str, rows) -> str:
+def _region_sentence(r: Region) -> str:
     """Where in Γw × σ1 the NN halves the pitch error, for one setup, and
     where it makes it worse."""
-    if not rows:
-        return f"`{setup}`: no design finished."
-    half = [r for r in rows if r["reduction_pitch"] >= 0.5]
-    worse = [r for r in rows if r["reduction_pitch"] < -0.1]
-    text = f"`{setup}`: "
-    if half:
-        g, sg = min(r["Gamma_w"] for r in half), max(r["sigma_1"] for r in half)
-        box = [r for r in rows if r["Gamma_w"] >= g and r["sigma_1"] <= sg]
-        text += (f"the NN at least halves the pitch error in {len(half)} of {len(rows)} finished designs, all with "
-                 f"Γw ≥ {g:g} and σ1 ≤ {sg:g} ({len(half)} of the {len(box)} finished designs in that box)")
+    if not r.finished:
+        return f"`{r.setup}`: no design finished."
+    text = f"`{r.setup}`: "
+    if r.halves:
+        text += (f"the NN at least halves the pitch error in {r.halves} of {r.finished} finished designs, all with "
+                 f"Γw ≥ {r.gamma_from:g} and σ1 ≤ {r.sigma_up_to:g} ({r.halves} of the {r.in_box} finished designs "
+                 "in that box)")
     else:
-        best = max(r["reduction_pitch"] for r in rows)
-        text += f"the NN never halves the pitch error (best {_share(best)})"
-    if worse:
-        text += (f"; it makes the error more than 10 % worse in {len(worse)} designs (up to "
-                 f"{1 - min(r['reduction_pitch'] for r in worse):.3g}× the NN-off error)")
+        text += f"the NN never halves the pitch error (best {_share(r.best)})"
+    if r.worse:
+        text += (f"; it makes the error more than {100 * NN_EFFECT:g} % worse in {r.worse} designs (up to "
+                 f"{r.worst_ratio:.3g}× the NN-off error)")
     return text + "."
 
 
@@ -258,7 +255,7 @@ def _section_nn_costs(rep: Reproduction) -> List[str]:
     c = rep.nn_costs
     if c is not None:
         on, off = c.sensors_on, c.sensors_off
-        growth = [c.nn_rms_last[i] / c.nn_rms_first[i] if c.nn_rms_first[i] > 0 else math.nan for i in range(2)]
+        growth = nn_drift(c)
         d = c.hour.result.data
         lines += ["### 4c. What the best design costs", "",
                   f"The best design of 4b (`{c.setup}`, " + ", ".join(f"{k} = {v:g}" for k, v in c.design.items())
@@ -309,22 +306,14 @@ def _design_values(d: Design) -> str:
     return ", ".join(f"{k} = {_fmt(float(d.controller[k]), 3)}" for k in keys)
 
 
-def _same_design(a: Design, b: Design) -> bool:
-    """The two designs set the same values on the keys they share, and share every key of ``a``."""
-    return all(k in b.controller and math.isclose(float(v), float(b.controller[k]), rel_tol=1e-9)
-               for k, v in a.controller.items())
-
-
 def _designs_table(rep: Reproduction) -> List[str]:
     lines = ["The designs, each read when the report runs from the one place that holds it:", "",
              _table(["design", "controller FMU", "values", "read from"],
                     [[d.label, d.controller_fmu, _design_values(d), d.source] for d in rep.designs]), ""]
-    by = {d.key: d for d in rep.designs}
-    for new, old in (("nn_rig", "nn_ideal"), ("lqri_rig", "lqri_ideal")):
-        if new in by and old in by and _same_design(by[new], by[old]):
-            lines += [f"**{by[new].label} are the same values as {by[old].label}**: the rig tuning "
-                      f"({by[new].source.split('`')[1]}) has not landed in the FMUs of this build, so the "
-                      f"rows of {by[new].label} below measure the ideal-tuned design again.", ""]
+    for new, old in not_landed(rep.designs):
+        lines += [f"**{new.label} are the same values as {old.label}**: the rig tuning "
+                  f"({new.source.split('`')[1]}) has not landed in the FMUs of this build, so the "
+                  f"rows of {new.label} below measure the ideal-tuned design again.", ""]
     return lines
 
 
@@ -347,18 +336,12 @@ def _section_beyond(rep: Reproduction) -> List[str]:
               f"it jumps by more than {CHATTER_SHARE:g} S_max RMS between recorded samples, *wound up* when |u| "
               f"exceeds {WINDUP_RATIO:g} times S_max in more than {100 * WOUND_UP_SHARE:g} % of them.", ""]
     findings = _tuned_against_tuned(rep)
-    for key in ("nn_rig", "lqri_rig", "nn_ideal", "lqri_ideal", "gamma", "printed"):
-        rows = [(e.scenario, e.rows[key]) for e in rep.beyond if key in e.rows]
-        if not rows:
-            continue
-        label = rows[0][1].label.split(": ")[-1]
-        tracks = [sc for sc, r in rows if r.verdict.kind == "tracks"]
-        others = _kinds([(sc, r.verdict.kind) for sc, r in rows if r.verdict.kind != "tracks"])
-        findings.append(f"{label}: verdict *tracks* in {len(tracks)} of {len(rows)} scenarios"
+    for d in design_verdicts(rep):
+        others = _kinds(d.others)
+        findings.append(f"{d.label}: verdict *tracks* in {d.tracks} of {d.scenarios} scenarios"
                         + (f"; {others}" if others else "") + ".")
     if findings:
-        stops = sorted({r.result.scenario.stop_time for e in rep.beyond for r in e.rows.values()
-                        if r.result.scenario is not None})
+        stops = run_lengths([r for e in rep.beyond for r in e.rows.values()])
         lines += [f"Measured on these scenarios only ({' / '.join(f'{x:g}' for x in stops)}-s runs, the files' own "
                   "plants and sensors, one noise realisation): " + " ".join(findings), ""]
     for e in rep.beyond:
@@ -375,34 +358,24 @@ def _section_beyond(rep: Reproduction) -> List[str]:
 
 
 def _tuned_against_tuned(rep: Reproduction) -> List[str]:
-    """NN defaults against LQR+I defaults: the errors compared where both track
-    (a wound-up loop's small error is no win), and where only one does."""
-    pairs = [(e.scenario, e.rows["nn_rig"], e.rows["lqri_rig"]) for e in rep.beyond
-             if "nn_rig" in e.rows and "lqri_rig" in e.rows]
-    if not pairs:
+    """NN defaults against LQR+I defaults (:func:`.findings.tuned_against_tuned`) in words."""
+    t = tuned_against_tuned(rep)
+    if t is None:
         return []
-    both = [(sc, t, q) for sc, t, q in pairs if t.verdict.kind == q.verdict.kind == "tracks"]
-    better = [sc for sc, t, q in both if all(t.steady(a) < q.steady(a) for a in AXES)]
-    worse = [sc for sc, t, q in both if all(t.steady(a) > q.steady(a) for a in AXES)]
-    only_nn = [sc for sc, t, q in pairs if t.verdict.kind == "tracks" != q.verdict.kind]
-    only_lq = [sc for sc, t, q in pairs if q.verdict.kind == "tracks" != t.verdict.kind]
-    text = (f"Tuned against tuned (NN defaults against LQR+I defaults), over the {len(pairs)} scenarios: both track in "
-            f"{len(both)}")
-    if both:
-        text += (f", and there the NN controller has the smaller steady RMS error on both axes in {len(better)} "
-                 f"({', '.join(better) or 'none'}), the LQR+I in {len(worse)} ({', '.join(worse) or 'none'}), the "
-                 "rest split by axis")
-    text += (f"; only the NN defaults track in {len(only_nn)} ({', '.join(only_nn) or 'none'}), only the LQR+I "
-             f"defaults in {len(only_lq)} ({', '.join(only_lq) or 'none'}).")
+    text = (f"Tuned against tuned (NN defaults against LQR+I defaults), over the {t.scenarios} scenarios: both track "
+            f"in {len(t.both)}")
+    if t.both:
+        text += (f", and there the NN controller has the smaller steady RMS error on both axes in {len(t.nn_better)} "
+                 f"({', '.join(t.nn_better) or 'none'}), the LQR+I in {len(t.lqri_better)} "
+                 f"({', '.join(t.lqri_better) or 'none'}), the rest split by axis")
+    text += (f"; only the NN defaults track in {len(t.only_nn)} ({', '.join(t.only_nn) or 'none'}), only the LQR+I "
+             f"defaults in {len(t.only_lqri)} ({', '.join(t.only_lqri) or 'none'}).")
     return [text]
 
 
-def _kinds(pairs) -> str:
+def _kinds(groups) -> str:
     """``saturates on a, b; wound up on c``: scenarios grouped by verdict kind."""
-    groups = {}
-    for sc, kind in pairs:
-        groups.setdefault(kind, []).append(sc)
-    return "; ".join(f"{k.replace('_', ' ')} on {', '.join(v)}" for k, v in groups.items())
+    return "; ".join(f"{k.replace('_', ' ')} on {', '.join(v)}" for k, v in groups)
 
 
 def _rig_plant(rep: Reproduction) -> str:
@@ -447,20 +420,17 @@ def _section_fan(rep: Reproduction) -> List[str]:
              f"![Fig. 5 layout: observer on]({rep.figures['fig5']})", "",
              f"![Fig. 6 layout: observer off]({rep.figures['fig6']})", "",
              f"![observer on against off]({rep.figures['fan_compare']})", ""]
-    better = [a for a in AXES if on.steady(a) < off.steady(a)]
+    found = fan_findings(rep)
+    better = found.better
     text = (f"with {f.design.label} on this plant the observer gives the smaller steady RMS error on "
             + ("both axes" if len(better) == 2 else (f"{better[0]} only" if better else "neither axis"))
             + f" ({_degrees(on)} on, {_degrees(off)} off); the verdicts are *{_verdict_cell(on)}* (on) and "
               f"*{_verdict_cell(off)}* (off).")
     claim = "The paper's Sec. 5 claim, that the observer improves tracking under the fan,"
-    if len(better) == 2 and on.verdict.kind == "tracks":
-        text += f" {claim} holds here."
-    elif len(better) == 2:
-        text += " The observer lowers the error, but the run with it does not track by the verdict."
-    elif better:
-        text += f" {claim} holds on {better[0]} only for this design on this plant."
-    else:
-        text += f" {claim} does not hold for this design on this plant."
+    text += {"holds": f" {claim} holds here.",
+             "not_tracking": " The observer lowers the error, but the run with it does not track by the verdict.",
+             "one_axis": f" {claim} holds on {better[0]} only for this design on this plant." if better else "",
+             "fails": f" {claim} does not hold for this design on this plant."}[found.claim]
     return lines + ["Measured on one design, one plant and one noise realisation: " + text, ""]
 
 
@@ -472,36 +442,25 @@ def _rad(x: Optional[float]) -> str:
     return "none" if x is None else f"{x:g} rad"
 
 
-def _largest_margin(lines: List[MarginLine], what: str, fmt, largest_searched: float, edge: str) -> List[str]:
-    """The finding naming the largest ``what`` margin among ``lines`` and its
-    designs (none when no design has a margin); ``edge`` when it is the
-    largest value searched."""
-    with_margin = [l for l in lines if l.margin is not None]
-    if not with_margin:
+def _largest_margin(found, what: str, fmt, edge: str) -> List[str]:
+    """The finding naming the largest ``what`` margin and its designs (none when no
+    design has a margin); ``edge`` when it is the largest value searched."""
+    if found is None:
         return []
-    top = max(l.margin for l in with_margin)
-    best = [l.design.label for l in with_margin if l.margin == top]
-    return [f"The largest {what} margin is {fmt(top)} ({', '.join(best)})"
-            + (f", {edge}" if math.isclose(top, largest_searched) else "") + "."]
-
-
-def _category(c: MarginCell) -> str:
-    if c.tracks:
-        return "tracks"
-    if c.kind == "tracks":
-        return "loose"
-    return c.kind if c.kind in ("saturates", "chatters", "wound_up") else "ended"
+    return [f"The largest {what} margin is {fmt(found.value)} ({', '.join(found.designs)})"
+            + (f", {edge}" if found.at_edge else "") + "."]
 
 
 def _cell_text(c: MarginCell) -> str:
     rms = "/".join(_fmt(v, 2) for v in c.rms_deg)
-    if c.tracks:
+    category = margin_category(c)
+    if category == "tracks":
         return f"✓ {rms}"
-    if c.kind == "tracks":
+    if category == "loose":
         return f"RMS {rms}"
-    if c.kind == "saturates":
+    if category == "saturates":
         return f"saturates {_fmt(100 * (c.saturated or 0), 2)} %"
-    if c.kind == "chatters":
+    if category == "chatters":
         return f"chatters {_fmt(c.chatter, 2)} V"
     return c.kind.replace("_", " ")
 
@@ -516,12 +475,12 @@ def margin_panels(m: Margins, quanser: Optional[QuanserStudy] = None):
         for line in (l for l in m.lines if l.variable == variable):
             cells = sorted(line.cells, key=lambda c: c.value)
             scale = 1000.0 if variable == "lag" else 1.0
-            rows.append((line.design.label, [_category(c) for c in cells],
+            rows.append((line.design.label, [margin_category(c) for c in cells],
                          None if line.margin is None else scale * line.margin))
         panels.append((title, xlabel, xs, rows))
     if quanser is not None and quanser.lags:
         values = sorted({c.value for l in quanser.lags for c in l.cells})
-        rows = [(l.design.label, [_category(c) for c in sorted(l.cells, key=lambda c: c.value)],
+        rows = [(l.design.label, [margin_category(c) for c in sorted(l.cells, key=lambda c: c.value)],
                  None if l.margin is None else 1000 * l.margin) for l in quanser.lags]
         panels.append((f"{quanser.printed.scenario}: lag, noise {quanser.lags[0].held:g} rad", "thrust lag [ms]",
                        [1000 * v for v in values], rows))
@@ -546,18 +505,17 @@ def _section_margins(rep: Reproduction) -> List[str]:
     m = rep.margins
     if m is None:
         return []
-    lag_lines = [l for l in m.lines if l.variable == "lag"]
-    noise_lines = [l for l in m.lines if l.variable == "noise"]
+    f = margin_findings(rep)
+    lag_lines, noise_lines = f.lag_lines, f.noise_lines
     searched = (f"{len(lag_lines)} designs; thrust lags {', '.join(f'{1000 * x:g}' for x in m.lags)} ms at "
                 f"{m.lag_noise:g} rad noise, and noise levels {', '.join(f'{x:g}' for x in m.noises)} rad at a "
                 f"{1000 * m.noise_lag:g} ms lag; {m.stop_time:g}-s runs, metrics after t = {m.settle_time:g} s")
-    stops = [r.result.scenario.stop_time for r in rep.rows if r.result.scenario is not None]
-    longest = max(set(stops), key=stops.count) if stops else 0.0  # the usual run length of the report
+    longest = f.usual_length
     lines = ["### 6b. Lag and noise margins of each design", "",
              f"`{m.scenario}.toml`'s plant (its sensors, noise seed and stops), the lag or the noise level set per "
              f"run: {searched}"
              + (f" (shorter than the {longest:g}-s runs elsewhere, so that the grid stays cheap: "
-                f"{m.stop_time - m.settle_time:g} s of steady samples per run)" if m.stop_time < longest else "")
+                f"{m.stop_time - m.settle_time:g} s of steady samples per run)" if f.shorter else "")
              + ". Every run goes through the sweep engine on dask; the table is [margins.csv](margins.csv).", "",
              _tracks_definition(), "",
              _table(["design", f"largest lag (noise {m.lag_noise:g} rad)",
@@ -572,54 +530,24 @@ def _section_margins(rep: Reproduction) -> List[str]:
     if "margins" in rep.figures:
         lines += [f"![margins]({rep.figures['margins']})", ""]
     findings = []
-    at_rig = [l.design.label for l in lag_lines
-              if any(c.tracks for c in l.cells if math.isclose(c.value, m.noise_lag))]
-    if any(math.isclose(x, m.noise_lag) for x in m.lags):
+    if f.at_rig is not None:
         findings.append(f"At the rig's own conditions ({1000 * m.noise_lag:g} ms, {m.lag_noise:g} rad) "
-                        f"{len(at_rig)} of {len(lag_lines)} designs track: {', '.join(at_rig) or 'none'}.")
-    never = [l.design.label for l, n in zip(lag_lines, noise_lines) if not any(c.tracks for c in l.cells + n.cells)]
+                        f"{len(f.at_rig)} of {len(lag_lines)} designs track: {', '.join(f.at_rig) or 'none'}.")
+    never = f.nowhere
     if never:
         findings.append(f"{', '.join(never)} track{'s' if len(never) == 1 else ''} nowhere in the grid, not even "
                         "without a lag or without noise.")
-    findings += _largest_margin(lag_lines, "lag", _ms, max(m.lags), "the largest lag searched")
-    findings += _largest_margin(noise_lines, "noise", _rad, max(m.noises), "the largest level searched")
-    ideal = [l for l in lag_lines if l.design.key in ("nn_ideal", "lqri_ideal")]
-    for l in ideal:
-        zero = min(l.cells, key=lambda c: c.value)
-        if not zero.tracks:
-            findings.append(f"{l.design.label} does not track even at {1000 * zero.value:g} ms "
-                            f"(*{zero.kind.replace('_', ' ')}*): a design tuned on an ideal plant is not a rig design.")
-    printed = next((l for l in lag_lines if l.design.key == "printed"), None)
-    if printed is not None and printed.margin is None:
+    findings += _largest_margin(f.largest_lag, "lag", _ms, "the largest lag searched")
+    findings += _largest_margin(f.largest_noise, "noise", _rad, "the largest level searched")
+    for label, zero in f.ideal_at_zero:
+        findings.append(f"{label} does not track even at {1000 * zero.value:g} ms "
+                        f"(*{zero.kind.replace('_', ' ')}*): a design tuned on an ideal plant is not a rig design.")
+    if f.printed_nowhere:
         findings.append("The printed design does not track at any lag of the grid: on this plant the paper's "
                         "design does not hold as printed.")
     if findings:
         lines += [f"Measured in the searched space only ({searched}): " + " ".join(findings), ""]
     return lines
-
-
-def _nn_counts(rows) -> Dict[str, int]:
-    """Designs that help, hurt, make no measurable difference, or diverge (see the report's definition)."""
-    out = {"helps": 0, "hurts": 0, "neutral": 0, "diverged": 0}
-    for r in rows:
-        out[_nn_effect(r)] += 1
-    return out
-
-
-NN_EFFECT = 0.1  # |reduction| below this: no measurable effect
-
-
-def _nn_effect(r) -> str:
-    """``diverged`` (did not finish), ``hurts`` (either axis' error more than NN_EFFECT worse, or the
-    setup's verdict tracks without the NN and not with it), ``helps`` (pitch at least NN_EFFECT
-    better, neither axis worse by more than NN_EFFECT), else ``neutral``."""
-    if r["status"] != "ok" or r["reduction_pitch"] is None:
-        return "diverged"
-    worse_verdict = r.get("verdict_nn_off") == "tracks" and r.get("verdict") != "tracks"
-    yaw = r["reduction_yaw"] if r["reduction_yaw"] is not None else 0.0
-    if worse_verdict or min(r["reduction_pitch"], yaw) < -NN_EFFECT:
-        return "hurts"
-    return "helps" if r["reduction_pitch"] >= NN_EFFECT else "neutral"
 
 
 def _section_rig_nn(rep: Reproduction) -> List[str]:
@@ -649,69 +577,51 @@ def _section_rig_nn(rep: Reproduction) -> List[str]:
              "**diverged** counts the runs that did not finish.", ""]
     if "rig_nn_heatmap" in rep.figures:
         lines += [f"![NN error reduction on the rig over Γw × σ1]({rep.figures['rig_nn_heatmap']})", ""]
+    f = rig_nn_findings(rep)
     table = []
-    for setup, mine in _rows_by_setup(study, rows):
-        counts = _nn_counts(mine)
-        ok = [r for r in mine if r["reduction_pitch"] is not None]
-        off = mine[0]
+    for e in f.setups:
+        off = e.off
         off_cell = (f"{_fmt(off['rms_pitch_nn_off_deg'])} / {_fmt(off['rms_yaw_nn_off_deg'])}, "
                     f"{str(off['verdict_nn_off']).replace('_', ' ')}")
-        if ok:
-            best = max(ok, key=lambda r: r["reduction_pitch"])
+        if e.best is not None:
+            best = e.best
             design = _nn_design(best)
             red = f"{_share(best['reduction_pitch'])} / {_share(best['reduction_yaw'])}"
             on_cell = (f"{_fmt(best['rms_pitch_deg'])} / {_fmt(best['rms_yaw_deg'])}, "
                        f"{best['verdict'].replace('_', ' ')}")
         else:
             design = red = on_cell = "-"
-        table.append([setup, off_cell, design, red, on_cell, str(counts["helps"]), str(counts["hurts"]),
-                      str(counts["neutral"]), str(counts["diverged"])])
+        table.append([e.setup, off_cell, design, red, on_cell, str(e.counts["helps"]), str(e.counts["hurts"]),
+                      str(e.counts["neutral"]), str(e.counts["diverged"])])
     lines += [_table(["setup", "NN off: RMS p / y [deg], verdict", "largest pitch reduction at", "reduction p / y",
                       "there, NN on: RMS p / y, verdict", "help", "hurt", "no effect", "diverged"], table), ""]
-    ok = [r for r in rows if r["reduction_pitch"] is not None]
     findings = []
-    if ok:
-        best = max(ok, key=lambda r: r["reduction_pitch"])
-        counts = _nn_counts(rows)
+    if f.best is not None:
+        best, counts = f.best, f.counts
         findings.append(f"Over the {len(rows)} design-setup pairs, the NN helps in {counts['helps']}, hurts in "
                         f"{counts['hurts']}, makes no measurable difference in {counts['neutral']}, and "
                         f"{counts['diverged']} diverged or failed. The largest pitch reduction is "
                         f"{_share(best['reduction_pitch'])} (`{best['setup']}`, Γw = {best['Gamma_w']:g}, "
                         f"σ1 = {best['sigma_1']:g}, {best['nn_nodes']} nodes, width {best['nn_width']:g}); the median "
-                        f"is {_share(sorted(r['reduction_pitch'] for r in ok)[len(ok) // 2])}.")
-        for setup in study.setups:
-            findings.append(_region_sentence(setup, [r for r in ok if r["setup"] == setup]))
-        findings += _own_nn(rep, study)
-        ideal = rep.nn_joint
-        ideal_ok = [r for r in ideal.rows if r["reduction_pitch"] is not None] if ideal is not None else []
-        if ideal_ok:
-            ib = max(r["reduction_pitch"] for r in ideal_ok)
-            findings.append(f"For comparison, section 4b's best on ideal sensors is {_share(ib)}.")
+                        f"is {_share(f.median)}.")
+        findings += [_region_sentence(r) for r in f.regions]
+        findings += _own_nn(f.own)
+        if f.ideal_best is not None:
+            findings.append(f"For comparison, section 4b's best on ideal sensors is {_share(f.ideal_best)}.")
     else:
         findings.append("No NN design finished.")
     lines += ["Measured, in the searched space only: " + " ".join(findings), ""]
     return lines
 
 
-def _own_nn(rep: Reproduction, study) -> List[str]:
-    """The defaults' own NN on the rig: section 5's rig_realism run of the
-    defaults (NN on) against the `rig` setup's NN-off run (the same scenario,
-    design and run length)."""
-    setup = study.setups.get("rig")
-    run = next((e.rows.get("nn_rig") for e in rep.beyond if e.scenario == "rig_realism"), None)
-    off = next((r for r in study.rows if r["setup"] == "rig"), None)
-    if setup is None or run is None or off is None or off["rms_pitch_nn_off_deg"] is None:
+def _own_nn(own) -> List[str]:
+    """The defaults' own NN on the rig (:class:`.findings.OwnNn`) in words."""
+    if own is None:
         return []
-    if "stop_time" in (study.simulation or {}) and study.simulation["stop_time"] != run.result.scenario.stop_time:
-        return []  # runs of different lengths: no comparison
-    if run.verdict.kind != "tracks" or not math.isfinite(run.steady("pitch")):
-        return []
-    on_p, off_p = run.steady("pitch"), off["rms_pitch_nn_off_deg"]
-    own = setup[1]
-    return [f"With the defaults' own NN (Γw = {_fmt(float(own['Gamma_w']))}, σ1 = {_fmt(float(own['sigma_1']))}; "
-            f"section 5's rig_realism run) the steady pitch error is {_fmt(on_p)}° against {_fmt(off_p)}° with the NN "
-            f"off ({_share(1 - on_p / off_p)} lower; yaw {_fmt(run.steady('yaw'))}° against "
-            f"{_fmt(off['rms_yaw_nn_off_deg'])}°)."]
+    return [f"With the defaults' own NN (Γw = {_fmt(own.gamma_w)}, σ1 = {_fmt(own.sigma_1)}; "
+            f"section 5's rig_realism run) the steady pitch error is {_fmt(own.pitch_on)}° against "
+            f"{_fmt(own.pitch_off)}° with the NN off ({_share(own.reduction)} lower; yaw {_fmt(own.yaw_on)}° against "
+            f"{_fmt(own.yaw_off)}°)."]
 
 
 def _section_quanser(rep: Reproduction) -> List[str]:
@@ -747,10 +657,9 @@ def _section_quanser(rep: Reproduction) -> List[str]:
                        f"{100 * qu.shares[0]:.3g} %, {100 * qu.shares[1]:.3g} %"],
                       ["Quanser", f"{qt.eigenvalues[0]:.3g}, {qt.eigenvalues[1]:.3g}", f"{qt.gamma:g} (tuned)",
                        f"{100 * qt.shares[0]:.4g} %, {100 * qt.shares[1]:.4g} %"]]), ""]
-    findings = []
-    ratio = qu.eigenvalues[0] / t1.eigenvalues[0] if t1.eigenvalues[0] > 0 else math.inf
-    findings.append(f"The Quanser rig's smaller eigenvalue is {_fmt(ratio)}× Table 1's.")
-    gamma_ok = max(t1.shares) < 0.5 < min(qu.shares)  # the printed gamma starves one rig, not the other
+    f = quanser_findings(rep)
+    findings = [f"The Quanser rig's smaller eigenvalue is {_fmt(f.eigenvalue_ratio)}× Table 1's."]
+    gamma_ok = f.gamma_starves_table1_only
     if gamma_ok:
         findings.append(f"With the printed γ = {qu.gamma:g}, Table 1's plant passes only {100 * t1.shares[0]:.2g} % / "
                         f"{100 * t1.shares[1]:.2g} % of the command (the windup of section 1), the Quanser rig "
@@ -758,21 +667,18 @@ def _section_quanser(rep: Reproduction) -> List[str]:
                         f"{qu.gamma:g} does not starve the loop. γ acts only against the eigenvalues of the rig's own "
                         "P Pᵀ: a γ that is small on one rig is large on the other, so it has to be chosen from the "
                         "rig's nominal model, not copied.")
-    pl = next((l for l in q.lags if l.design.key == "printed"), None)
-    if pl is not None:
-        cells = sorted(pl.cells, key=lambda c: c.value)
-        fail = next((c for c in cells if not c.tracks), None)
-        if cells and cells[0].tracks and fail is not None:
-            findings.append(f"The printed design tracks the Quanser rig with a lag up to {_ms(pl.margin)} and not from "
-                            f"{_ms(fail.value)} (*{fail.kind.replace('_', ' ')}*)"
-                            + (": there the lag, not γ, is what the printed gains do not survive." if gamma_ok
-                               else "."))
-        elif cells and cells[0].tracks:
-            findings.append(f"The printed design tracks the Quanser rig at every lag searched (up to "
-                            f"{_ms(cells[-1].value)}).")
-        elif cells:
-            findings.append(f"The printed design does not track the Quanser rig even at {_ms(cells[0].value)} "
-                            f"(*{cells[0].kind.replace('_', ' ')}*).")
+    pl = f.printed_lag
+    if pl is not None and pl.outcome == "fails_from":
+        findings.append(f"The printed design tracks the Quanser rig with a lag up to {_ms(pl.margin)} and not from "
+                        f"{_ms(pl.cell.value)} (*{pl.cell.kind.replace('_', ' ')}*)"
+                        + (": there the lag, not γ, is what the printed gains do not survive." if gamma_ok
+                           else "."))
+    elif pl is not None and pl.outcome == "everywhere":
+        findings.append(f"The printed design tracks the Quanser rig at every lag searched (up to "
+                        f"{_ms(pl.cell.value)}).")
+    elif pl is not None:
+        findings.append(f"The printed design does not track the Quanser rig even at {_ms(pl.cell.value)} "
+                        f"(*{pl.cell.kind.replace('_', ' ')}*).")
     findings.append(f"Under the same rig conditions the printed design's verdict is "
                     f"*{_verdict_cell(q.printed_table1)}* on "
                     f"Table 1's plant and *{_verdict_cell(q.printed)}* on the Quanser rig; the Quanser-tuned design's "
@@ -808,18 +714,15 @@ def render_margins_csv(m: Margins, quanser: Optional[QuanserStudy] = None) -> st
 
 def render_report(rep: Reproduction) -> str:
     """``report.md``: every section, figures referenced by file name."""
-    grid_runs = sum(len(st.rows) + len(st.setups) for st in (rep.nn_joint, rep.rig_nn) if st is not None)
-    if rep.margins is not None:
-        grid_runs += len({(c.value, l.held, l.variable, l.design.key, l.scenario) for l in rep.margins.lines
-                          for c in l.cells}) + sum(len(l.cells) for l in (rep.quanser.lags if rep.quanser else []))
-    stops = sorted({r.result.scenario.stop_time for r in rep.rows if r.result.scenario is not None})
+    runs = grid_runs(rep)
+    stops = run_lengths(rep.rows)
     lines = [
         "# Reproduction report: adaptive NN control of a 2-DOF helicopter", "",
         "Regenerated by `heli-cosim reproduce` (the report folder `results/reproduction/` and this file). "
         f"{len(rep.rows)} closed-loop runs at 1 kHz through the fmpy master ("
         + " and ".join(f"{x:g} s" for x in stops) + " long)"
-        + (f" and {grid_runs} runs of the grid studies (sections 4b, 6b, 6c, 7) through the sweep engine on dask"
-           if grid_runs else "") + f", {rep.seconds:.0f} s. "
+        + (f" and {runs} runs of the grid studies (sections 4b, 6b, 6c, 7) through the sweep engine on dask"
+           if runs else "") + f", {rep.seconds:.0f} s. "
         f"Metrics after the settle time (10 s unless stated); the claims are checked as: steady RMS tracking error "
         f"≤ {CLAIM_RMS_DEG}° on both axes, |sat(u)| ≤ {rep.s_max:g} V throughout, and case 1 at least "
         f"{CLAIM_RATIO:g}× better than case 2 in steady RMS error on both axes.", ""]
@@ -860,14 +763,6 @@ def render_nn_csv(rows) -> str:
     for r in rows:
         w.writerow(["" if r[c] is None else (f"{r[c]:.6g}" if isinstance(r[c], float) else r[c]) for c in COLUMNS])
     return buf.getvalue()
-
-
-def _rows_by_setup(study, rows, keep_empty: bool = False):
-    """(setup, its rows) of an NN study, in the study's order."""
-    for setup in study.setups:
-        mine = [r for r in rows if r["setup"] == setup]
-        if mine or keep_empty:
-            yield setup, mine
 
 
 def _nn_design(row) -> str:
