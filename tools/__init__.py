@@ -1,0 +1,1 @@
+"""Developer tools of the checkout (see tools/README.md); not part of the installed package."""
