@@ -82,9 +82,11 @@ def cmd_run(args) -> int:
         scenario = on_fmi_version(scenario, _fmi(args))
     out = Path(args.out) if args.out else Path("results") / scenario.name
     _require(check_folder(out, "--out"))
+    _require(_output_folder(args, out, "run", scenario.name))
     progress = Progress(not args.quiet)
     with FmuSet(_fmus(args, scenario.fmi_version), scenario.fmi_version) as fmus:
-        record = run_to_folder(fmus, scenario, out, plot=not args.no_plot, progress=progress, notice=_notice)
+        record = run_to_folder(fmus, scenario, out, plot=not args.no_plot, progress=progress, notice=_notice,
+                               force=args.force)
     progress.close()
     result = record.result
     if not args.quiet:
@@ -107,24 +109,93 @@ def cmd_run(args) -> int:
     return EXIT_OK
 
 
+def _build_dirs(args) -> List[Path]:
+    """The build folder of a command (never an output), resolved."""
+    from .build import DEFAULT_BUILD_DIR
+    return [Path(getattr(args, "build_dir", None) or DEFAULT_BUILD_DIR)]
+
+
+def _output_folder(args, out: Path, kind: str, name: str, fingerprint: str = "", parts=None) -> List[str]:
+    """The one rule of an output folder (heli_cosim.fileio.claim_folder), checked before
+    anything is built or written: never the build folder; an existing folder only when it is
+    empty or this tool's output of the same kind, name and experiment (or with --force)."""
+    from .fileio import claim_folder, output_folder_problems
+    problems = output_folder_problems(out, "--out", _build_dirs(args))
+    if problems or not out.is_dir():
+        return problems
+    adopt = None
+    if kind == "run":
+        from .results import is_legacy_run_folder
+        adopt = lambda folder: is_legacy_run_folder(folder, name)  # noqa: E731
+    elif kind == "sweep":
+        from .sweep.execution import is_legacy_sweep_folder
+        adopt = is_legacy_sweep_folder
+    elif kind == "tune":
+        from .tune.run import is_legacy_tune_folder
+        adopt = is_legacy_tune_folder
+    try:
+        claim_folder(out, kind, name, fingerprint, write=False, parts=parts, force=args.force, adopt=adopt)
+    except InputError as exc:
+        return exc.problems
+    return []
+
+
+def _run_files(run) -> List[Path]:
+    """The files of a run folder that a command reads (never its output)."""
+    from .results import CSV_NAME, SUMMARY_NAME
+    from .fileio import OWNER_FILE
+    return [Path(run) / CSV_NAME, Path(run) / SUMMARY_NAME, Path(run) / OWNER_FILE, Path(run)]
+
+
+def _figure_target(args, out: Path, inputs: List[Path], default: Path) -> List[str]:
+    """The one rule of an output file, for a figure: a PNG this tool drew may be replaced
+    (and, at the command's default place in a run folder, any PNG: a figure of an earlier release)."""
+    from .fileio import is_marked_png, output_file_problems
+
+    def ours(path: Path) -> bool:
+        if is_marked_png(path):
+            return True
+        try:
+            same = path.resolve() == default.resolve()
+            with open(path, "rb") as fh:
+                return same and fh.read(8) == b"\x89PNG\r\n\x1a\n"
+        except OSError:
+            return False
+    return output_file_problems(out, "--out", inputs=inputs, build_dirs=_build_dirs(args), ours=ours,
+                                force=args.force)
+
+
 def cmd_plot(args) -> int:
-    from .fileio import check_file_target
     from .plots import plot_run
     from .results import PLOT_NAME, PLOT_ROWS, load_run, summary_s_max
+    default = Path(args.run) / PLOT_NAME
+    out = Path(args.out) if args.out else default
+    _require(_figure_target(args, out, _run_files(args.run), default))  # before reading: nothing is its input
     data, summary = load_run(args.run, max_rows=PLOT_ROWS)
     _require([] if len(data) else [f"{Path(args.run) / 'results.csv'}: no rows to plot (the run recorded none)"])
-    out = Path(args.out) if args.out else Path(args.run) / PLOT_NAME
-    _require(check_file_target(out, "--out"))
     plot_run(data, out, str(summary.get("scenario", Path(args.run).name)), s_max=summary_s_max(summary))
     print(out)
     return EXIT_OK
 
 
+def _run_fmi_version(summary) -> str:
+    """The FMI version a run folder's FMUs had ("2.0", "3.0"; "?" for a summary that says none)."""
+    fmus = summary.get("fmus")
+    found = {str(f.get("fmiVersion")) for f in fmus.values() if isinstance(f, dict) and f.get("fmiVersion")} \
+        if isinstance(fmus, dict) else set()
+    if len(found) == 1:
+        return found.pop()
+    version = summary.get("fmi_version")
+    return f"{version}.0" if isinstance(version, int) and not isinstance(version, bool) else "?"
+
+
 def cmd_compare(args) -> int:
-    from .fileio import check_file_target
     from .metrics import format_table
     from .plots import plot_compare
     from .results import PLOT_ROWS, load_run, summary_s_max
+    default = Path(args.run_a) / "compare.png"
+    out = Path(args.out) if args.out else default
+    _require(_figure_target(args, out, _run_files(args.run_a) + _run_files(args.run_b), default))
     runs = []
     problems: List[str] = []
     for run in (args.run_a, args.run_b):
@@ -143,8 +214,9 @@ def cmd_compare(args) -> int:
     if labels[0] == labels[1]:  # the same scenario twice: tell them apart by their folders' names, kept short
         names = [Path(run).resolve().name[:24] for run, _, _ in runs]
         labels = [f"A: {names[0]}", f"B: {names[1]}"] if names[0] != names[1] else ["A", "B"]
-    out = Path(args.out) if args.out else Path(args.run_a) / "compare.png"
-    _require(check_file_target(out, "--out"))
+    versions = [_run_fmi_version(summary) for _, _, summary in runs]
+    if versions[0] != versions[1]:  # an FMI 2.0 run against an FMI 3.0 one: say which is which
+        labels = [f"{label} (FMI {version})" for label, version in zip(labels, versions)]
     print(format_table({label: summary["metrics"] for label, (_, _, summary) in zip(labels, runs)}))
     plot_compare([(label, data) for label, (_, data, _) in zip(labels, runs)], out,
                  f"{labels[0]} (solid) vs {labels[1]} (dashed)", s_max=summary_s_max(runs[0][2]))
@@ -152,16 +224,32 @@ def cmd_compare(args) -> int:
     return EXIT_OK
 
 
+def _table_files(scenario) -> List[Path]:
+    """The signal table files a scenario reads (inputs too)."""
+    base = scenario.source.parent if scenario.source else Path(".")
+    files = []
+    for section in ("reference", "disturbance"):
+        table = scenario.data.get(section)
+        for spec in (table.values() if isinstance(table, dict) else ()):
+            if isinstance(spec, dict) and spec.get("kind") == "table" and isinstance(spec.get("file"), str):
+                files.append(base / spec["file"])
+    return files
+
+
 def cmd_export_ssp(args) -> int:
-    from .fileio import check_file_target
+    from .fileio import output_file_problems
     from .scenario import load_scenario, on_fmi_version
-    from .ssp import export_ssp
+    from .ssp import COUPLING_NOTICE, export_ssp, is_our_package
     scenario = load_scenario(args.scenario)
     if _fmi(args) is not None:
         scenario = on_fmi_version(scenario, _fmi(args))
     out = Path(args.out) if args.out else Path(args.build_dir) / f"{scenario.name}.ssp"
-    _require(check_file_target(out, "--out"))
+    inputs = [scenario.source, *_table_files(scenario)]
+    _require(output_file_problems(out, "--out", inputs=inputs, build_dirs=_build_dirs(args), ours=is_our_package,
+                                  force=args.force))
     paths = _fmus(args, scenario.fmi_version)
+    if scenario.coupling == "gauss-seidel":
+        _notice(f"notice: {scenario.location}: {COUPLING_NOTICE}")
     export_ssp(scenario, paths, out)
     print(out)
     return EXIT_OK
@@ -176,6 +264,8 @@ def _study_start(args, spec, folder: str):
     spec.run_on(_fmi(args))
     out = Path(args.out) if args.out else Path("results") / folder / spec.name
     _require(check_folder(out, "--out"))
+    _require(_output_folder(args, out, {"sweeps": "sweep", "tuning": "tune"}[folder], spec.name, spec.fingerprint,
+                            spec.parts))
     check_scheduler(args.scheduler)
     return out, _fmus(args, spec.fmi_version)
 
@@ -196,7 +286,7 @@ def cmd_sweep(args) -> int:
     out, paths = _study_start(args, spec, "sweeps")
     runs = expand_with_fmus(spec, paths)
     summary = run_sweep(spec, runs, paths, out, workers=args.workers, scheduler=args.scheduler,
-                        progress=not args.quiet, notice=_notice)
+                        progress=not args.quiet, notice=_notice, force=args.force)
     return _study_end(args, out, summary, f"{summary['runs']} of {len(runs)} runs are in {out / 'runs.csv'}",
                       f"table: {out / 'runs.csv'}  ({summary['runs_this_session']} runs this time, "
                       f"{summary['wall_time_s']:.1f} s)")
@@ -218,7 +308,7 @@ def cmd_tune(args) -> int:
         check_against_fmus(spec, files)
         plants = plant_overrides(spec, files["plant"])
     summary = run_tune(spec, plants, paths, out, workers=args.workers, scheduler=args.scheduler,
-                       progress=not args.quiet, notice=_notice)
+                       progress=not args.quiet, notice=_notice, force=args.force)
     return _study_end(args, out, summary, f"{summary['trials']} of {spec.trials} trials are in "
                                           f"{out / 'study.journal'}",
                       f"best scenario: {out / 'best.toml'}  ({summary['trials'] - summary['trials_before']} "

@@ -25,6 +25,12 @@ def _add_build_dir(p: argparse.ArgumentParser, help: str = "where the FMUs are")
     p.add_argument("--build-dir", default=str(DEFAULT_BUILD_DIR), help=f"{help} (default: %(default)s)")
 
 
+def _add_force(p: argparse.ArgumentParser, what: str) -> None:
+    p.add_argument("--force", action="store_true",
+                   help=f"take {what} even though heli-cosim did not write it (never an input, a built FMU or "
+                        "another heli-cosim output)")
+
+
 RUN_FMI_CHOICES = ("2", "3")  # what --fmi of run, export-ssp, sweep and tune accepts
 
 
@@ -71,6 +77,7 @@ def _fmu_commands(sub) -> None:
                                    "third-party master such as libcosim (FMI 2.0 only) or Ecos (both).")
     p.add_argument("scenario", help="scenario TOML file (closed-form signals only)")
     p.add_argument("--out", help="output .ssp file (default: BUILD_DIR/<scenario name>.ssp)")
+    _add_force(p, "an existing --out file")
     _add_fmi(p, "the scenario's simulation.fmi_version")
     _add_build_dir(p)
     p.set_defaults(command="export-ssp")
@@ -84,6 +91,7 @@ def _run_commands(sub) -> None:
     p.add_argument("scenario", help="scenario TOML file, e.g. scenarios/paper_case1.toml, or the name of a "
                                     "shipped scenario, e.g. paper_case1")
     p.add_argument("--out", help="output folder (default: results/<scenario name>)")
+    _add_force(p, "an --out folder holding other files")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors; no progress bar")
     p.add_argument("--no-plot", action="store_true", help="skip the PNG")
     _add_fmi(p, "the scenario's simulation.fmi_version")
@@ -93,12 +101,14 @@ def _run_commands(sub) -> None:
                        description="Redraw the Fig. 2-style figure of a run folder.")
     p.add_argument("run", help="run folder written by 'heli-cosim run'")
     p.add_argument("--out", help="PNG file (default: RUN/tracking.png)")
+    _add_force(p, "an existing --out file")
     p.set_defaults(command="plot")
     p = sub.add_parser("compare", help="overlay two runs and print their metrics side by side",
                        description="Overlay two run folders (A solid, B dashed) and print both metric tables.")
     p.add_argument("run_a", help="first run folder")
     p.add_argument("run_b", help="second run folder")
     p.add_argument("--out", help="PNG file (default: next to RUN_A)")
+    _add_force(p, "an existing --out file")
     p.set_defaults(command="compare")
 
 
@@ -109,6 +119,7 @@ def _add_cluster_options(p: argparse.ArgumentParser, default_out: str) -> None:
     p.add_argument("--scheduler", help="address of an existing dask scheduler, e.g. tcp://HOST:8786 "
                                        "(its workers need heli-cosim installed)")
     p.add_argument("--out", help=f"output folder (default: {default_out})")
+    _add_force(p, "an --out folder holding other files")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no summary print")
     _add_build_dir(p)
 

@@ -17,7 +17,8 @@ from pathlib import Path
 from typing import IO, Iterator
 
 __all__ = ["atomic_write", "atomic_copy", "write_text", "temp_path", "StagedFiles", "check_folder", "check_file_target",
-           "FolderLock", "claim_folder", "OWNER_FILE", "TEMP_SUFFIX"]
+           "FolderLock", "claim_folder", "write_owner", "read_owner", "OWNER_FILE", "TEMP_SUFFIX",
+           "output_file_problems", "output_folder_problems", "build_folders", "is_marked_png", "PNG_MARK"]
 
 TEMP_SUFFIX = ".part"
 
@@ -60,7 +61,10 @@ def atomic_write(path, mode: str = "w", newline: str | None = "") -> Iterator[IO
     ``mode`` is ``"w"`` (text, UTF-8) or ``"wb"``.
     """
     path = Path(path)
-    fd, tmp = mkstemp_beside(path)
+    try:
+        fd, tmp = mkstemp_beside(path)
+    except OSError as exc:  # the message names the file asked for, not the temporary one
+        raise _naming(exc, path) from None
     try:
         if "b" in mode:
             fh = os.fdopen(fd, mode)
@@ -71,11 +75,22 @@ def atomic_write(path, mode: str = "w", newline: str | None = "") -> Iterator[IO
             fh.flush()
             os.fsync(fh.fileno())  # on disk before the rename: a power loss leaves the old file or the new one
         os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
+        try:
+            os.replace(tmp, path)
+        except OSError as exc:
+            raise _naming(exc, path) from None
     except BaseException:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
         raise
+
+
+def _naming(exc: OSError, target: Path) -> OSError:
+    """``exc`` naming ``target``, the file a caller asked for (an error of its
+    temporary ``.part`` file means nothing to a user)."""
+    if exc.filename is not None and TEMP_SUFFIX not in str(exc.filename) and exc.filename2 is None:
+        return exc
+    return type(exc)(exc.errno, exc.strerror or str(exc), str(target))
 
 
 def write_text(path, text: str) -> Path:
@@ -96,7 +111,10 @@ def temp_path(target) -> Path:
     """A new, unique, empty temporary file next to ``target`` (for writers that
     need a path, e.g. matplotlib); the caller renames or removes it."""
     target = Path(target)
-    fd, tmp = mkstemp_beside(target)
+    try:
+        fd, tmp = mkstemp_beside(target)
+    except OSError as exc:
+        raise _naming(exc, target) from None
     os.close(fd)
     return Path(tmp)
 
@@ -130,7 +148,10 @@ class StagedFiles:
         with blocked():
             for target, tmp in self._staged.items():
                 os.chmod(tmp, 0o644)
-                os.replace(tmp, target)
+                try:
+                    os.replace(tmp, target)
+                except OSError as exc:
+                    raise _naming(exc, target) from None
             for path in obsolete:
                 if Path(path) not in self._staged:
                     with contextlib.suppress(FileNotFoundError):
@@ -238,40 +259,173 @@ class FolderLock:
 
 
 OWNER_FILE = ".heli-cosim.json"  # which command's output a folder is, and of which experiment
+MAX_OWNER_BYTES = 1 << 20  # an owner file is a few hundred bytes
+FORCE_HINT = "choose another --out, or give --force to take it"
 
 
-def claim_folder(folder, kind: str, name: str, fingerprint: str = "", write: bool = True) -> None:
-    """Make ``folder`` the output of one ``kind`` of command (``run``,
-    ``sweep``, ``tune``) and, for a study, of one experiment (its
-    ``fingerprint``), recorded in the folder's :data:`OWNER_FILE`.
+def _ours_only(folder: Path) -> bool:
+    """True when ``folder`` holds nothing, or only this tool's lock and
+    temporary files (a writer that died leaves those)."""
+    for entry in folder.iterdir():
+        if entry.name == FolderLock.NAME or (entry.name.startswith(".") and entry.name.endswith(TEMP_SUFFIX)):
+            continue
+        return False
+    return True
 
-    A folder that already belongs to another kind, or to another experiment
-    of the same kind, is refused with :class:`~heli_cosim.errors.InputError`
-    and left untouched: a second, different sweep into an old sweep's folder
-    would otherwise merge two experiments into one table.  A folder that has
-    no owner file yet is claimed (with ``write`` False only checked: a run
-    folder is claimed when its first set of files is in place).  Call it
-    holding the folder's :class:`FolderLock`.
-    """
+
+def read_owner(folder) -> "dict | None":
+    """The owner record of ``folder`` (its :data:`OWNER_FILE`), None when it
+    has none; :class:`~heli_cosim.errors.InputError` when it is unreadable."""
     import json
     from .errors import InputError
+    path = Path(folder) / OWNER_FILE
+    if not path.is_file():
+        return None
+    try:
+        if path.stat().st_size > MAX_OWNER_BYTES:
+            raise ValueError("too large")
+        theirs = json.loads(path.read_text(encoding="utf-8"))
+        if not isinstance(theirs, dict):
+            raise ValueError("not a table")
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise InputError([f"{path}: unreadable ({type(exc).__name__}); this folder's owner is unknown: "
+                          "choose another --out, or remove the file to claim the folder"]) from None
+    return theirs
+
+
+def _differences(theirs: dict, mine: dict) -> str:
+    """What differs between two experiments' parts (``{"ranges": ..., "seed": ...}``), named."""
+    if not isinstance(theirs, dict) or not mine:
+        return ""
+    keys = [k for k in mine if theirs.get(k) != mine[k]] + [k for k in theirs if k not in mine]
+    return ", ".join(dict.fromkeys(keys))
+
+
+def claim_folder(folder, kind: str, name: str, fingerprint: str = "", write: bool = True, *,
+                 parts: "dict | None" = None, force: bool = False, adopt=None) -> None:
+    """Make ``folder`` the output of one ``kind`` of command (``run``,
+    ``sweep``, ``tune``) named ``name`` and, for a study, of one experiment
+    (its ``fingerprint``; ``parts`` a short description of what makes it, so
+    that a refusal can say what changed), recorded in the folder's
+    :data:`OWNER_FILE`.
+
+    The one rule of every command that writes a folder: a folder is taken
+    when it is missing or empty, or when it carries this tool's owner file for
+    the same kind of work, the same name and the same experiment.  A folder
+    of another kind, name or experiment is refused with
+    :class:`~heli_cosim.errors.InputError` and left untouched (a second sweep
+    into an old sweep's folder would merge two experiments in one table; a
+    renamed study would become a second study in the same journal).  A folder
+    that holds other files and no owner file is refused unless ``force``, or
+    unless ``adopt(folder)`` says it is this command's output from before
+    folders had owners.  With ``write`` False the folder is only checked (a
+    run folder is claimed, :func:`write_owner`, when its first set of files is
+    in place).  Call it holding the folder's :class:`FolderLock`.
+    """
+    from .errors import InputError
     folder = Path(folder)
-    path = folder / OWNER_FILE
-    mine = {"kind": kind, "name": name, "fingerprint": fingerprint}
-    if path.is_file():
-        try:
-            theirs = json.loads(path.read_text(encoding="utf-8"))
-            if not isinstance(theirs, dict):
-                raise ValueError("not a table")
-        except (OSError, UnicodeDecodeError, ValueError) as exc:
-            raise InputError([f"{path}: unreadable ({type(exc).__name__}); this folder's owner is unknown: "
-                              "choose another --out, or remove the file to claim the folder"]) from None
-        if theirs.get("kind") != kind:
-            raise InputError([f"{folder}: holds the output of heli-cosim {theirs.get('kind')!s} "
-                              f"{theirs.get('name')!r}, not of a {kind}; choose another --out"])
-        if kind != "run" and theirs.get("fingerprint") != fingerprint:
-            raise InputError([f"{folder}: holds another {kind} ({theirs.get('name')!r}, a different experiment "
-                              f"than {name!r}); choose another --out, or remove the folder to start afresh"])
+    theirs = read_owner(folder) if folder.is_dir() else None
+    if theirs is None:
+        if folder.is_dir() and not _ours_only(folder) and not force and not (adopt is not None and adopt(folder)):
+            raise InputError([f"--out {folder}: holds files that heli-cosim did not write (no {OWNER_FILE}); "
+                              f"{FORCE_HINT}"])
+        if write:
+            write_owner(folder, kind, name, fingerprint, parts)
         return
-    if write:
-        write_text(path, json.dumps(mine, indent=2) + "\n")
+    if theirs.get("kind") != kind:
+        raise InputError([f"{folder}: holds the output of heli-cosim {theirs.get('kind')!s} "
+                          f"{theirs.get('name')!r}, not of a {kind}; choose another --out"])
+    if theirs.get("name") != name:
+        raise InputError([f"{folder}: holds the {kind} {theirs.get('name')!r}, not {name!r} (a renamed {kind} is "
+                          f"another {kind}); choose another --out, or give it its old name to resume it"])
+    if kind != "run" and theirs.get("fingerprint") != fingerprint:
+        changed = _differences(theirs.get("parts"), parts or {})
+        what = f": its {changed} changed" if changed else ", a different experiment"
+        raise InputError([f"{folder}: holds the {kind} {name!r} of another experiment{what}; resume it with its own "
+                          "file, or choose another --out (or remove the folder to start afresh)"])
+    if write and parts and theirs.get("parts") != parts:  # an owner file from before parts were recorded
+        write_owner(folder, kind, name, fingerprint, parts)
+
+
+def write_owner(folder, kind: str, name: str, fingerprint: str = "", parts: "dict | None" = None) -> None:
+    """Record ``folder``'s owner (see :func:`claim_folder`)."""
+    import json
+    mine = {"kind": kind, "name": name, "fingerprint": fingerprint}
+    if parts:
+        mine["parts"] = parts
+    write_text(Path(folder) / OWNER_FILE, json.dumps(mine, indent=2) + "\n")
+
+
+def _resolved(path) -> Path:
+    try:
+        return Path(path).resolve()
+    except (OSError, RuntimeError):
+        return Path(os.path.abspath(path))
+
+
+def _inside(path: Path, folder: Path) -> bool:
+    return path == folder or folder in path.parents
+
+
+def build_folders(fmu_paths) -> list:
+    """The build folders behind FMU paths (``BUILD`` for ``BUILD/X.fmu`` and
+    ``BUILD/fmi3/X.fmu``), resolved."""
+    out = set()
+    for p in (fmu_paths.values() if hasattr(fmu_paths, "values") else fmu_paths):
+        parent = _resolved(p).parent
+        out.add(parent.parent if parent.name == "fmi3" else parent)
+    return sorted(out)
+
+
+def output_folder_problems(path, what: str, build_dirs=()) -> list:
+    """Problems that keep the folder ``path`` from being a command's output,
+    whatever ``--force`` says: a build folder or a folder inside one (the
+    FMUs and their sources of truth for every later run)."""
+    target = _resolved(path)
+    for build in build_dirs:
+        build = _resolved(build)
+        if _inside(target, build):
+            return [f"{what} {path}: is {'the' if target == build else 'inside the'} build folder {build}; "
+                    "choose another --out"]
+    return []
+
+
+def is_marked_png(path) -> bool:
+    """True for a PNG that heli-cosim's figures wrote (:data:`PNG_MARK` in its text chunks)."""
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(1 << 16)
+    except OSError:
+        return False
+    return head.startswith(b"\x89PNG\r\n\x1a\n") and PNG_MARK.encode() in head
+
+
+PNG_MARK = "heli-cosim"  # the Software text of every figure this tool writes
+
+
+def output_file_problems(path, what: str, *, inputs=(), build_dirs=(), ours=None, force: bool = False) -> list:
+    """The one rule of every command that writes a file (``plot --out``,
+    ``compare --out``, ``export-ssp --out``): problems that keep ``path`` from
+    being its output; an empty list when it may be written.
+
+    * never one of the command's ``inputs`` (whatever ``force`` says);
+    * never a file of a build folder other than this command's own kind
+      (``ours``), so never a built FMU;
+    * an existing file only when ``ours(path)`` says this tool wrote it (a
+      figure, a package), or with ``force``;
+    * a file whose folder can be written (:func:`check_file_target`)."""
+    target = _resolved(path)
+    for given in inputs:
+        if given is not None and _resolved(given) == target:
+            return [f"{what} {path}: is one of this command's inputs ({given}); choose another --out"]
+    problems = check_file_target(path, what)
+    if problems:
+        return problems
+    for build in build_dirs:
+        build = _resolved(build)
+        if _inside(target, build) and (target.suffix == ".fmu" or (target.exists() and not (ours and ours(target)))):
+            return [f"{what} {path}: is {'a built FMU' if target.suffix == '.fmu' else 'a file of the build folder'} "
+                    f"({build}); choose another --out"]
+    if target.exists() and not force and not (ours and ours(target)):
+        return [f"{what} {path}: exists and was not written by this command; {FORCE_HINT.replace('take', 'replace')}"]
+    return []

@@ -105,12 +105,16 @@ class PlantSpec:
                     p.add(where, f"a {var.type} parameter cannot be drawn from a range; list its values under "
                                  f"{path}.choices")
                     continue
-                if section == "ranges" and var.type == "Integer" and any(v != int(v) for v in values):
-                    p.add(where, f"{name} is an Integer parameter: low and high must be whole numbers")
+                if var.type == "Integer" and not all(isinstance(v, int) and not isinstance(v, bool) for v in values):
+                    # A float is drawn as a float and refused by the FMU's Integer later, once per plant:
+                    # say it here, once, at its key.
+                    floats = ", ".join(repr(v) for v in values if not isinstance(v, int) or isinstance(v, bool))
+                    which = "low and high" if section == "ranges" else "values"
+                    p.add(where, f"{name} is an Integer parameter: write its {which} as integers (without a decimal "
+                                 f"point), got {floats}")
                     continue
                 for v in values:
-                    value = int(v) if var.type == "Integer" and is_number(v) else v
-                    message = check_value(var, value)
+                    message = check_value(var, v)
                     if message:
                         p.add(where, f"{name} {message}")
                         break

@@ -17,7 +17,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .fileio import atomic_write  # noqa: E402
+from .fileio import PNG_MARK, atomic_write  # noqa: E402
 
 __all__ = ["plot_run", "plot_compare", "save_figure", "plot_sweep_distribution", "plot_sweep_influence",
            "plot_signals", "plot_margins", "MARGIN_STYLES"]
@@ -72,7 +72,9 @@ def save_figure(fig, path, dpi: int = 100) -> Path:
     path = Path(path)
     try:
         with atomic_write(path, "wb") as fh:
-            fig.savefig(fh, dpi=dpi, format="png")
+            # The mark by which a later --out knows this figure as ours to replace (heli_cosim.fileio).
+            fig.savefig(fh, dpi=dpi, format="png",
+                        metadata={"Software": f"{PNG_MARK} (matplotlib {matplotlib.__version__})"})
     finally:
         plt.close(fig)
     return path

@@ -19,7 +19,8 @@ from .errors import InputError
 from .fileio import StagedFiles, atomic_write, mkstemp_beside, temp_path
 from .master import COLUMNS, RunResult
 
-__all__ = ["run_to_folder", "RunRecord", "write_run", "load_run", "summary_s_max", "CsvSink", "column_units", "CSV_NAME",
+__all__ = ["run_to_folder", "RunRecord", "write_run", "load_run", "summary_s_max", "summary_problem",
+           "is_legacy_run_folder", "MAX_SUMMARY_BYTES", "CsvSink", "column_units", "CSV_NAME",
            "SUMMARY_NAME", "PLOT_NAME"]
 
 CSV_NAME, SUMMARY_NAME, PLOT_NAME = "results.csv", "summary.json", "tracking.png"
@@ -237,7 +238,7 @@ def expected_csv_bytes(scenario) -> int:
 
 def run_to_folder(fmus, scenario, out_dir, *, plot: bool = True,
                   progress: Optional[Callable[[int, int], None]] = None,
-                  notice: Callable[[str], None] = lambda text: None) -> RunRecord:
+                  notice: Callable[[str], None] = lambda text: None, force: bool = False) -> RunRecord:
     """Run ``scenario`` on the :class:`~heli_cosim.fmuset.FmuSet` ``fmus`` into
     the run folder ``out_dir``, with the guarantees of ``heli-cosim run``:
 
@@ -258,15 +259,33 @@ def run_to_folder(fmus, scenario, out_dir, *, plot: bool = True,
     announced through ``notice`` with its expected size; one that cannot fit
     the free space of the folder's file system is refused
     (:class:`~heli_cosim.errors.InputError`) before anything runs.
+
+    The folder is taken by the rule of every output folder
+    (:func:`heli_cosim.fileio.claim_folder`): missing, empty, or this
+    scenario's run folder; never the build folder of ``fmus``; one holding
+    other files only with ``force``.  A ``scenario`` that is not a
+    :class:`~heli_cosim.scenario.Scenario` is a ``TypeError``.
     """
+    from .fileio import build_folders, output_folder_problems
+    from .scenario import Scenario
+    if not isinstance(scenario, Scenario):
+        raise TypeError(f"run_to_folder(): scenario must be a Scenario (heli_cosim.scenario.load_scenario reads a "
+                        f"file), got {type(scenario).__name__} {scenario!r}"[:200])
+    if not isinstance(out_dir, (str, os.PathLike)):
+        raise TypeError(f"run_to_folder(): out_dir must be a path, got {type(out_dir).__name__}")
     out = Path(out_dir)
+    problems = output_folder_problems(out, "out_dir", build_folders(getattr(fmus, "paths", {})))
+    if out.exists() and not out.is_dir():
+        problems.append(f"out_dir {out}: is not a folder")
+    if problems:
+        raise InputError(problems)
     master = fmus.master(scenario.controller_fmu)
     master.check(scenario)  # before the folder exists
     _check_size(scenario, out, notice)
     created = not out.exists()
     out.mkdir(parents=True, exist_ok=True)
     try:
-        return _run_into(master, scenario, out, plot, progress)
+        return _run_into(master, scenario, out, plot, progress, force)
     except BaseException:
         if created:  # a run that failed before writing anything leaves no folder of its own behind
             with contextlib.suppress(OSError):
@@ -274,13 +293,30 @@ def run_to_folder(fmus, scenario, out_dir, *, plot: bool = True,
         raise
 
 
-def _run_into(master, scenario, out: Path, plot: bool, progress) -> RunRecord:
-    from .fileio import FolderLock, claim_folder
+def is_legacy_run_folder(folder, name: str) -> bool:
+    """True for a run folder of scenario ``name`` written before folders had
+    owner files: our summary.json naming it, our results.csv header."""
+    folder = Path(folder)
+    try:
+        if (folder / SUMMARY_NAME).stat().st_size > MAX_SUMMARY_BYTES:
+            return False
+        summary = json.loads((folder / SUMMARY_NAME).read_text(encoding="utf-8"))
+        with open(folder / CSV_NAME, encoding="utf-8") as fh:
+            header = fh.readline(1 << 16).strip()
+    except (OSError, UnicodeDecodeError, ValueError):
+        return False
+    return (isinstance(summary, dict) and summary.get("scenario") == name
+            and header == ",".join(f'"{n}"' for n in COLUMNS))
+
+
+def _run_into(master, scenario, out: Path, plot: bool, progress, force: bool = False) -> RunRecord:
+    from .fileio import FolderLock, claim_folder, write_owner
     from .names import PLANT_FMU
     from .verdict import verdict
     cfile, pfile = master.controller_file, master.plant_file
     with FolderLock(out):  # one writer per run folder
-        claim_folder(out, "run", scenario.name, write=False)  # refused early; claimed with the first set
+        claim_folder(out, "run", scenario.name, write=False, force=force,  # claimed with the first set
+                     adopt=lambda folder: is_legacy_run_folder(folder, scenario.name))
         sink = CsvSink(out / CSV_NAME, -(-scenario.n_steps // scenario.record_every), scenario.settle_time,
                        scenario.output_interval)
         try:
@@ -290,7 +326,7 @@ def _run_into(master, scenario, out: Path, plot: bool, progress) -> RunRecord:
             written = write_run(result, out, metrics, {scenario.controller_fmu: _fmu_info(cfile),
                                                        PLANT_FMU: _fmu_info(pfile)},
                                 s_max, plot=plot, sink=sink, units=column_units(cfile, pfile))
-            claim_folder(out, "run", scenario.name)
+            write_owner(out, "run", scenario.name)
         finally:
             sink.discard()  # nothing left when it was committed
     return RunRecord(result, metrics, verdict(result, metrics, s_max), s_max, written)
@@ -312,6 +348,44 @@ def _check_size(scenario, out: Path, notice: Callable[[str], None]) -> None:
         raise InputError([f"{what}, and {out} has {free / 2 ** 30:.1f} GiB free: record less often "
                           f"(a larger output_interval) or choose another --out"])
     notice(f"notice: {what} ({free / 2 ** 30:.1f} GiB free); a larger output_interval writes less")
+
+
+MAX_SUMMARY_BYTES = 16 * 2 ** 20  # a summary.json is a few kB; beyond this it is not one
+MAX_S_MAX = 1e6  # [V] a saturation bound beyond this is not a voltage (the figures draw it)
+_METRIC_KEYS = ("rms_error", "max_abs_error", "iae", "rms_voltage", "saturated_fraction", "peak_abs_u",
+                "windup_fraction", "chatter")  # what the metric table shows
+
+
+def _finite(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and np.isfinite(value)
+
+
+def summary_problem(summary: Any) -> Optional[str]:
+    """Why ``summary`` (a parsed summary.json) is not one that plot and
+    compare can use, or None: the metrics table with its settle time and both
+    axes, numbers that are numbers, an S_max that is a voltage."""
+    from .metrics import AXES
+    if not isinstance(summary, dict) or not isinstance(summary.get("metrics"), dict):
+        return "not a heli-cosim run summary (no 'metrics' table)"
+    metrics = summary["metrics"]
+    if not _finite(metrics.get("settle_time")):
+        return f"metrics.settle_time: missing or not a number (got {metrics.get('settle_time')!r})"[:200]
+    for axis in AXES:
+        table = metrics.get(axis)
+        if not isinstance(table, dict):
+            return f"metrics.{axis}: missing (a table of the {axis} metrics)"
+        for key in _METRIC_KEYS:
+            if key not in table:
+                return f"metrics.{axis}.{key}: missing"
+            if table[key] is not None and not _finite(table[key]):
+                return f"metrics.{axis}.{key}: not a finite number (got {table[key]!r})"[:200]
+    for key in ("simulation", "controller_overrides"):
+        if summary.get(key) is not None and not isinstance(summary[key], dict):
+            return f"{key}: not a table (got {type(summary[key]).__name__})"
+    value = summary.get("s_max", (summary.get("controller_overrides") or {}).get("S_max"))
+    if value is not None and not (_finite(value) and 0 < value <= MAX_S_MAX):
+        return f"s_max: {value!r} is not a saturation bound (a number of volts > 0 and <= {MAX_S_MAX:g})"[:200]
+    return None
 
 
 def summary_s_max(summary: Dict[str, Any]) -> Optional[float]:
@@ -356,6 +430,13 @@ def load_run(run_dir, max_rows: Optional[int] = None) -> Tuple[np.ndarray, Dict[
     import warnings
     csv_path = run / CSV_NAME
     try:
+        size = (run / SUMMARY_NAME).stat().st_size
+    except OSError as exc:
+        raise InputError([f"{run / SUMMARY_NAME}: cannot read ({exc.strerror or exc})"]) from None
+    if size > MAX_SUMMARY_BYTES:
+        raise InputError([f"{run / SUMMARY_NAME}: {size / 2 ** 20:.0f} MiB, larger than the "
+                          f"{MAX_SUMMARY_BYTES // 2 ** 20} MiB of any run summary: not a heli-cosim run summary"])
+    try:
         summary = json.loads((run / SUMMARY_NAME).read_text(encoding="utf-8"))
         stride = 1 if not max_rows else max(1, -(-_count_rows(csv_path) // max_rows))
         with open(csv_path, encoding="utf-8") as fh:
@@ -365,8 +446,12 @@ def load_run(run_dir, max_rows: Optional[int] = None) -> Tuple[np.ndarray, Dict[
                 plain = np.loadtxt(itertools.islice(fh, 0, None, stride), delimiter=",", ndmin=2)
     except (ValueError, OSError, UnicodeDecodeError) as exc:
         raise InputError([f"{run}: unreadable run folder ({type(exc).__name__}: {exc})"[:300]]) from None
-    if not isinstance(summary, dict) or not isinstance(summary.get("metrics"), dict):
-        raise InputError([f"{run / SUMMARY_NAME}: not a heli-cosim run summary (no 'metrics' table)"])
+    problem = summary_problem(summary)
+    if problem:
+        raise InputError([f"{run / SUMMARY_NAME}: {problem}"])
+    repeated = sorted({n for n in names if names.count(n) > 1})
+    if repeated:
+        raise InputError([f"{csv_path}: line 1: column {', '.join(map(repr, repeated))} appears more than once"])
     missing = [n for n in COLUMNS if n not in names]
     if missing:
         raise InputError([f"{csv_path}: missing columns {', '.join(missing)}"])

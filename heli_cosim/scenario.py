@@ -310,8 +310,32 @@ def _simulation(p: Problems, data: Dict[str, Any]) -> Dict[str, Any]:
         if k < 1 - 1e-9 or abs(k - round(k)) > 1e-6 * max(1.0, k):
             p.add("simulation.output_interval", f"must be a whole multiple of step_size "
                                                 f"({step!r}), got {interval!r}")
+        elif start is not None and stop is not None and stop > start and settle is not None and settle < stop:
+            _check_settle_sample(p, start, stop, step, interval, settle, "settle_time" in sim)
     out.update(start_time=start, stop_time=stop, step_size=step, output_interval=interval, settle_time=settle)
     return out
+
+
+def last_recorded_time(start: float, stop: float, step: float, interval: float) -> float:
+    """The time [s] of the last row a complete run records: the master records
+    every ``interval / step``-th communication point from ``start`` on, before
+    ``stop`` (heli_cosim.master)."""
+    n_steps = int(round((stop - start) / step))
+    every = max(1, int(round(interval / step)))
+    return start + ((max(n_steps, 1) - 1) // every) * every * step
+
+
+def _check_settle_sample(p: Problems, start: float, stop: float, step: float, interval: float, settle: float,
+                         given: bool) -> None:
+    """A run's metrics use the recorded rows at t >= settle_time: a scenario
+    that records none after it would run to the end and judge nothing."""
+    last = last_recorded_time(start, stop, step, interval)
+    if last >= settle - 1e-12:
+        return
+    what = f"{settle!r}" if given else f"{settle!r} (the default)"
+    p.add("simulation.settle_time", f"{what} leaves no recorded sample to judge: rows are recorded every "
+                                    f"output_interval = {interval!r} s from start_time, the last at t = {last:.12g} s; "
+                                    f"set settle_time <= {last:.12g} or record more often")
 
 
 def _signals(p: Problems, data: Dict[str, Any], section: str, axes, default: Dict[str, Any],
@@ -426,6 +450,16 @@ def derive(base: Union[Scenario, Mapping[str, Any]], *, name: Optional[str] = No
     Raises :class:`~heli_cosim.errors.InputError` listing every problem;
     a key path that cannot be set is one of them.
     """
+    if not isinstance(base, (Scenario, Mapping)):
+        hint = "; read a file with load_scenario(path) first" if isinstance(base, (str, Path)) else ""
+        raise TypeError(f"derive(): base must be a Scenario or a scenario's parsed TOML (a mapping), got "
+                        f"{type(base).__name__} {base!r}"[:200] + hint)
+    for arg, value in (("controller", controller), ("plant", plant), ("simulation", simulation), ("assign", assign)):
+        if value is not None and not isinstance(value, Mapping):
+            raise TypeError(f"derive(): {arg} must be a mapping of key = value, got {type(value).__name__}")
+    for arg, value in (("name", name), ("controller_fmu", controller_fmu), ("default_name", default_name)):
+        if value is not None and not isinstance(value, str):
+            raise TypeError(f"derive(): {arg} must be a string, got {type(value).__name__}")
     if isinstance(base, Scenario):
         data = copy.deepcopy(base.data)
         where = where or (str(base.source) if base.source else "<scenario>")
@@ -435,6 +469,13 @@ def derive(base: Union[Scenario, Mapping[str, Any]], *, name: Optional[str] = No
         data = copy.deepcopy(dict(base))
         where, base_dir = where or "<scenario>", base_dir or Path(".")
         default_name = default_name or "scenario"
+    # In this release's spelling before anything is set: a sweep's "reference.pitch.amplitude"
+    # applies to a base written with [reference.theta] (a file that spells an axis both
+    # ways is left as it is, for parse_scenario to report).
+    spelled = Problems(where)
+    upgraded = _upgrade(spelled, data, where)
+    if not spelled.items:
+        data = upgraded
     if name is not None:
         data["name"] = name
     if controller_fmu is not None and controller_fmu != data.get("controller_fmu", DEFAULT_CONTROLLER):

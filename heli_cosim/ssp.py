@@ -34,7 +34,7 @@ from .names import PLANT_FMU, SIGNALS_FMU
 from .scenario import Scenario, check_overrides
 from .signal_source import parameters_for, unsupported
 
-__all__ = ["export_ssp", "CONNECTIONS", "COMPONENTS", "PARAMETER_SET"]
+__all__ = ["export_ssp", "is_our_package", "CONNECTIONS", "COMPONENTS", "PARAMETER_SET", "COUPLING_NOTICE"]
 
 # Every component's inline parameter set has this one name: libcosim applies
 # inline bindings whatever their name, Ecos applies the set named at
@@ -110,7 +110,7 @@ def system_structure(scenario: Scenario, files: Dict[str, FmuFile]) -> str:
         for a, b, c, d in CONNECTIONS)
     t_stop = scenario.start_time + scenario.n_steps * scenario.step_size
     return f'''<?xml version="1.0" encoding="UTF-8"?>
-<ssd:SystemStructureDescription {_NS} name={quoteattr(scenario.name)} version="1.0">
+<ssd:SystemStructureDescription {_NS} name={quoteattr(scenario.name)} version="1.0" generationTool="heli-cosim">
   <ssd:System name="helicopter" description={quoteattr(scenario.description or scenario.name)}>
     <ssd:Elements>
 {elements}
@@ -130,6 +130,21 @@ def system_structure(scenario: Scenario, files: Dict[str, FmuFile]) -> str:
   </ssd:DefaultExperiment>
 </ssd:SystemStructureDescription>
 '''
+
+
+def is_our_package(path) -> bool:
+    """True for an SSP package that :func:`export_ssp` wrote (what ``export-ssp --out`` may replace)."""
+    try:
+        with zipfile.ZipFile(path) as zf:
+            names = set(zf.namelist())
+    except (OSError, zipfile.BadZipFile, ValueError, EOFError):
+        return False
+    return "SystemStructure.ssd" in names and f"resources/{PLANT_FMU}.fmu" in names
+
+
+COUPLING_NOTICE = ("simulation.coupling is \"gauss-seidel\", but a package's connections are plain links, which "
+                   "libcosim and Ecos step in parallel (Jacobi: one communication step of delay on every link); "
+                   "compare their results with this scenario run with coupling = \"jacobi\"")
 
 
 def export_ssp(scenario: Scenario, fmu_paths: Mapping[str, Path], out_path: Path) -> Path:

@@ -21,10 +21,14 @@ from typing import Any, Dict, Iterable, List, Optional
 from .errors import InputError
 
 __all__ = ["Problems", "read_toml", "open_input", "name_problem", "check_value", "check_parameters", "is_number",
-           "ABSURD", "MAX_NAME_LENGTH", "INT32_MIN", "INT32_MAX"]
+           "ABSURD", "MAX_NAME_LENGTH", "MAX_NAME_BYTES", "NAME_MAX_BYTES", "INT32_MIN", "INT32_MAX"]
 
 ABSURD = 1e12  # a time, gain or amplitude beyond this is a typo, not an experiment
 MAX_NAME_LENGTH = 100  # characters of a scenario or sweep name (it becomes a folder name)
+NAME_MAX_BYTES = 255  # bytes of one path component (NAME_MAX of Linux, macOS and Windows file systems)
+# A name's bytes, leaving room for the longest file name made from it:
+# ".<name>.ssp.<pid, up to 7 digits>.<8 random characters>.part" (27 bytes more).
+MAX_NAME_BYTES = NAME_MAX_BYTES - len(".") - len(".ssp") - len(".4194304.") - 8 - len(".part")
 INT32_MIN, INT32_MAX = -2 ** 31, 2 ** 31 - 1  # fmi2Integer
 MAX_INPUT_BYTES = 2 ** 20  # a scenario, sweep or tuning file is text of a few kB
 
@@ -34,12 +38,28 @@ def is_number(v: Any) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
-def name_problem(name: Any) -> Optional[str]:
-    """Why ``name`` cannot name a run or sweep folder, or ``None``."""
-    if (not isinstance(name, str) or not name or name in (".", "..") or len(name) > MAX_NAME_LENGTH
+def name_problem(name: Any, suffix: str = "") -> Optional[str]:
+    """Why ``name`` cannot name a run, sweep or tune folder, or ``None``.
+
+    ``suffix`` is what a name is extended by before it is used (a tune's best
+    design is the scenario ``<name>_best``): the extended name must pass too.
+    File systems limit a name to :data:`NAME_MAX_BYTES` bytes, not characters:
+    the name in UTF-8 must leave room for the longest file name made from it
+    (``.<name>.ssp.<pid>.<random>.part``, the temporary file of the default
+    SSP package)."""
+    if (not isinstance(name, str) or not name or name in (".", "..") or len(name + suffix) > MAX_NAME_LENGTH
             or any(c in name for c in "/\\") or any(ord(c) < 32 or ord(c) == 127 for c in name)):
-        return (f"must be a non-empty string usable as a folder name (at most {MAX_NAME_LENGTH} "
-                f"characters, no '/', '\\' or control characters, not '.' or '..'), got {name!r}")
+        room = f" (with '{suffix}' appended, as it will be)" if suffix else ""
+        return (f"must be a non-empty string usable as a folder name (at most {MAX_NAME_LENGTH - len(suffix)} "
+                f"characters{room}, no '/', '\\' or control characters, not '.' or '..'), got {name!r}"[:400])
+    try:
+        size = len((name + suffix).encode("utf-8"))
+    except UnicodeEncodeError:
+        return f"must be text that can be written as a file name (a lone surrogate in {name!r})"
+    if size > MAX_NAME_BYTES:
+        return (f"is {size} bytes in UTF-8{' with ' + repr(suffix) if suffix else ''}: a file name may have "
+                f"{NAME_MAX_BYTES} bytes, and files named after it need {NAME_MAX_BYTES - MAX_NAME_BYTES} of them; "
+                f"use at most {MAX_NAME_BYTES - len(suffix)} bytes (here {len(name)} characters)")
     return None
 
 
@@ -143,8 +163,8 @@ class Problems:
               what: str = "a table") -> Optional[dict]:
         return self._of_type(data, key, path, default, dict, what)
 
-    def name(self, value: Any, path: str = "name") -> Optional[str]:
-        problem = name_problem(value)
+    def name(self, value: Any, path: str = "name", suffix: str = "") -> Optional[str]:
+        problem = name_problem(value, suffix)
         if problem:
             self.add(path, problem)
             return None

@@ -36,7 +36,7 @@ from ..progress import Progress
 from ..scenario import parse_scenario
 from .spec import Run, SweepSpec
 
-__all__ = ["run_sweep", "execute_run", "read_table", "write_table", "table_columns", "TABLE_NAME",
+__all__ = ["run_sweep", "execute_run", "is_legacy_sweep_folder", "read_table", "write_table", "table_columns", "TABLE_NAME",
            "METRIC_COLUMNS", "CLUSTER_CONFIG"]
 
 TABLE_NAME = "runs.csv"
@@ -227,7 +227,7 @@ class _Dispatcher:
 def run_sweep(spec: SweepSpec, runs: List[Run], fmu_paths: Mapping[str, Path], out_dir,
               workers: Optional[int] = None, scheduler: Optional[str] = None, progress: bool = True,
               run_function: Callable = execute_run,
-              notice: Callable[[str], None] = lambda text: None) -> Dict[str, Any]:
+              notice: Callable[[str], None] = lambda text: None, force: bool = False) -> Dict[str, Any]:
     """Run every run not yet in ``out_dir/runs.csv``; write the table, the
     summary and the plots; return the summary dict.
 
@@ -243,11 +243,17 @@ def run_sweep(spec: SweepSpec, runs: List[Run], fmu_paths: Mapping[str, Path], o
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     with FolderLock(out):
-        _claim(spec, out)
+        _claim(spec, out, force)
         return _run_sweep(spec, runs, fmu_paths, out, workers, scheduler, progress, run_function, notice)
 
 
-def _claim(spec: SweepSpec, out: Path) -> None:
+def is_legacy_sweep_folder(folder) -> bool:
+    """A folder from before folders had owners that holds a run table (whose
+    columns :func:`run_sweep` then checks)."""
+    return (Path(folder) / TABLE_NAME).is_file()
+
+
+def _claim(spec: SweepSpec, out: Path, force: bool = False) -> None:
     """The folder is this sweep's: claimed, or a resume of it.  A table from
     before folders had owners is adopted when its columns are this sweep's."""
     from ..fileio import OWNER_FILE, claim_folder
@@ -258,7 +264,8 @@ def _claim(spec: SweepSpec, out: Path) -> None:
         if header != table_columns(spec.value_columns):
             raise InputError([f"{out}: holds another sweep's run table ({table.name} has other columns than "
                               f"{spec.name!r} writes); choose another --out"])
-    claim_folder(out, "sweep", spec.name, spec.fingerprint)
+    claim_folder(out, "sweep", spec.name, spec.fingerprint, parts=spec.parts, force=force,
+                 adopt=is_legacy_sweep_folder)
 
 
 def _run_sweep(spec, runs, fmu_paths, out: Path, workers, scheduler, progress, run_function, notice):

@@ -15,6 +15,7 @@ import hashlib
 import itertools
 import json
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Dict, List, Mapping, Optional
@@ -76,6 +77,17 @@ class SweepSpec:
         return _key({"base": self.base, "grid": self.grid, "samples": self.samples, "seed": self.seed,
                      "distributions": [d.__dict__ for d in self.distributions],
                      "divergence_bound": self.divergence_bound, "plants": json.loads(json.dumps(plants))})
+
+    @property
+    def parts(self) -> Dict[str, str]:
+        """A hash of each part of the experiment (base, grid, Monte Carlo,
+        plants, bound), so that a refused resume can say which part changed."""
+        plants = None if self.plants is None else {k: (list(v) if isinstance(v, tuple) else v)
+                                                   for k, v in self.plants.__dict__.items()}
+        return {"base scenario": _key(self.base), "grid": _key(self.grid),
+                "monte_carlo": _key({"samples": self.samples, "seed": self.seed,
+                                     "distributions": [d.__dict__ for d in self.distributions]}),
+                "plants": _key(json.loads(json.dumps(plants))), "divergence_bound": _key(self.divergence_bound)}
 
     @property
     def fmi_version(self) -> int:
@@ -299,6 +311,7 @@ def expand(spec: SweepSpec, files: Optional[Mapping[str, Any]] = None) -> List[R
     p.raise_if_any()
     runs: List[Run] = []
     seen: Dict[str, int] = {}
+    position = itertools.count()  # a run's number is its place in the expansion, valid or not
     for combo in itertools.product(*spec.grid.values()):
         for k, plant in enumerate(plants):
             for s in range(spec.samples):
@@ -309,7 +322,7 @@ def expand(spec: SweepSpec, files: Optional[Mapping[str, Any]] = None) -> List[R
                 if spec.plants is not None:
                     values[PLANT_SAMPLE] = k
                     values.update({f"plant.{n}": v for n, v in plant.items()})
-                run = _resolve(spec, files, len(runs), values, p)
+                run = _resolve(spec, files, next(position), values, p)
                 if run is None:
                     continue
                 if run.key in seen:
@@ -317,8 +330,42 @@ def expand(spec: SweepSpec, files: Optional[Mapping[str, Any]] = None) -> List[R
                     continue
                 seen[run.key] = run.index
                 runs.append(run)
+    p.items = _merge_runs(p.items)
     p.raise_if_any()
     return runs
+
+
+_RUN_NUMBER = re.compile(r" \(run (\d+)\)")
+_SLOT = "\0run\0"  # where a problem named its run
+
+
+def _merge_runs(problems: List[str]) -> List[str]:
+    """The problems of a sweep's runs, a problem that several runs share
+    (one of the base scenario, say) said once with the runs it applies to:
+    ``FILE (runs 0-4): simulation.settle_time: ...``."""
+    merged: Dict[str, List[int]] = {}
+    for text in problems:
+        m = _RUN_NUMBER.search(text)
+        key = text if m is None else text[:m.start()] + _SLOT + text[m.end():]
+        merged.setdefault(key, []).extend([] if m is None else [int(m.group(1))])
+    out = []
+    for key, numbers in merged.items():
+        if len(numbers) <= 1:
+            out.append(key.replace(_SLOT, f" (run {numbers[0]})") if numbers else key)
+        else:
+            out.append(key.replace(_SLOT, f" (runs {_ranges(numbers)})"))
+    return out
+
+
+def _ranges(numbers: List[int]) -> str:
+    """``[0, 1, 2, 5]`` -> ``0-2, 5``."""
+    numbers = sorted(set(numbers))
+    parts, first = [], numbers[0]
+    for a, b in zip(numbers, numbers[1:] + [None]):
+        if b != a + 1:
+            parts.append(str(first) if first == a else f"{first}-{a}")
+            first = b
+    return ", ".join(parts)
 
 
 def _plant_overlays(spec: SweepSpec, files, p: Problems) -> List[Dict[str, Any]]:

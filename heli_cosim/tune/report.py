@@ -15,7 +15,7 @@ from ..fileio import write_text
 from ..master import RunStatus
 from ..scenario import derive
 from ..tomlwrite import dumps
-from .spec import TuneSpec
+from .spec import BEST_SUFFIX, TuneSpec
 
 __all__ = ["write_report", "TRIALS_NAME", "BEST_NAME"]
 
@@ -75,7 +75,7 @@ def write_report(spec: TuneSpec, study, plants, out: Path) -> Dict[str, Any]:
     }
     if best is not None:
         label, data, folder = spec.scenarios[0]
-        scenario = derive(data, name=f"{spec.name}_best", controller_fmu=spec.controller_fmu,
+        scenario = derive(data, name=f"{spec.name}{BEST_SUFFIX}", controller_fmu=spec.controller_fmu,
                           controller=summary["best"]["controller"], where=f"{spec.source} (best design)",
                           base_dir=Path(folder)).data
         header = (f"The best design of the tuning '{spec.name}' ({spec.source.name}), trial {best['trial']} of "

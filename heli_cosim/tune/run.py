@@ -35,7 +35,8 @@ from ..metrics import compute_metrics
 from ..scenario import derive
 from .spec import WORST_KEYS, Objective as Scoring, TuneSpec
 
-__all__ = ["Objective", "run_tune", "STUDY_FILE", "evaluate", "repair_journal"]
+__all__ = ["Objective", "run_tune", "STUDY_FILE", "evaluate", "repair_journal", "bind_journal",
+           "is_legacy_tune_folder"]
 
 STUDY_FILE = "study.journal"
 
@@ -295,7 +296,8 @@ def repair_journal(path: Path, notice: Callable[[str], None] = lambda text: None
 
 def run_tune(spec: TuneSpec, plants: List[Dict[str, Any]], fmu_paths: Mapping[str, Path], out_dir,
              workers: Optional[int] = None, scheduler: Optional[str] = None, angle_limit: float = 2 * math.pi,
-             progress: bool = True, notice: Callable[[str], None] = lambda text: None) -> Dict[str, Any]:
+             progress: bool = True, notice: Callable[[str], None] = lambda text: None,
+             force: bool = False) -> Dict[str, Any]:
     """Run (or resume) the study in ``out_dir``; write its table, best.toml,
     figures and summary; return the summary.
 
@@ -306,26 +308,86 @@ def run_tune(spec: TuneSpec, plants: List[Dict[str, Any]], fmu_paths: Mapping[st
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     with FolderLock(out):
-        if not (out / ".heli-cosim.json").exists() and (out / STUDY_FILE).exists():
-            _adopt(spec, out / STUDY_FILE)
-        claim_folder(out, "tune", spec.name, spec.fingerprint)
+        claim_folder(out, "tune", spec.name, spec.fingerprint, write=False, parts=spec.parts, force=force,
+                     adopt=is_legacy_tune_folder)
         repair_journal(out / STUDY_FILE, notice)
+        bind_journal(spec, out / STUDY_FILE)  # the journal is this study's, or nothing is touched
+        claim_folder(out, "tune", spec.name, spec.fingerprint, parts=spec.parts, force=True)
         return _run_tune(spec, plants, fmu_paths, out, workers, scheduler, angle_limit, progress)
 
 
-def _adopt(spec: TuneSpec, journal: Path) -> None:
-    """A journal from before folders had owners is this study's when it holds
-    a study of this name."""
+def is_legacy_tune_folder(folder) -> bool:
+    """A folder from before folders had owners that holds a study journal (which
+    :func:`bind_journal` then checks)."""
+    return (Path(folder) / STUDY_FILE).is_file()
+
+
+STUDY_ATTR = "heli_cosim"  # the study's user attribute that binds it to its tuning file: {fingerprint, parts}
+
+
+def _journal_contents(path: Path):
+    """(study names, the heli-cosim attribute of the study, {param: distributions seen}) of a journal."""
     import json
-    with open(journal, "rb") as fh:
-        first = fh.readline()
-    try:
-        record = json.loads(first)
-        names = {record.get("study_name")}
-    except ValueError:
-        names = set()
-    if spec.name not in names:
-        raise InputError([f"{journal.parent}: holds another study's journal ({journal.name}); choose another --out"])
+    names, attr, dists = [], None, {}
+    with open(path, "rb") as fh:
+        for line in fh:
+            try:
+                record = json.loads(line)
+            except ValueError:
+                continue  # repair_journal has refused anything but a torn tail
+            op = record.get("op_code")
+            if op == 0:
+                names.append(record.get("study_name"))
+            elif op == 2 and isinstance(record.get("user_attr"), dict) and STUDY_ATTR in record["user_attr"]:
+                attr = record["user_attr"][STUDY_ATTR]
+            elif op == 5 and isinstance(record.get("distribution"), str):
+                try:
+                    dists.setdefault(record.get("param_name"), []).append(json.loads(record["distribution"]))
+                except ValueError:
+                    pass
+    return names, attr, dists
+
+
+def _range_text(d) -> str:
+    a = d.get("attributes", {}) if isinstance(d, dict) else {}
+    if "choices" in a:
+        return f"choices {a['choices']}"
+    return f"[{a.get('low')!r}, {a.get('high')!r}]" + (" log" if a.get("log") else "")
+
+
+def bind_journal(spec: TuneSpec, path: Path) -> None:
+    """Refuse (:class:`~heli_cosim.errors.InputError`, saying what differs) a
+    journal that is not this study's: one holding a study of another name (a
+    renamed tuning file, a copied journal), or this name over another search
+    space: the study attribute written when it was created names the parts
+    that changed (ranges, pruner, objective, seed, ...); a journal from before
+    that attribute is compared by the ranges its trials were drawn from."""
+    if not path.is_file():
+        return
+    names, attr, dists = _journal_contents(path)
+    others = [n for n in dict.fromkeys(names) if n != spec.name]
+    if others:
+        raise InputError([f"{path}: holds the study {', '.join(map(repr, others))}, not {spec.name!r}: a renamed "
+                          f"tuning file is another study; give it its old name to resume, or choose another --out"])
+    if isinstance(attr, dict):
+        if attr.get("fingerprint") != spec.fingerprint:
+            theirs, mine = attr.get("parts") or {}, spec.parts
+            changed = [k for k in mine if theirs.get(k) != mine[k]] or ["the experiment"]
+            raise InputError([f"{path}: holds the study {spec.name!r} of another experiment: its "
+                              f"{', '.join(changed)} changed; resume it with its own tuning file, or choose "
+                              "another --out"])
+        return
+    mine = spec.distributions()
+    differs = []
+    for name, seen in dists.items():
+        if name not in mine:
+            differs.append(f"{name} is not tuned here")
+        elif any(d != mine[name] for d in seen):
+            old = next(d for d in seen if d != mine[name])
+            differs.append(f"{name} {_range_text(old)} in the journal, {_range_text(mine[name])} here")
+    if differs:
+        raise InputError([f"{path}: holds the study {spec.name!r} over other parameter ranges ("
+                          f"{'; '.join(differs)}); one study keeps one search space: choose another --out"])
 
 
 def _run_tune(spec, plants, fmu_paths, out: Path, workers, scheduler, angle_limit, progress) -> Dict[str, Any]:
@@ -340,6 +402,8 @@ def _run_tune(spec, plants, fmu_paths, out: Path, workers, scheduler, angle_limi
     _quiet_optuna()
     journal = JournalStorage(JournalFileBackend(str(out / STUDY_FILE)))
     study = optuna.create_study(study_name=spec.name, storage=journal, direction="minimize", load_if_exists=True)
+    if STUDY_ATTR not in study.user_attrs:  # bound to its tuning file from now on (bind_journal)
+        study.set_user_attr(STUDY_ATTR, {"fingerprint": spec.fingerprint, "parts": spec.parts})
     _requeue_cut_off(study, journal)
     done_before = _finished(study)
     started = time.perf_counter()

@@ -24,6 +24,7 @@ PLANT_PARAMETERS = PHYSICAL_PARAMETERS
 _TOP_KEYS = {"name", "description", "controller_fmu", "scenarios", "fixed_scenarios", "stop_time", "settle_time",
              "plants", "parameters", "objective", "budget"}
 MAX_TRIALS = 100_000
+BEST_SUFFIX = "_best"  # best.toml's scenario is named "<tuning name>_best"
 
 
 @dataclass(frozen=True)
@@ -155,6 +156,44 @@ class TuneSpec:
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
+    @property
+    def parts(self) -> Dict[str, Any]:
+        """What makes the study, part by part (hashes of the large parts), so
+        that a refused resume can say which part changed."""
+        import hashlib
+        import json
+
+        def digest(value) -> str:
+            text = json.dumps(value, sort_keys=True, default=list)
+            return hashlib.sha256(text.encode()).hexdigest()[:12]
+        return {"controller_fmu": self.controller_fmu,
+                "scenarios": digest([d for _, d, _ in self.scenarios]),
+                "fixed_scenarios": digest([(d, t) for _, d, _, t in self.fixed]),
+                "plants": digest(self.plant_spec.__dict__),
+                "parameter ranges": digest([x.__dict__ for x in self.parameters]),
+                "objective": digest(self.objective.__dict__),
+                "sampler": self.sampler, "seed": self.seed, "pruner": self.pruner}
+
+    def distributions(self) -> Dict[str, Dict[str, Any]]:
+        """The Optuna distribution of each tuned parameter, as Optuna writes it
+        to a journal (``{"name": ..., "attributes": ...}``)."""
+        import json
+        from optuna.distributions import (CategoricalDistribution, FloatDistribution, IntDistribution,
+                                          distribution_to_json)
+        out = {}
+        for x in self.parameters:
+            if x.kind == "float":
+                d = FloatDistribution(x.low, x.high, log=x.log)
+            elif x.kind == "int":
+                d = IntDistribution(int(x.low), int(x.high), log=x.log)
+            elif x.kind == "choice":
+                d = CategoricalDistribution(list(x.choices))
+            else:
+                continue
+            out[x.name] = json.loads(distribution_to_json(d))
+        return out
+
+
 def _read_scenario(p: Problems, where: str, path: Path, overlay: Dict[str, float]):
     """(label, data as tuned, folder) of one scenario file, or None (problems recorded)."""
     try:
@@ -256,6 +295,8 @@ def load_tune(path) -> TuneSpec:
     lists every problem."""
     path = resolve_scenario_path(path, "tuning")
     data, p, name = open_input(path, "tuning", _TOP_KEYS)
+    if name is not None:  # the best design is written as the scenario "<name>_best": it must be a name too
+        name = p.name(name, suffix=BEST_SUFFIX)
     controller = p.choice(data, "controller_fmu", "", CONTROLLER_FMUS, default=DEFAULT_CONTROLLER)
     stop_time = p.number(data, "stop_time", "", positive=True)
     settle_time = p.number(data, "settle_time", "", nonnegative=True)
