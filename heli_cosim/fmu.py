@@ -167,9 +167,16 @@ class FmuFile:
         try:
             self.model_description = read_model_description(str(self.path))
         except Exception as exc:  # a missing or invalid modelDescription, ...
+            problems = getattr(exc, "problems", None)  # fmpy's ValidationError lists what it found
+            if problems:
+                more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
+                raise FmuLoadError(f"{self.path}: not a readable FMU: modelDescription.xml: "
+                                   f"{str(problems[0]).strip()}{more}") from exc
             raise FmuLoadError(f"{self.path}: not a readable FMU ({exc})") from exc
         md = self.model_description
         found = _version_major(md.fmiVersion)
+        if str(md.fmiVersion).strip() not in ("2.0", "3.0"):  # fmpy reads "3.1" as 3.0: the standard has none
+            raise FmuLoadError(f"{self.path}: an FMI {md.fmiVersion} FMU; heli-cosim loads FMI 2.0 and 3.0 FMUs")
         if found not in (2, 3):
             raise FmuLoadError(f"{self.path}: an FMI {md.fmiVersion} FMU; heli-cosim loads FMI 2.0 and 3.0 FMUs")
         if fmi_version is not None and found != fmi_version:
@@ -191,12 +198,48 @@ class FmuFile:
                 name=v.name, valueReference=v.valueReference, type=_KIND.get(v.type, v.type), causality=v.causality,
                 variability=v.variability, start=v.start, unit=v.unit or (v.declaredType.unit if v.declaredType else None),
                 min=_number(v.min), max=_number(v.max), description=v.description or "", fmi_type=v.type)
+        self._check_variables()
         binary = f"binaries/{self.platform}/{self.model_identifier}{fmpy.sharedLibraryExtension}"
         if binary not in self._members:
             raise FmuLoadError(f"{self.path}: no binary for this platform ({self.platform}); "
                                "rebuild it with 'heli-cosim build'")
         self._tmp: Optional[Path] = None
         self._unzip_dir: Optional[str] = None
+
+    def _check_variables(self) -> None:
+        """What fmpy's validation leaves to us, for both FMI versions: no
+        range with min > max; in FMI 3.0, one value reference per variable
+        (FMI 2.0 allows aliases: two names of one variable)."""
+        for v in self.variables.values():
+            if v.min is not None and v.max is not None and v.min > v.max:
+                raise FmuLoadError(f"{self.path}: variable {v.name!r} declares min = {v.min:g} > max = {v.max:g}")
+        if self.fmi_version == 3:
+            seen: Dict[int, str] = {}
+            for v in self.variables.values():
+                if v.valueReference in seen:
+                    raise FmuLoadError(f"{self.path}: variables {seen[v.valueReference]!r} and {v.name!r} share the "
+                                       f"value reference {v.valueReference} (FMI 3.0 requires one per variable)")
+                seen[v.valueReference] = v.name
+
+    def check_interface(self, inputs: Sequence[str], outputs: Sequence[str]) -> None:
+        """:class:`FmuLoadError` naming the file and the variable when an
+        interface variable is not what the master exchanges: a Real (FMI 3.0:
+        Float64) input or output of its own value reference."""
+        real = "Real" if self.fmi_version == 2 else "Float64"
+        owner: Dict[int, str] = {}
+        for names, causality in ((inputs, "input"), (outputs, "output")):
+            for n in names:
+                v = self.variables[n]
+                if v.causality != causality:
+                    raise FmuLoadError(f"{self.path}: {n} is declared as {v.causality!r}, where the master needs an "
+                                       f"{causality}")
+                if v.fmi_type != real:
+                    raise FmuLoadError(f"{self.path}: {n} is declared as {v.fmi_type}, where the master exchanges "
+                                       f"{real}")
+                if v.valueReference in owner:
+                    raise FmuLoadError(f"{self.path}: {owner[v.valueReference]} and {n} share the value reference "
+                                       f"{v.valueReference}: they would read one value")
+                owner[v.valueReference] = n
 
     @property
     def unzip_dir(self) -> str:
@@ -401,7 +444,14 @@ class FmuInstance:
         return self.call(self._STATE_CALLS[0])
 
     def set_state(self, state) -> None:
+        """Restore ``state``.  An FMU that refuses it by logging an error (a
+        pythonfmu FMU can return no error status from this call without
+        losing the instance) is a :class:`CosimError` here, at once."""
+        before = len(self.messages)
         self.call(self._STATE_CALLS[1], state)
+        refused = [text for status, text in self.messages[before:] if status >= 3]
+        if refused:
+            raise CosimError(f"{self.name}: {self._STATE_CALLS[1]} refused the state: {refused[-1]}")
 
     def free_state(self, state) -> None:
         self.call(self._STATE_CALLS[2], state)

@@ -50,8 +50,8 @@ from fmpy.fmi1 import FMICallException
 from .errors import CosimError, FmuLoadError, InputError
 from .fmu import FmuFile, FmuInstance
 from .interrupts import Deferred, deferred_signals, signal_name
-from .names import (COLUMNS, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, DISTURBANCE_INPUTS, PLANT_INPUTS, PLANT_OUTPUTS,
-                    REFERENCE_SIGNALS, S_MAX, VOLTAGES, reference_channel)
+from .names import (ANGLES, COLUMNS, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, DISTURBANCE_INPUTS, PLANT_INPUTS,
+                    PLANT_OUTPUTS, REFERENCE_SIGNALS, S_MAX, VOLTAGES, reference_channel)
 from .scenario import Scenario, check_overrides
 from .signals import stack
 
@@ -168,6 +168,8 @@ class Master:
     def __init__(self, controller: FmuFile, plant: FmuFile):
         controller.require(CONTROLLER_INPUTS + CONTROLLER_OUTPUTS + (S_MAX,))
         plant.require(PLANT_INPUTS + PLANT_OUTPUTS)
+        controller.check_interface(CONTROLLER_INPUTS, CONTROLLER_OUTPUTS)
+        plant.check_interface(PLANT_INPUTS, PLANT_OUTPUTS)
         if controller.fmi_version != plant.fmi_version:
             raise FmuLoadError(f"{controller.path} is an FMI {controller.fmi_version}.0 FMU and {plant.path} an "
                                f"FMI {plant.fmi_version}.0 FMU: a master runs a pair of one FMI version")
@@ -210,6 +212,11 @@ class Master:
         if self.controller is None:
             self.controller = self.controller_file.instantiate("controller")
             self.plant = self.plant_file.instantiate("plant")
+            try:
+                _check_angle_outputs(self.plant)
+            except BaseException:
+                self.close()
+                raise
         elif self._used:
             for name in ("controller", "plant"):
                 inst = getattr(self, name)
@@ -282,6 +289,32 @@ class Master:
         for inst in (plant, ctrl):
             inst.exit_initialization_mode()
         return ctrl, plant
+
+
+_PROBE_ANGLES = (0.25, -0.5)  # [rad] distinct initial angles: a swap of theta and phi shows
+
+
+def _check_angle_outputs(plant: FmuInstance) -> None:
+    """A plant whose modelDescription names its angle outputs' value
+    references other than its binary serves them (a swapped theta / phi pair
+    runs, and is judged on the wrong axes): initialised from two distinct
+    initial angles, its outputs must read them back.  The instance is reset
+    afterwards.  Skipped for a plant without theta_0 / phi_0."""
+    names = ("theta_0", "phi_0")
+    if not all(n in plant.file.variables for n in names):
+        return
+    plant.setup_experiment(0.0, None)
+    plant.set(dict(zip(names, _PROBE_ANGLES)))
+    plant.enter_initialization_mode()
+    plant.exit_initialization_mode()
+    got = plant.get_real(list(ANGLES))
+    plant.reset()
+    plant.messages.clear()
+    if not all(abs(g - w) <= 1e-9 + 0.01 * abs(w) for g, w in zip(got, _PROBE_ANGLES)):
+        raise FmuLoadError(f"{plant.file.path}: initialised at theta_0 = {_PROBE_ANGLES[0]}, phi_0 = "
+                           f"{_PROBE_ANGLES[1]} rad, its outputs {', '.join(ANGLES)} read "
+                           f"{', '.join(f'{g:.6g}' for g in got)}: the modelDescription's value references of the "
+                           "angles do not match the FMU (swapped?)")
 
 
 class _Loop:

@@ -305,15 +305,45 @@ class ControllerCore:
             state["__law__"] = None if self._law is None else self._law.get_state()
             state["__init_error__"] = self._init_error
             state["__time__"] = [self._time, self._stop_time]
+            state["__owner__"] = self._state_owner()
             return state
         except Exception as exc:
             self._fail(f"{self.FN['get_state']}: {exc}")
-            return {"__law__": None, "__init_error__": self._init_error, "__time__": [self._time, self._stop_time]}
+            return {"__law__": None, "__init_error__": self._init_error, "__time__": [self._time, self._stop_time],
+                    "__owner__": self._state_owner()}
+
+    def _state_owner(self):
+        """Which FMU a state belongs to: the model and its FMI version's functions."""
+        return [type(self).__name__, self.FN.get("get_state", "")]
+
+    def _state_problem(self, state):
+        """Why ``state`` is not a whole state of this FMU, or None (checked before any of it is applied)."""
+        if not isinstance(state, dict):
+            return "not a state object"
+        if "__invalid__" in state:
+            return state["__invalid__"]
+        owner = state.get("__owner__")
+        if owner != self._state_owner():
+            return (f"a state of {owner[0]} ({owner[1]})" if isinstance(owner, list) and len(owner) == 2
+                    else "a state without its owner (empty, cut off or not written by this FMU)")
+        missing = [v.name for v in self.vars.values() if v.setter is not None and v.name not in state]
+        if missing:
+            return f"{len(missing)} variables missing, {missing[0]} first"
+        times = state.get("__time__")
+        if not isinstance(times, list) or len(times) != 2:
+            return "no valid time"
+        if not (state.get("__law__") is None or isinstance(state["__law__"], dict)):
+            return "no valid law state"
+        return None
 
     def _set_fmu_state(self, state):
+        # pythonfmu and pythonfmu3 ignore what this returns and turn an exception into a fatal
+        # error (the instance is lost): a state that is not this FMU's is refused by an error
+        # logged at once (the host sees it in this call's messages) and by every later step.
         try:
-            if not isinstance(state, dict) or "__invalid__" in state:
-                raise ValueError(state.get("__invalid__") if isinstance(state, dict) else "not a state object")
+            problem = self._state_problem(state)
+            if problem:
+                raise ValueError(problem)
             for v in self.vars.values():
                 if v.name in state and v.setter is not None:
                     v.setter(state[v.name])
