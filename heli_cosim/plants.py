@@ -55,6 +55,13 @@ class PlantSpec:
     parameters: Tuple[str, ...] = PHYSICAL_PARAMETERS
     ranges: Dict[str, Tuple[float, float]] = field(default_factory=dict)
     choices: Dict[str, Tuple[Any, ...]] = field(default_factory=dict)
+    # The ranges written with a decimal point (an Integer parameter's is refused by check);
+    # not part of what the plants are (identity), so fingerprints of earlier studies stand.
+    float_ranges: Tuple[str, ...] = field(default=(), compare=False)
+
+    def identity(self) -> Dict[str, Any]:
+        """What the plants are (the fields that decide the draws): a study's fingerprint hashes this."""
+        return {k: v for k, v in self.__dict__.items() if k != "float_ranges"}
 
     @property
     def count(self) -> int:
@@ -105,16 +112,20 @@ class PlantSpec:
                     p.add(where, f"a {var.type} parameter cannot be drawn from a range; list its values under "
                                  f"{path}.choices")
                     continue
-                if var.type == "Integer" and not all(isinstance(v, int) and not isinstance(v, bool) for v in values):
+                if section == "ranges":  # read as floats: what counts is how they were written
+                    fractional = any(v != int(v) for v in values)
+                    floats = ", ".join(repr(v) for v in values) if name in self.float_ranges or fractional else ""
+                else:
+                    floats = ", ".join(repr(v) for v in values if not isinstance(v, int) or isinstance(v, bool))
+                if var.type == "Integer" and floats:
                     # A float is drawn as a float and refused by the FMU's Integer later, once per plant:
                     # say it here, once, at its key.
-                    floats = ", ".join(repr(v) for v in values if not isinstance(v, int) or isinstance(v, bool))
                     which = "low and high" if section == "ranges" else "values"
                     p.add(where, f"{name} is an Integer parameter: write its {which} as integers (without a decimal "
                                  f"point), got {floats}")
                     continue
                 for v in values:
-                    message = check_value(var, v)
+                    message = check_value(var, int(v) if section == "ranges" and var.type == "Integer" else v)
                     if message:
                         p.add(where, f"{name} {message}")
                         break
@@ -148,6 +159,7 @@ def parse_plants(p: Problems, data: Mapping[str, Any], key: str = "plants") -> O
         elif n in names[:i]:
             p.add(f"{key}.parameters[{i}]", f"{n!r} is listed twice")
     ranges: Dict[str, Tuple[float, float]] = {}
+    float_ranges: List[str] = []
     for name, pair in (p.table(t, "ranges", key, default={}, what="a table of NAME = [low, high]") or {}).items():
         where = f"{key}.ranges.{name}"
         if not isinstance(pair, list) or len(pair) != 2 or not all(is_number(v) for v in pair):
@@ -161,6 +173,8 @@ def parse_plants(p: Problems, data: Mapping[str, Any], key: str = "plants") -> O
             p.add(where, f"low ({low!r}) must not be above high ({high!r})")
             continue
         ranges[name] = (low, high)
+        if any(isinstance(v, float) for v in pair):
+            float_ranges.append(name)
     choices: Dict[str, Tuple[Any, ...]] = {}
     for name, values in (p.table(t, "choices", key, default={}, what="a table of NAME = [values]") or {}).items():
         where = f"{key}.choices.{name}"
@@ -182,4 +196,4 @@ def parse_plants(p: Problems, data: Mapping[str, Any], key: str = "plants") -> O
     if len(p) > n_before:
         return None
     return PlantSpec(samples=samples, seed=seed, nominal=nominal, spread=spread, parameters=tuple(names),
-                     ranges=ranges, choices=choices)
+                     ranges=ranges, choices=choices, float_ranges=tuple(float_ranges))

@@ -73,7 +73,7 @@ class SweepSpec:
         """A hash of what makes the experiment (base, grid, sampling, bound):
         the identity of the folder its results go to."""
         plants = None if self.plants is None else {k: (list(v) if isinstance(v, tuple) else v)
-                                                   for k, v in self.plants.__dict__.items()}
+                                                   for k, v in self.plants.identity().items()}
         return _key({"base": self.base, "grid": self.grid, "samples": self.samples, "seed": self.seed,
                      "distributions": [d.__dict__ for d in self.distributions],
                      "divergence_bound": self.divergence_bound, "plants": json.loads(json.dumps(plants))})
@@ -83,7 +83,7 @@ class SweepSpec:
         """A hash of each part of the experiment (base, grid, Monte Carlo,
         plants, bound), so that a refused resume can say which part changed."""
         plants = None if self.plants is None else {k: (list(v) if isinstance(v, tuple) else v)
-                                                   for k, v in self.plants.__dict__.items()}
+                                                   for k, v in self.plants.identity().items()}
         return {"base scenario": _key(self.base), "grid": _key(self.grid),
                 "monte_carlo": _key({"samples": self.samples, "seed": self.seed,
                                      "distributions": [d.__dict__ for d in self.distributions]}),

@@ -150,7 +150,7 @@ class TuneSpec:
         import json
         text = json.dumps({"controller_fmu": self.controller_fmu, "scenarios": [d for _, d, _ in self.scenarios],
                            "fixed": [(d, t) for _, d, _, t in self.fixed],
-                           "plants": self.plant_spec.__dict__, "parameters": [x.__dict__ for x in self.parameters],
+                           "plants": self.plant_spec.identity(), "parameters": [x.__dict__ for x in self.parameters],
                            "objective": self.objective.__dict__, "sampler": self.sampler, "seed": self.seed,
                            "pruner": self.pruner}, sort_keys=True, default=list)
         return hashlib.sha256(text.encode()).hexdigest()[:16]
@@ -169,7 +169,7 @@ class TuneSpec:
         return {"controller_fmu": self.controller_fmu,
                 "scenarios": digest([d for _, d, _ in self.scenarios]),
                 "fixed_scenarios": digest([(d, t) for _, d, _, t in self.fixed]),
-                "plants": digest(self.plant_spec.__dict__),
+                "plants": digest(self.plant_spec.identity()),
                 "parameter ranges": digest([x.__dict__ for x in self.parameters]),
                 "objective": digest(self.objective.__dict__),
                 "sampler": self.sampler, "seed": self.seed, "pruner": self.pruner}
