@@ -303,7 +303,8 @@ def _check_angle_outputs(plant: FmuInstance) -> None:
     names = ("theta_0", "phi_0")
     if not all(n in plant.file.variables for n in names):
         return
-    plant.setup_experiment(0.0, None)
+    if plant.fmi_version == 2:  # the FMI call itself: not an experiment of a run
+        plant.call("setupExperiment", startTime=0.0, stopTime=None)
     plant.set(dict(zip(names, _PROBE_ANGLES)))
     plant.enter_initialization_mode()
     plant.exit_initialization_mode()

@@ -310,7 +310,7 @@ def test_the_experiment_is_set_up_with_the_scenario_s_start_and_stop(controller_
                          ids=["theta at +limit", "theta at -limit", "phi at +limit", "phi at -limit"])
 def test_an_angle_exactly_at_the_limit_is_inside(controller_file, plant_file, plant):
     with Master(controller_file, plant_file) as m:
-        r = m.run(parse_scenario(dict(_short(angle_limit=0.5, stop_time=0.01, settle_time=0.005), plant=plant)))
+        r = m.run(parse_scenario(dict(_short(angle_limit=0.5, stop_time=0.01, settle_time=0.0), plant=plant)))
     assert r.steps_done > 0
 
 
