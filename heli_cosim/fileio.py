@@ -336,13 +336,13 @@ def claim_folder(folder, kind: str, name: str, fingerprint: str = "", write: boo
         raise InputError([f"{folder}: holds the output of heli-cosim {theirs.get('kind')!s} "
                           f"{theirs.get('name')!r}, not of a {kind}; choose another --out"])
     if theirs.get("name") != name:
-        raise InputError([f"{folder}: holds the {kind} {theirs.get('name')!r}, not {name!r} (a renamed {kind} is "
-                          f"another {kind}); choose another --out, or give it its old name to resume it"])
+        raise InputError([f"{folder}: holds another {kind}, {theirs.get('name')!r}, not {name!r} (a renamed {kind} "
+                          f"is another {kind}); choose another --out, or give it its old name to resume it"])
     if kind != "run" and theirs.get("fingerprint") != fingerprint:
         changed = _differences(theirs.get("parts"), parts or {})
-        what = f": its {changed} changed" if changed else ", a different experiment"
-        raise InputError([f"{folder}: holds the {kind} {name!r} of another experiment{what}; resume it with its own "
-                          "file, or choose another --out (or remove the folder to start afresh)"])
+        what = f"of the name {name!r}: its {changed} changed" if changed else f"({name!r}, a different experiment)"
+        raise InputError([f"{folder}: holds another {kind} {what}; resume it with its own file, or choose another "
+                          "--out (or remove the folder to start afresh)"])
     if write and parts and theirs.get("parts") != parts:  # an owner file from before parts were recorded
         write_owner(folder, kind, name, fingerprint, parts)
 
