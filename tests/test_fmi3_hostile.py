@@ -350,16 +350,20 @@ def test_a_message_with_percent_reaches_the_host_intact_in_both_versions(fmus, f
             state = json.loads(inst.serialize_state(inst.get_state()))
             law = state["__law__"]
             law[next(k for k, x in law.items() if isinstance(x, list))] = [TEXT]  # not a number
-            inst.set_state(inst.deserialize_state(json.dumps(state).encode()))
+            try:  # refused at the call (heli_cosim raises on the error the FMU logs), and at every step
+                inst.set_state(inst.deserialize_state(json.dumps(state).encode()))
+                refused = False
+            except Exception as exc:
+                refused = type(exc).__name__
             step = status(lambda: inst.fmu.doStep(0.0, 1e-3))
-            got[v] = [step, [[s, m] for s, m in inst.messages]]
+            got[v] = [step, [[s, m] for s, m in inst.messages], refused]
             inst.free()
             f.close()
         print(json.dumps(got))
     """, fmus)
     for v in ("2", "3"):
-        step, messages = out[v]
-        assert step == "discard" and len(messages) == 2, (v, messages)
+        step, messages, refused = out[v]
+        assert refused == "CosimError" and step == "discard" and len(messages) == 2, (v, messages)
         assert all(s == 3 and repr(PERCENT_TEXT) in m for s, m in messages), (v, messages)
         assert "%%" not in messages[0][1].replace(PERCENT_TEXT, "")  # nothing doubled around it
         assert messages[1][1].endswith("; state unchanged")
