@@ -14,7 +14,7 @@ scenario's plant::
     [plants.ranges]      # any plant parameter, drawn uniformly in [low, high] (absolute)
     thrust_time_constant = [0.0, 0.1]   # s
     noise_std = [0.0, 3e-4]             # rad
-    noise_seed = [1, 100000]            # an Integer parameter: a whole number in [low, high]
+    noise_seed = [1, 100000]            # an Integer parameter (written as integers): a whole number
 
     [plants.choices]     # any plant parameter, one of the values, uniformly
     encoder_counts_pitch = [2048, 4096]

@@ -36,8 +36,8 @@ from ..progress import Progress
 from ..scenario import parse_scenario
 from .spec import Run, SweepSpec
 
-__all__ = ["run_sweep", "execute_run", "is_legacy_sweep_folder", "read_table", "write_table", "table_columns", "TABLE_NAME",
-           "METRIC_COLUMNS", "CLUSTER_CONFIG"]
+__all__ = ["run_sweep", "execute_run", "is_legacy_sweep_folder", "read_table", "write_table", "table_columns",
+           "TABLE_NAME", "METRIC_COLUMNS", "CLUSTER_CONFIG"]
 
 TABLE_NAME = "runs.csv"
 METRIC_COLUMNS = [f"{axis}_{k}" for axis in ("pitch", "yaw") for k in METRIC_UNITS]
