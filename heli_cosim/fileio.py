@@ -335,6 +335,9 @@ def claim_folder(folder, kind: str, name: str, fingerprint: str = "", write: boo
     if theirs.get("kind") != kind:
         raise InputError([f"{folder}: holds the output of heli-cosim {theirs.get('kind')!s} "
                           f"{theirs.get('name')!r}, not of a {kind}; choose another --out"])
+    if theirs.get("name") != name and kind == "run":
+        raise InputError([f"{folder}: holds another run, of the scenario {theirs.get('name')!r}, not {name!r}; "
+                          "choose another --out"])
     if theirs.get("name") != name:
         raise InputError([f"{folder}: holds another {kind}, {theirs.get('name')!r}, not {name!r} (a renamed {kind} "
                           f"is another {kind}); choose another --out, or give it its old name to resume it"])
