@@ -18,7 +18,7 @@ from .cluster import check_scheduler
 from .errors import InputError
 from .fileio import check_file_target, check_folder, output_file_problems
 from .interrupts import exit_code
-from .names import FMU_NAMES
+from .names import CONTROLLER_FMUS, FMU_NAMES, implementation_of, twin_of
 from .progress import Progress
 from .terminal import EXIT_FAILED, EXIT_OK, end_process, notice, run_guarded, show_notices, stopped, usable_streams
 
@@ -53,6 +53,15 @@ def _fmi(args) -> Optional[int]:
     return None if getattr(args, "fmi", None) is None else int(args.fmi)
 
 
+def _with_impl(args, scenario):
+    """The scenario with its controller as the --impl twin (unchanged without --impl)."""
+    from .scenario import derive  # heavy
+    impl = getattr(args, "impl", None)
+    if impl is None or scenario.controller_fmu not in CONTROLLER_FMUS:
+        return scenario
+    return derive(scenario, controller_fmu=twin_of(scenario.controller_fmu, impl))
+
+
 def cmd_build(args) -> int:
     build_dir = _build_dir(args)
     build_all(build_dir, quiet=not args.verbose, fmi=args.fmi)
@@ -70,6 +79,7 @@ def cmd_run(args) -> int:
     scenario = load_scenario(args.scenario)  # bad input stops here, before any build or write
     if _fmi(args) is not None:  # the option overrides the file
         scenario = on_fmi_version(scenario, _fmi(args))
+    scenario = _with_impl(args, scenario)
     out = Path(args.out) if args.out else Path("results") / scenario.name
     _require(check_folder(out, "--out"))
     _require(_output_folder(args, out, "run", scenario.name))
@@ -231,6 +241,7 @@ def cmd_export_ssp(args) -> int:
     scenario = load_scenario(args.scenario)
     if _fmi(args) is not None:
         scenario = on_fmi_version(scenario, _fmi(args))
+    scenario = _with_impl(args, scenario)
     out = Path(args.out) if args.out else Path(args.build_dir) / f"{scenario.name}.ssp"
     inputs = [scenario.source, *_table_files(scenario)]
     _require(output_file_problems(out, "--out", inputs=inputs, build_dirs=_build_dirs(args), ours=is_our_package,
@@ -248,6 +259,7 @@ def _study_start(args, spec, folder: str):
     ``results/FOLDER/<name>``), the scheduler it names; then the FMU paths of its
     FMI version (built if needed).  Returns (out, paths)."""
     spec.run_on(_fmi(args))
+    spec.run_with(args.impl)
     out = Path(args.out) if args.out else Path("results") / folder / spec.name
     _require(check_folder(out, "--out"))
     _require(_output_folder(args, out, {"sweeps": "sweep", "tuning": "tune"}[folder], spec.name, spec.fingerprint,
@@ -309,14 +321,54 @@ def cmd_reproduce(args) -> int:
     return EXIT_OK
 
 
+def _implementation_line(model: str) -> str:
+    """What a controller FMU is and which twin it has (empty for the plant and the signals)."""
+    if model not in CONTROLLER_FMUS:
+        return ""
+    if implementation_of(model) == "c":
+        return (f"implementation: C (no Python inside; needs libm only); its Python twin: "
+                f"{twin_of(model, 'python')}.fmu, the same variables and law")
+    return (f"implementation: Python (pythonfmu; the host must provide Python with numpy); its C twin: "
+            f"{twin_of(model, 'c')}.fmu, the same variables and law")
+
+
+def _list_fmus(args) -> int:
+    """``heli-cosim info`` without a file: the FMUs of the build folder."""
+    from .fmu import FmuFile  # heavy
+    fmi = _fmi(args) or 2
+    folder = version_dir(_build_dir(args), fmi)
+    rows = [("FMU", "implementation", "platforms", "a host needs")]
+    for name in FMU_NAMES:
+        path = folder / f"{name}.fmu"
+        if not path.is_file():
+            rows.append((f"{name}.fmu", "(not built: heli-cosim build)", "", ""))
+            continue
+        with FmuFile(path, name, fmi) as f:
+            platforms = sorted({Path(n).parts[1] for n in f.members if n.startswith("binaries/")
+                                and len(Path(n).parts) > 2})
+        python = name in CONTROLLER_FMUS and implementation_of(name) == "python"
+        kind = "Python (pythonfmu)" if python else "C"
+        needs = "Python with numpy in the host process" if python else "a C runtime and libm"
+        rows.append((f"{name}.fmu", kind, ", ".join(platforms) + ("" if python else ", sources"), needs))
+    widths = [max(len(r[i]) for r in rows) for i in range(4)]
+    print(f"FMI {fmi}.0 FMUs in {folder}:")
+    for r in rows:
+        print("  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip())
+    return EXIT_OK
+
+
 def cmd_info(args) -> int:
     from .fmu import FmuFile  # heavy
     from .interfaces import INFO_COLUMNS, variable_rows  # heavy
+    if args.fmu is None:
+        return _list_fmus(args)
     with FmuFile(args.fmu, fmi_version=None) as f:  # either version
         md = f.model_description
         print(f"{md.modelName} (FMI {md.fmiVersion} Co-Simulation, {md.generationTool})")
         if md.description:
             print(md.description)
+        if _implementation_line(md.modelName):
+            print(_implementation_line(md.modelName))
         rows = [INFO_COLUMNS] + variable_rows(f)
         widths = [max(len(r[i]) for r in rows) for i in range(7)]
         for i, r in enumerate(rows):

@@ -5,8 +5,9 @@ command, grouped by what they work on.  Parsing only; the commands are in
 from __future__ import annotations
 
 import argparse
+from typing import Optional
 
-from .names import FMI_CHOICES, FMI_VERSIONS
+from .names import FMI_CHOICES, FMI_VERSIONS, IMPLEMENTATIONS, STUDY_IMPLEMENTATION
 from .paths import DEFAULT_BUILD_DIR, DOCS_ROOT, SCENARIO_ROOT
 
 __all__ = ["create_parser", "positive_int"]
@@ -43,6 +44,13 @@ def _add_fmi(p: argparse.ArgumentParser, default_from: str) -> None:
                         "else 2)")
 
 
+def _add_impl(p: argparse.ArgumentParser, default: Optional[str], default_text: str) -> None:
+    """--impl: which twin of the controller runs (the pythonfmu FMU or its C twin)."""
+    p.add_argument("--impl", choices=IMPLEMENTATIONS, default=default,
+                   help="the controller's implementation: python (HeliController / HeliLQRI, pythonfmu) or c (their "
+                        f"C twins HeliControllerC / HeliLQRIC: the same law and variables) (default: {default_text})")
+
+
 def create_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="heli-cosim",
@@ -67,9 +75,13 @@ def _fmu_commands(sub) -> None:
                    help="the FMI version(s) to build: 2, 3 or both (default: %(default)s)")
     p.add_argument("--verbose", action="store_true", help="show compiler and pythonfmu output")
     p.set_defaults(command="build")
-    p = sub.add_parser("info", help="print an FMU's interface with units",
-                       description="Print the variables of an FMU: causality, type, start, unit, range.")
-    p.add_argument("fmu", help=".fmu file")
+    p = sub.add_parser("info", help="print an FMU's interface with units, or list the built FMUs",
+                       description="Print the variables of an FMU: causality, type, start, unit, range.  Without "
+                                   "a file: every FMU of the build folder, with its implementation (Python or C), "
+                                   "its platforms and what a host needs to load it.")
+    p.add_argument("fmu", nargs="?", help=".fmu file (default: list the FMUs of BUILD_DIR)")
+    _add_fmi(p, "2")
+    _add_build_dir(p)
     p.set_defaults(command="info")
     p = sub.add_parser("export-ssp", help="export a scenario as a self-contained SSP 1.0 package",
                        description="Write an SSP 1.0 package (SystemStructure.ssd plus HeliController, "
@@ -80,6 +92,7 @@ def _fmu_commands(sub) -> None:
     p.add_argument("--out", help="output .ssp file (default: BUILD_DIR/<scenario name>.ssp)")
     _add_force(p, "an existing --out file")
     _add_fmi(p, "the scenario's simulation.fmi_version")
+    _add_impl(p, None, "the scenario's controller_fmu")
     _add_build_dir(p)
     p.set_defaults(command="export-ssp")
 
@@ -96,6 +109,7 @@ def _run_commands(sub) -> None:
     p.add_argument("--quiet", action="store_true", help="print nothing but errors; no progress bar")
     p.add_argument("--no-plot", action="store_true", help="skip the PNG")
     _add_fmi(p, "the scenario's simulation.fmi_version")
+    _add_impl(p, None, "the scenario's controller_fmu")
     _add_build_dir(p)
     p.set_defaults(command="run")
     p = sub.add_parser("plot", help="redraw the figure of a run folder",
@@ -131,6 +145,7 @@ def _study_parser(sub, command: str, help: str, description: str, file_arg: str,
     p = sub.add_parser(command, help=help, description=description)
     p.add_argument(file_arg, help=file_help)
     _add_fmi(p, fmi_from)
+    _add_impl(p, STUDY_IMPLEMENTATION, f"{STUDY_IMPLEMENTATION}: the same results, measured faster; docs/c-twins.md")
     _add_cluster_options(p, default_out)
     p.set_defaults(command=command)
     return p

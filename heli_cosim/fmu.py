@@ -243,6 +243,11 @@ class FmuFile:
                 owner[v.valueReference] = n
 
     @property
+    def members(self) -> set:
+        """The archive's member names (checked, never extracted for this)."""
+        return set(self._members)
+
+    @property
     def unzip_dir(self) -> str:
         """The folder the FMU is extracted into, extracted on first use (an
         instance needs it; reading the interface does not)."""

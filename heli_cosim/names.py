@@ -7,7 +7,8 @@ export and the sweep workers all read these tuples.
 
 from __future__ import annotations
 
-__all__ = ["PLANT_FMU", "SIGNALS_FMU", "C_TWINS", "PYTHON_CONTROLLERS", "IMPLEMENTATIONS", "implementation_of",
+__all__ = ["PLANT_FMU", "SIGNALS_FMU", "C_TWINS", "PYTHON_CONTROLLERS", "IMPLEMENTATIONS", "STUDY_IMPLEMENTATION",
+           "implementation_of",
            "twin_of", "CONTROLLER_FMUS", "DEFAULT_CONTROLLER", "FMU_NAMES", "AXES", "ANGLES",
            "PLANT_INPUTS", "PLANT_OUTPUTS", "VOLTAGES", "DISTURBANCE_INPUTS", "REFERENCE_SIGNALS",
            "CONTROLLER_INPUTS", "CONTROLLER_OUTPUTS", "COLUMNS", "PHYSICAL_PARAMETERS", "TABLE1_PARAMETERS",
@@ -24,6 +25,9 @@ CONTROLLER_FMUS = PYTHON_CONTROLLERS + tuple(C_TWINS.values())  # interchangeabl
 DEFAULT_CONTROLLER = CONTROLLER_FMUS[0]
 FMU_NAMES = (PLANT_FMU, "HeliController", SIGNALS_FMU, "HeliLQRI", "HeliControllerC", "HeliLQRIC")  # build order
 IMPLEMENTATIONS = ("python", "c")  # which twin of a controller runs
+# What sweeps and tunes run unless told (--impl): the C twins give the same results
+# (within 1e-9, tests/test_c_twins.py) at a fraction of the time (bench/results_c_twins.md).
+STUDY_IMPLEMENTATION = "c"
 # Every FMU exists as an FMI 2.0 and an FMI 3.0 twin (same names, variables and numbers);
 # a run, a sweep or a tune runs one of the two sets.
 FMI_VERSIONS = (2, 3)

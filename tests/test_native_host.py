@@ -105,7 +105,7 @@ def test_c_host_reproduces_the_fmpy_master(host, fmus, tmp_path):
 
 def test_without_libpython_the_controller_cannot_load(host, fmus, tmp_path):
     """Documents why the recipe preloads libpython."""
-    scenario = parse_scenario({"simulation": {"stop_time": 0.01, "step_size": 0.001}})
+    scenario = parse_scenario({"simulation": {"stop_time": 0.01, "step_size": 0.001, "output_interval": 0.001}})
     files = {"signals": FmuFile(fmus["HeliSignals"]), "controller": FmuFile(fmus["HeliController"]),
              "plant": FmuFile(fmus["HeliPlant"])}
     try:

@@ -61,7 +61,7 @@ def test_a_small_study_on_two_workers_then_a_resume(tune_file, tmp_path, fmus):
 @pytest.mark.parametrize("parameters,extra,expect", [
     ("gamma = { low = 0.1, high = 0.01 }", "", "parameters.gamma: low (0.1) must be below high"),
     ("gamma = { low = -1.0, high = 0.1, log = true }", "", "parameters.gamma.low: must be > 0 on a log scale"),
-    ("warp = { low = 1.0, high = 2.0 }", "", "HeliController has no parameter 'warp'"),
+    ("warp = { low = 1.0, high = 2.0 }", "", "has no parameter 'warp'"),
     ("gamma = { low = 0.0, high = 0.1 }", "", "parameters.gamma: gamma: must be >= 1e-12"),
     ("gamma = [1, 2]", "", "parameters.gamma: must be a table"),
     ("gamma = { low = 0.01, high = 0.1 }", "\n[extra]\nx = 1\n", "extra: unknown key"),

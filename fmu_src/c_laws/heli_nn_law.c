@@ -169,11 +169,12 @@ int nn_law_problems(const NNLawParameters *p, char *msg, size_t len) {
         if (!isfinite(nominal[i].value))
             problems_add(&out, "%s_nom must be a finite number, got %s", nominal[i].name,
                          py_repr(nominal[i].value, text));
-    for (i = 0; i < sizeof(nominal) / sizeof(nominal[0]); i++) {
-        const char *n = nominal[i].name;
-        if ((!strcmp(n, "Jp") || !strcmp(n, "Jy") || !strcmp(n, "g")) && isfinite(nominal[i].value)
-            && nominal[i].value <= 0)
-            problems_add(&out, "%s_nom must be > 0, got %s", n, py_repr(nominal[i].value, text));
+    {
+        const struct { const char *name; double value; } positive_nominal[] = {{"Jp", m->Jp}, {"Jy", m->Jy}, {"g", m->g}};
+        for (i = 0; i < sizeof(positive_nominal) / sizeof(positive_nominal[0]); i++)
+            if (isfinite(positive_nominal[i].value) && positive_nominal[i].value <= 0)
+                problems_add(&out, "%s_nom must be > 0, got %s", positive_nominal[i].name,
+                             py_repr(positive_nominal[i].value, text));
     }
     if (out.count == 0) {
         /* P P^T + gamma I is positive definite for gamma > 0, but a tiny gamma with a
@@ -201,11 +202,13 @@ int nn_law_problems(const NNLawParameters *p, char *msg, size_t len) {
             }
         }
     }
-    for (i = 0; i < sizeof(nominal) / sizeof(nominal[0]); i++) {
-        const char *n = nominal[i].name;
-        if ((!strcmp(n, "Ma") || !strcmp(n, "la") || !strcmp(n, "Dp") || !strcmp(n, "Dy"))
-            && isfinite(nominal[i].value) && nominal[i].value < 0)
-            problems_add(&out, "%s_nom must be >= 0, got %s", n, py_repr(nominal[i].value, text));
+    {
+        const struct { const char *name; double value; } nonnegative[] = {
+            {"Ma", m->Ma}, {"la", m->la}, {"Dp", m->Dp}, {"Dy", m->Dy}};
+        for (i = 0; i < sizeof(nonnegative) / sizeof(nonnegative[0]); i++)
+            if (isfinite(nonnegative[i].value) && nonnegative[i].value < 0)
+                problems_add(&out, "%s_nom must be >= 0, got %s", nonnegative[i].name,
+                             py_repr(nonnegative[i].value, text));
     }
     return out.count;
 }

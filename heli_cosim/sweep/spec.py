@@ -24,7 +24,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..fmuset import FmuSet
-from ..names import CONTROLLER_FMUS, DEFAULT_CONTROLLER, PLANT_FMU
+from ..names import CONTROLLER_FMUS, DEFAULT_CONTROLLER, PLANT_FMU, twin_of
 from ..plants import PlantSpec, parse_plants
 from ..scenario import (check_overrides, derive, fmi_version_of, fmi_version_problem, resolve_scenario_path,
                         with_fmi_version)
@@ -68,6 +68,7 @@ class SweepSpec:
     distributions: List[Distribution]
     description: str = ""
     plants: Optional[PlantSpec] = None  # the [plants] table: plant samples crossed with the grid
+    implementation: Optional[str] = None  # "python" or "c": every run's controller as that twin; None: as written
 
     @property
     def fingerprint(self) -> str:
@@ -75,9 +76,12 @@ class SweepSpec:
         the identity of the folder its results go to."""
         plants = None if self.plants is None else {k: (list(v) if isinstance(v, tuple) else v)
                                                    for k, v in self.plants.identity().items()}
-        return _key({"base": self.base, "grid": self.grid, "samples": self.samples, "seed": self.seed,
-                     "distributions": [d.__dict__ for d in self.distributions],
-                     "divergence_bound": self.divergence_bound, "plants": json.loads(json.dumps(plants))})
+        made = {"base": self.base, "grid": self.grid, "samples": self.samples, "seed": self.seed,
+                "distributions": [d.__dict__ for d in self.distributions],
+                "divergence_bound": self.divergence_bound, "plants": json.loads(json.dumps(plants))}
+        if self.implementation is not None:  # the other twin's runs are another experiment's
+            made["implementation"] = self.implementation
+        return _key(made)
 
     @property
     def parts(self) -> Dict[str, str]:
@@ -88,13 +92,22 @@ class SweepSpec:
         return {"base scenario": _key(self.base), "grid": _key(self.grid),
                 "monte_carlo": _key({"samples": self.samples, "seed": self.seed,
                                      "distributions": [d.__dict__ for d in self.distributions]}),
-                "plants": _key(json.loads(json.dumps(plants))), "divergence_bound": _key(self.divergence_bound)}
+                "plants": _key(json.loads(json.dumps(plants))), "divergence_bound": _key(self.divergence_bound),
+                **({} if self.implementation is None else {"implementation": self.implementation})}
 
     @property
     def fmi_version(self) -> int:
         """The FMI version every run of the sweep runs on: the base scenario's
         ``simulation.fmi_version`` (2 when it states none)."""
         return fmi_version_of(self.base, str(self.source))
+
+    def run_with(self, implementation: Optional[str]) -> None:
+        """Run every run's controller as its ``implementation`` twin ("python": the
+        pythonfmu FMU, "c": its C twin; ``--impl``), whatever the base or the
+        grid names; None runs them as written."""
+        if implementation is not None:
+            twin_of(DEFAULT_CONTROLLER, implementation)  # ValueError for another word
+        self.implementation = implementation
 
     def run_on(self, fmi_version: Optional[int]) -> None:
         """Run the sweep on FMI ``fmi_version`` (``--fmi``; None: the base
@@ -396,6 +409,8 @@ def _resolve(spec: SweepSpec, files, index: int, values: Dict[str, Any], p: Prob
     try:
         scenario = derive(spec.base, assign=assign, angle_limit=spec.divergence_bound, where=where,
                           base_dir=spec.base_dir, default_name=spec.name)
+        if spec.implementation is not None and scenario.controller_fmu in CONTROLLER_FMUS:
+            scenario = derive(scenario, controller_fmu=twin_of(scenario.controller_fmu, spec.implementation))
         if files is not None:
             check_overrides(scenario, {s: _section_file(files, s, scenario.controller_fmu)
                                        for s in ("plant", "controller")})

@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Any, Dict, List, Optional, Tuple
 
 from ..errors import InputError
-from ..names import CONTROLLER_FMUS, DEFAULT_CONTROLLER, DEFAULT_FMI_VERSION, PHYSICAL_PARAMETERS
+from ..names import CONTROLLER_FMUS, DEFAULT_CONTROLLER, DEFAULT_FMI_VERSION, PHYSICAL_PARAMETERS, twin_of
 from ..plants import PlantSpec, parse_plants
 from ..scenario import derive, fmi_version_of, resolve_scenario_path, with_fmi_version
 from ..validation import Problems, check_value, open_input, read_toml
@@ -124,6 +124,14 @@ class TuneSpec:
         included) state, 2 when none does (:meth:`run_on` makes them agree)."""
         versions = sorted({fmi_version_of(d) for _, d in self._every_scenario()})
         return versions[0] if versions else DEFAULT_FMI_VERSION
+
+    def run_with(self, implementation: Optional[str]) -> None:
+        """Tune the controller's ``implementation`` twin ("python" or "c", ``--impl``;
+        None: the file's ``controller_fmu``).  The twins have one interface, so the
+        parameters and ranges are the same; the fingerprint names the FMU, so a
+        study of each twin has its own folder."""
+        if implementation is not None:
+            self.controller_fmu = twin_of(self.controller_fmu, implementation)
 
     def run_on(self, fmi_version: Optional[int]) -> None:
         """Run the study on FMI ``fmi_version`` (``--fmi``): every scenario,

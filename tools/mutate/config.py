@@ -41,6 +41,9 @@ MODULES: Dict[str, Module] = {
     "master": Module("heli_cosim/master.py",
                      ("tests/test_master.py", "tests/test_fmu_state_and_instances.py", "tests/test_lqri.py")),
     "plant": Module("fmu_src/plant/sources/heli_plant.c", ("tests/test_plant_fmu.py",), skip=("next_uniform",)),
+    # The C twins' laws: held to the Python laws back to back (and numpy's draw bit for bit).
+    "nn_law_c": Module("fmu_src/c_laws/heli_nn_law.c", ("tests/test_c_laws.py", "tests/test_c_twins.py")),
+    "lqri_c": Module("fmu_src/c_laws/heli_lqri_law.c", ("tests/test_c_laws.py", "tests/test_c_twins.py")),
 }
 
 
