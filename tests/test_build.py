@@ -6,8 +6,10 @@ import pytest
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
+from heli_cosim.names import FMU_NAMES
 
-@pytest.mark.parametrize("name", ["HeliPlant", "HeliController", "HeliSignals"])
+
+@pytest.mark.parametrize("name", FMU_NAMES)
 def test_fmpy_validate_finds_no_problems(fmus, name):
     assert validate_fmu(str(fmus[name])) == []
 

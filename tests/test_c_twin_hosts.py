@@ -233,3 +233,59 @@ def test_the_win64_binaries_run_under_wine_with_no_python(twin_host, files, tmp_
     diff = float(np.abs(windows - linux).max())
     print(f"{name}: win64 under wine against linux64 over 5 s, max |difference| = {diff:.3g}")
     assert diff <= 1e-9  # the Windows C runtime's sin and cos may round otherwise than glibc's
+
+
+# -- third-party masters through the SSP export --------------------------------------------------
+
+def _jacobi_reference(paths, scenario, version):
+    data = dict(scenario.data, simulation=dict(scenario.data["simulation"], coupling="jacobi",
+                                               output_interval=scenario.step_size))
+    with FmuSet(paths, version) as s:
+        return s.master(scenario.controller_fmu).run(
+            derive(scenario, simulation=data["simulation"])).data
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", TWINS)
+def test_libcosim_runs_an_export_with_a_c_twin_as_the_controller(fmus, tmp_path, name):
+    pytest.importorskip("libcosimpy")
+    from test_ssp import run_libcosim
+    from heli_cosim.ssp import export_ssp
+    scenario = derive(load_scenario(SCENARIOS / "paper_references.toml"), controller_fmu=name,
+                      simulation={"stop_time": 15.0, "settle_time": 5.0})
+    paths = {n: fmus[n] for n in FMU_NAMES}
+    ssp = export_ssp(scenario, paths, tmp_path / "x.ssp")
+    with zipfile.ZipFile(ssp) as z:
+        assert f"resources/{name}.fmu" in z.namelist()  # the package records which twin runs
+    theirs = run_libcosim(ssp, 15.0)
+    ours = _jacobi_reference(paths, scenario, 2)
+    n = len(ours)
+    diff = max(float(np.abs(theirs[c][:n] - ours[c]).max()) for c in ("theta", "phi"))
+    print(f"libcosim with {name} against our master (Jacobi): max |difference| = {diff:.3g} rad")
+    assert np.abs(ours["theta"]).max() > 0.05 and diff <= 1e-11
+
+
+@pytest.mark.slow
+def test_ecos_runs_the_fmi3_export_with_the_c_twin(fmus3, tmp_path, monkeypatch):
+    pytest.importorskip("ecospy")
+    from ecospy import EcosSimulation
+    from heli_cosim.ssp import PARAMETER_SET, export_ssp
+    monkeypatch.setenv("TMPDIR", str(tmp_path))  # Ecos leaves its extracted SSP there
+    scenario = derive(load_scenario(SCENARIOS / "plant_mismatch.toml"), controller_fmu="HeliControllerC",
+                      simulation={"stop_time": 10.0, "settle_time": 5.0, "fmi_version": 3})
+    paths = {n: fmus3[n] for n in FMU_NAMES}
+    ssp = export_ssp(scenario, paths, tmp_path / "x3.ssp")
+    sim = EcosSimulation(step_size=scenario.step_size, ssp_path=str(ssp))
+    sim.init(parameter_set=PARAMETER_SET)
+    try:
+        theirs = np.empty((scenario.n_steps, 2))
+        for k in range(scenario.n_steps):
+            theirs[k] = sim.get_real("plant::theta"), sim.get_real("plant::phi")
+            sim.step()
+    finally:
+        sim.terminate()
+        del sim
+    ours = _jacobi_reference(paths, scenario, 3)
+    diff = max(np.abs(theirs[:, 0] - ours["theta"]).max(), np.abs(theirs[:, 1] - ours["phi"]).max())
+    print(f"Ecos (FMI 3.0, HeliControllerC) against our master (Jacobi): max |difference| = {diff:.3g} rad")
+    assert np.abs(ours["theta"]).max() > 0.05 and diff < 1e-9

@@ -22,6 +22,7 @@ from helpers import (HOST_H, HOST_STEPS, SCENARIOS, WINE, assert_host_ended_as_d
 from heli_cosim.errors import FmuLoadError
 from heli_cosim.fmu import FmuFile
 from heli_cosim.fmuset import FmuSet
+from heli_cosim.names import FMU_NAMES
 from heli_cosim.scenario import load_scenario, on_fmi_version, parse_scenario
 from heli_cosim.ssp import PARAMETER_SET, export_ssp
 
@@ -136,7 +137,7 @@ def test_the_fmi3_windows_binary_under_wine_matches_linux(bare_hosts, windows_ho
     assert diff <= 1e-12
 
 
-@pytest.mark.parametrize("name", ["HeliPlant", "HeliController", "HeliSignals", "HeliLQRI"])
+@pytest.mark.parametrize("name", FMU_NAMES)
 def test_fmu_manipulation_toolbox_finds_no_error_in_the_fmi3_twins(fmus3, name):
     """fmutool -check covers FMI 3.0: the modelDescription against the FMI 3.0
     XSD, and the semantic rules of FMI 3.0.2 section 2.4 (unique names and

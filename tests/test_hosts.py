@@ -16,6 +16,7 @@ import pytest
 from helpers import (HOST_H, HOST_STEPS, SCENARIOS, WINE, fmutool, host_cases, need, needed_libraries,
                      run_host, with_description)
 from heli_cosim.fmu import FmuFile
+from heli_cosim.names import FMU_NAMES
 from heli_cosim.fmuset import FmuSet
 from heli_cosim.scenario import load_scenario, parse_scenario
 from heli_cosim.ssp import PARAMETER_SET, export_ssp
@@ -146,7 +147,7 @@ def test_ecos_runs_the_export_with_the_scenarios_parameters(fmus, tmp_path, monk
     assert np.abs(ours["theta"]).max() > 0.05 and diff < 1e-9
 
 
-@pytest.mark.parametrize("name", ["HeliPlant", "HeliController", "HeliSignals", "HeliLQRI"])
+@pytest.mark.parametrize("name", FMU_NAMES)
 def test_fmu_manipulation_toolbox_finds_no_error(fmus, name):
     need(shutil.which("fmutool") is not None, "fmutool (pip fmu-manipulation-toolbox)")
     proc = fmutool(fmus[name])
