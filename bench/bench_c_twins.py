@@ -209,7 +209,7 @@ def main(argv=None) -> None:
     for name, pair in sorted({(k[0], k[1]) for k in b2b}):
         d2, c2 = b2b[(name, pair, 2)]
         d3, _ = b2b[(name, pair, 3)]
-        print(f"| {name} | {pair} | {d2:.2g} | {d3:.2g} | {c2} |")
+        print(f"| {name} | {pair} | {d2:.2g} | {d3:.2g} | {c2 if d2 else '(bit-identical)'} |")
 
 
 if __name__ == "__main__":

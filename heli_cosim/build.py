@@ -103,18 +103,22 @@ def nominal_table1() -> Dict[str, float]:
 _C_LAWS_DIR = SOURCE_ROOT / "c_laws"  # the C controllers' laws, shared by their FMUs
 
 
-def _assemble_c_sources(source_dir: Path, unzip: Path, fmi_version: int, extra_dirs=(),
+def _c_law_files(*names: str) -> tuple:
+    """A C twin's files of fmu_src/c_laws: the law's and what every C controller shares."""
+    return tuple(_C_LAWS_DIR / n for n in (*names, "controller_common.c", "controller_common.h", "heli_nominal.h"))
+
+
+def _assemble_c_sources(source_dir: Path, unzip: Path, fmi_version: int, extra_files=(),
                         generated: Optional[Dict[str, str]] = None) -> Path:
-    """Copy a C model's files (and those of ``extra_dirs``), the shared glue of
+    """Copy a C model's files (and ``extra_files``), the shared glue of
     ``fmi_version``, table1.h, the ``generated`` headers ({file name: text})
     and that version's FMI headers into ``unzip/sources``; returns that folder."""
     import fmpy
     sources = unzip / "sources"
     sources.mkdir(parents=True)
-    for folder in (source_dir, *extra_dirs):
-        for src in sorted(folder.iterdir()):
-            if src.suffix in (".c", ".h"):
-                shutil.copy2(src, sources / src.name)
+    for src in [*sorted(source_dir.iterdir()), *extra_files]:
+        if src.suffix in (".c", ".h"):
+            shutil.copy2(src, sources / src.name)
     for name, text in (generated or {}).items():
         (sources / name).write_text(text, encoding="utf-8")
     for name in _C_HEADERS + GLUE_SOURCES[fmi_version]:
@@ -169,7 +173,7 @@ def _build_native(unzip: Path, cmake_build: Path, name: str, fmi_version: int, q
     _run_quiet(["cmake", "--build", cmake_build, "--target", "install", "--config", "Release"], what, quiet)
 
 
-def _build_c_fmu(name: str, source_dir: Path, build_dir: Path, quiet: bool, fmi_version: int = 2, extra_dirs=(),
+def _build_c_fmu(name: str, source_dir: Path, build_dir: Path, quiet: bool, fmi_version: int = 2, extra_files=(),
                  generated: Callable[[], Dict[str, str]] = dict) -> Path:
     """Assemble a C source FMU of ``fmi_version`` (sources, shared glue, FMI
     headers, and the modelDescription generated from the model's variable
@@ -183,7 +187,7 @@ def _build_c_fmu(name: str, source_dir: Path, build_dir: Path, quiet: bool, fmi_
     # CMake fails under a path with " or #: a scratch folder has a safe path
     with scratch.temporary_folder(f"{name.lower()}_fmi{fmi_version}_") as tmp:
         unzip = Path(tmp) / "fmu"
-        sources = _assemble_c_sources(source_dir, unzip, fmi_version, extra_dirs, generated())
+        sources = _assemble_c_sources(source_dir, unzip, fmi_version, extra_files, generated())
         model = read_model([sources])
         if model.name != name:
             raise BuildError(f"{source_dir}/model.h declares MODEL_NAME {model.name!r}, expected {name!r}")
@@ -228,14 +232,16 @@ def build_controller_c(build_dir: Path = DEFAULT_BUILD_DIR, quiet: bool = True, 
     """Build ``HeliControllerC.fmu``, the C twin of HeliController (the NN law in C,
     HeliController's variable table), of ``fmi_version``; returns its path."""
     return _build_c_fmu("HeliControllerC", SOURCE_ROOT / "controller_c" / "sources", build_dir, quiet, fmi_version,
-                        (_C_LAWS_DIR,), _twin_variables("controller", "heli_controller_interface", "NNController",
+                        _c_law_files("heli_nn_law.c", "heli_nn_law.h"),
+                        _twin_variables("controller", "heli_controller_interface", "NNController",
                                                         "HeliControllerC"))
 
 
 def build_lqri_c(build_dir: Path = DEFAULT_BUILD_DIR, quiet: bool = True, fmi_version: int = 2) -> Path:
     """Build ``HeliLQRIC.fmu``, the C twin of the LQR + integral baseline HeliLQRI, of ``fmi_version``."""
     return _build_c_fmu("HeliLQRIC", SOURCE_ROOT / "lqri_c" / "sources", build_dir, quiet, fmi_version,
-                        (_C_LAWS_DIR,), _twin_variables("lqri", "heli_lqri_interface", "LQRIController", "HeliLQRIC"))
+                        _c_law_files("heli_lqri_law.c", "heli_lqri_law.h"),
+                        _twin_variables("lqri", "heli_lqri_interface", "LQRIController", "HeliLQRIC"))
 
 
 # pythonfmu (FMI 2.0) and pythonfmu3 (FMI 3.0): the same command line.
