@@ -16,7 +16,8 @@ from .build import DEFAULT_BUILD_DIR, build_all, ensure_built, fmi_versions, ver
 from .cli_parser import create_parser
 from .cluster import check_scheduler
 from .errors import InputError
-from .fileio import check_file_target, check_folder, output_file_problems
+from .fileio import (OWNER_FILE, check_file_target, check_folder, claim_folder, is_marked_png, output_file_problems,
+                     output_folder_problems)
 from .interrupts import exit_code
 from .names import CONTROLLER_FMUS, FMU_NAMES, implementation_of, twin_of
 from .progress import Progress
@@ -110,7 +111,6 @@ def cmd_run(args) -> int:
 
 def _build_dirs(args) -> List[Path]:
     """The build folder of a command (never an output), resolved."""
-    from .build import DEFAULT_BUILD_DIR
     return [Path(getattr(args, "build_dir", None) or DEFAULT_BUILD_DIR)]
 
 
@@ -118,19 +118,18 @@ def _output_folder(args, out: Path, kind: str, name: str, fingerprint: str = "",
     """The one rule of an output folder (heli_cosim.fileio.claim_folder), checked before
     anything is built or written: never the build folder; an existing folder only when it is
     empty or this tool's output of the same kind, name and experiment (or with --force)."""
-    from .fileio import claim_folder, output_folder_problems
     problems = output_folder_problems(out, "--out", _build_dirs(args))
     if problems or not out.is_dir():
         return problems
     adopt = None
     if kind == "run":
-        from .results import is_legacy_run_folder
+        from .results import is_legacy_run_folder  # heavy
         adopt = lambda folder: is_legacy_run_folder(folder, name)  # noqa: E731
     elif kind == "sweep":
-        from .sweep.execution import is_legacy_sweep_folder
+        from .sweep.execution import is_legacy_sweep_folder  # heavy
         adopt = is_legacy_sweep_folder
     elif kind == "tune":
-        from .tune.run import is_legacy_tune_folder
+        from .tune.run import is_legacy_tune_folder  # heavy
         adopt = is_legacy_tune_folder
     try:
         claim_folder(out, kind, name, fingerprint, write=False, parts=parts, force=args.force, adopt=adopt)
@@ -141,16 +140,13 @@ def _output_folder(args, out: Path, kind: str, name: str, fingerprint: str = "",
 
 def _run_files(run) -> List[Path]:
     """The files of a run folder that a command reads (never its output)."""
-    from .results import CSV_NAME, SUMMARY_NAME
-    from .fileio import OWNER_FILE
+    from .results import CSV_NAME, SUMMARY_NAME  # heavy
     return [Path(run) / CSV_NAME, Path(run) / SUMMARY_NAME, Path(run) / OWNER_FILE, Path(run)]
 
 
 def _figure_target(args, out: Path, inputs: List[Path], default: Path) -> List[str]:
     """The one rule of an output file, for a figure: a PNG this tool drew may be replaced
     (and, at the command's default place in a run folder, any PNG: a figure of an earlier release)."""
-    from .fileio import is_marked_png, output_file_problems
-
     def ours(path: Path) -> bool:
         if is_marked_png(path):
             return True

@@ -19,7 +19,7 @@ from .errors import InputError
 from .fileio import (FolderLock, StagedFiles, atomic_write, build_folders, claim_folder, mkstemp_beside,
                      output_folder_problems, temp_path, write_owner)
 from .master import COLUMNS, RunResult
-from .metrics import MetricsAccumulator
+from .metrics import AXES, MetricsAccumulator
 from .names import PLANT_FMU
 from .scenario import Scenario
 from .verdict import verdict
@@ -362,7 +362,6 @@ def summary_problem(summary: Any) -> Optional[str]:
     """Why ``summary`` (a parsed summary.json) is not one that plot and
     compare can use, or None: the metrics table with its settle time and both
     axes, numbers that are numbers, an S_max that is a voltage."""
-    from .metrics import AXES
     if not isinstance(summary, dict) or not isinstance(summary.get("metrics"), dict):
         return "not a heli-cosim run summary (no 'metrics' table)"
     metrics = summary["metrics"]

@@ -171,6 +171,13 @@ def care_sign(a, g, q) -> List[List[float]]:
             z[i * n2 + n + j] = -g[i][j]
             z[(n + i) * n2 + j] = -q[i][j]
             z[(n + i) * n2 + n + j] = -a[j][i]
+    _sign(z, n2)
+    return _riccati_from_sign(z, n)
+
+
+def _sign(z: List[float], n2: int) -> None:
+    """Replace the n2 x n2 row-major ``z`` by its matrix sign function (Newton's
+    iteration with determinant scaling, the C twin's loop); ValueError when it does not converge."""
     converged = False
     for _ in range(100):
         c = _det_scale(z, n2)
@@ -188,6 +195,12 @@ def care_sign(a, g, q) -> List[List[float]]:
             break
     if not converged:
         raise ValueError("the Riccati equation has no stabilising solution (not stabilisable)")
+
+
+def _riccati_from_sign(z: List[float], n: int) -> List[List[float]]:
+    """X from W = sign(H) (``z``, 2n x 2n row-major): the normal equations of
+    [W12; W22 + I] X = -[W11 + I; W21], solved and symmetrised as the C twin does."""
+    n2 = 2 * n
     lhs, rhs = [0.0] * (n * n), [0.0] * (n * n)
     for i in range(n):
         for j in range(n):
