@@ -158,3 +158,21 @@ def test_export_ssp_says_how_other_masters_couple_a_gauss_seidel_scenario(tmp_pa
     jacobi.write_text(scenario.read_text().replace("[simulation]", '[simulation]\ncoupling = "jacobi"'))
     proc = cli("export-ssp", jacobi, "--out", tmp_path / "j.ssp", "--build-dir", build)
     assert proc.returncode == 0 and "Jacobi" not in proc.stderr, proc.stderr
+
+
+def test_a_changed_sweep_is_refused_naming_the_part_that_changed(tmp_path):
+    from heli_cosim.sweep import load_sweep
+    data = copy.deepcopy(BASE)
+    data["simulation"].update(stop_time=1.0, settle_time=0.5)
+    (tmp_path / "base.toml").write_text(toml_text(data))
+    specs = {}
+    for label, body in (("a", '[grid]\n"plant.Ma" = [1.0, 1.1]\n'), ("grid", '[grid]\n"plant.Ma" = [1.0, 1.2]\n'),
+                        ("bound", '[grid]\n"plant.Ma" = [1.0, 1.1]\ndivergence_bound = 3.0\n')):
+        (tmp_path / f"{label}.toml").write_text(f'name = "s"\nbase = "base.toml"\n{body}')
+        specs[label] = load_sweep(tmp_path / f"{label}.toml")
+    out = tmp_path / "out"
+    out.mkdir()
+    claim_folder(out, "sweep", "s", specs["a"].fingerprint, parts=specs["a"].parts)
+    for label, part in (("grid", "grid"), ("bound", "divergence_bound")):
+        with pytest.raises(InputError, match=f"its {part} changed"):
+            claim_folder(out, "sweep", "s", specs[label].fingerprint, parts=specs[label].parts)
