@@ -167,7 +167,7 @@ def test_a_changed_sweep_is_refused_naming_the_part_that_changed(tmp_path):
     (tmp_path / "base.toml").write_text(toml_text(data))
     specs = {}
     for label, body in (("a", '[grid]\n"plant.Ma" = [1.0, 1.1]\n'), ("grid", '[grid]\n"plant.Ma" = [1.0, 1.2]\n'),
-                        ("bound", '[grid]\n"plant.Ma" = [1.0, 1.1]\ndivergence_bound = 3.0\n')):
+                        ("bound", 'divergence_bound = 3.0\n[grid]\n"plant.Ma" = [1.0, 1.1]\n')):
         (tmp_path / f"{label}.toml").write_text(f'name = "s"\nbase = "base.toml"\n{body}')
         specs[label] = load_sweep(tmp_path / f"{label}.toml")
     out = tmp_path / "out"
