@@ -176,3 +176,19 @@ def test_a_changed_sweep_is_refused_naming_the_part_that_changed(tmp_path):
     for label, part in (("grid", "grid"), ("bound", "divergence_bound")):
         with pytest.raises(InputError, match=f"its {part} changed"):
             claim_folder(out, "sweep", "s", specs[label].fingerprint, parts=specs[label].parts)
+
+
+def test_an_immutable_target_is_named_not_its_temporary_file(tmp_path, scenario, build):
+    import shutil
+    import subprocess
+    target = tmp_path / "x.ssp"
+    assert cli("export-ssp", scenario, "--out", target, "--build-dir", build).returncode == 0
+    if shutil.which("chattr") is None or subprocess.run(["chattr", "+i", str(target)]).returncode != 0:
+        pytest.skip("no chattr +i on this file system")
+    try:
+        proc = cli("export-ssp", scenario, "--out", target, "--build-dir", build)
+    finally:
+        subprocess.run(["chattr", "-i", str(target)])
+    assert proc.returncode == 1 and "Traceback" not in proc.stderr
+    assert f"error: Operation not permitted: {target};" in proc.stderr and ".part" not in proc.stderr, proc.stderr
+    assert not list(tmp_path.glob(".*.part"))
