@@ -80,6 +80,7 @@ def test_a_bound_journal_says_what_changed(tmp_path, change, part):
     assert f"its {part} changed" in str(info.value)
 
 
+@pytest.mark.slow
 def test_tune_cli_refuses_a_rename_a_change_and_a_foreign_journal(tmp_path, fmus):
     build = next(iter(fmus.values())).parent
     out = tmp_path / "out"
