@@ -63,6 +63,7 @@ def test_a_wrong_plant_description_is_refused_naming_it(tmp_path, fmus, fmus3, v
                 master.run(parse_scenario(data))
     assert str(bad) in str(info.value) and words in str(info.value), str(info.value)
     assert "version" in label.lower() or "Vp" in str(info.value) or "theta" in str(info.value)  # the variable is named
+    assert "\n" not in str(info.value)  # one line, whoever found the problem (fmpy's validation lists several)
 
 
 @pytest.mark.parametrize("version", [2, 3])
