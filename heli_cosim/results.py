@@ -382,6 +382,10 @@ def summary_problem(summary: Any) -> Optional[str]:
     for key in ("simulation", "controller_overrides"):
         if summary.get(key) is not None and not isinstance(summary[key], dict):
             return f"{key}: not a table (got {type(summary[key]).__name__})"
+    for key in ("start_time", "stop_time", "settle_time"):  # compare reads them
+        value = (summary.get("simulation") or {}).get(key)
+        if value is not None and not _finite(value):
+            return f"simulation.{key}: not a number (got {value!r})"[:200]
     value = summary.get("s_max", (summary.get("controller_overrides") or {}).get("S_max"))
     if value is not None and not (_finite(value) and 0 < value <= MAX_S_MAX):
         return f"s_max: {value!r} is not a saturation bound (a number of volts > 0 and <= {MAX_S_MAX:g})"[:200]

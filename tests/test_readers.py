@@ -48,6 +48,8 @@ EDITS = {
     "infinite metric": (lambda r: edit_summary(r, lambda s: s["metrics"]["pitch"].update(rms_error=1e999)),
                         "metrics.pitch.rms_error"),
     "simulation a list": (lambda r: edit_summary(r, lambda s: s.update(simulation=[1])), "simulation"),
+    "start time a list": (lambda r: edit_summary(r, lambda s: s["simulation"].update(start_time=[1])),
+                          "simulation.start_time"),
     "repeated column": (lambda r: add_column(r, "theta"), "'theta' appears more than once"),
     "repeated extra column": (lambda r: (add_column(r, "x"), add_column(r, "x")), "'x' appears more than once"),
 }
@@ -63,7 +65,7 @@ def test_an_edited_run_folder_is_one_problem(tmp_path, run_folder, edit, words):
     assert len(info.value.problems) == 1 and words in info.value.problems[0], info.value.problems
 
 
-@pytest.mark.parametrize("label", ["s_max 1e308", "metrics empty", "repeated column"])
+@pytest.mark.parametrize("label", ["s_max 1e308", "metrics empty", "repeated column", "start time a list"])
 def test_plot_and_compare_on_an_edited_folder_exit_2_in_one_line(tmp_path, run_folder, label):
     run = tmp_path / "run"
     shutil.copytree(run_folder, run)
