@@ -349,7 +349,9 @@ def _journal_contents(path: Path):
 
 
 def _range_text(d) -> str:
-    a = d.get("attributes", {}) if isinstance(d, dict) else {}
+    a = d.get("attributes") if isinstance(d, dict) else None
+    if not isinstance(a, dict):
+        return repr(d)[:80]
     if "choices" in a:
         return f"choices {a['choices']}"
     return f"[{a.get('low')!r}, {a.get('high')!r}]" + (" log" if a.get("log") else "")
