@@ -82,7 +82,7 @@ def cmd_run(args) -> int:
         scenario = on_fmi_version(scenario, _fmi(args))
     out = Path(args.out) if args.out else Path("results") / scenario.name
     _require(check_folder(out, "--out"))
-    _require(_output_folder(args, out, "run", scenario.name))
+    _require(_output_folder(args, out, "run", scenario.name, inputs=[scenario.source, *_table_files(scenario)]))
     progress = Progress(not args.quiet)
     with FmuSet(_fmus(args, scenario.fmi_version), scenario.fmi_version) as fmus:
         record = run_to_folder(fmus, scenario, out, plot=not args.no_plot, progress=progress, notice=_notice,
@@ -115,12 +115,20 @@ def _build_dirs(args) -> List[Path]:
     return [Path(getattr(args, "build_dir", None) or DEFAULT_BUILD_DIR)]
 
 
-def _output_folder(args, out: Path, kind: str, name: str, fingerprint: str = "", parts=None) -> List[str]:
+# The files each kind of command writes into its folder (with every *.png).
+_WRITES = {"run": ("results.csv", "summary.json", ".heli-cosim.json"),
+           "sweep": ("runs.csv", "summary.json", "summary.md", ".heli-cosim.json"),
+           "tune": ("study.journal", "trials.csv", "best.toml", "summary.json", "summary.md", ".heli-cosim.json")}
+
+
+def _output_folder(args, out: Path, kind: str, name: str, fingerprint: str = "", parts=None,
+                   inputs=()) -> List[str]:
     """The one rule of an output folder (heli_cosim.fileio.claim_folder), checked before
-    anything is built or written: never the build folder; an existing folder only when it is
-    empty or this tool's output of the same kind, name and experiment (or with --force)."""
+    anything is built or written: never the build folder, never a folder where an input would be
+    overwritten; an existing folder only when it is empty or this tool's output of the same kind,
+    name and experiment (or with --force)."""
     from .fileio import claim_folder, output_folder_problems
-    problems = output_folder_problems(out, "--out", _build_dirs(args))
+    problems = output_folder_problems(out, "--out", _build_dirs(args), inputs, _WRITES[kind])
     if problems or not out.is_dir():
         return problems
     adopt = None
@@ -265,7 +273,7 @@ def _study_start(args, spec, folder: str):
     out = Path(args.out) if args.out else Path("results") / folder / spec.name
     _require(check_folder(out, "--out"))
     _require(_output_folder(args, out, {"sweeps": "sweep", "tuning": "tune"}[folder], spec.name, spec.fingerprint,
-                            spec.parts))
+                            spec.parts, spec.input_files()))
     check_scheduler(args.scheduler)
     return out, _fmus(args, spec.fmi_version)
 

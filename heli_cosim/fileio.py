@@ -380,16 +380,25 @@ def build_folders(fmu_paths) -> list:
     return sorted(out)
 
 
-def output_folder_problems(path, what: str, build_dirs=()) -> list:
+def output_folder_problems(path, what: str, build_dirs=(), inputs=(), writes=()) -> list:
     """Problems that keep the folder ``path`` from being a command's output,
     whatever ``--force`` says: a build folder or a folder inside one (the
-    FMUs and their sources of truth for every later run)."""
+    FMUs and their sources of truth for every later run), or a folder where
+    one of the command's ``inputs`` has the name of a file it ``writes``
+    (a ``.png`` name: any figure)."""
     target = _resolved(path)
     for build in build_dirs:
         build = _resolved(build)
         if _inside(target, build):
             return [f"{what} {path}: is {'the' if target == build else 'inside the'} build folder {build}; "
                     "choose another --out"]
+    for given in inputs:
+        if given is None:
+            continue
+        source = _resolved(given)
+        if source.parent == target and (source.name in writes or source.suffix.lower() == ".png"):
+            return [f"{what} {path}: holds {source.name}, one of this command's inputs, which it would "
+                    "overwrite; choose another --out"]
     return []
 
 

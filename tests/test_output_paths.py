@@ -192,3 +192,26 @@ def test_an_immutable_target_is_named_not_its_temporary_file(tmp_path, scenario,
     assert proc.returncode == 1 and "Traceback" not in proc.stderr
     assert f"error: Operation not permitted: {target};" in proc.stderr and ".part" not in proc.stderr, proc.stderr
     assert not list(tmp_path.glob(".*.part"))
+
+
+@pytest.mark.parametrize("name", ["summary.json", "results.csv", "tracking.png"])
+def test_run_never_writes_over_an_input_in_its_folder(tmp_path, scenario, build, name):
+    folder = tmp_path / "f"
+    folder.mkdir()
+    inp = folder / name
+    inp.write_text(scenario.read_text())  # a scenario file that happens to bear an output's name
+    proc = cli("run", inp, "--out", folder, "--quiet", "--build-dir", build, "--force")
+    refused(proc, "one of this command's inputs")
+    assert inp.read_text() == scenario.read_text()
+
+
+def test_sweep_and_tune_never_write_over_their_inputs(tmp_path, build):
+    data = copy.deepcopy(BASE)
+    data["simulation"].update(stop_time=1.0, settle_time=0.5)
+    (tmp_path / "summary.md").write_text(toml_text(data))  # the base scenario, under a name the sweep writes
+    (tmp_path / "runs.csv").write_text('base = "summary.md"\n[grid]\n"plant.Ma" = [1.0]\n')
+    refused(cli("sweep", tmp_path / "runs.csv", "--out", tmp_path, "--build-dir", build, "--force"), "inputs")
+    (tmp_path / "best.toml").write_text(toml_text(data))
+    (tmp_path / "t.toml").write_text('scenarios = ["best.toml"]\n[parameters]\nk1_pitch = { low = 2.0, high = 6.0 }\n')
+    refused(cli("tune", tmp_path / "t.toml", "--out", tmp_path, "--build-dir", build, "--force"), "best.toml, one of")
+    assert not (tmp_path / OWNER_FILE).exists()

@@ -67,6 +67,7 @@ class SweepSpec:
     distributions: List[Distribution]
     description: str = ""
     plants: Optional[PlantSpec] = None  # the [plants] table: plant samples crossed with the grid
+    base_file: Optional[Path] = None  # the base scenario's file (an input: never overwritten)
 
     @property
     def fingerprint(self) -> str:
@@ -77,6 +78,10 @@ class SweepSpec:
         return _key({"base": self.base, "grid": self.grid, "samples": self.samples, "seed": self.seed,
                      "distributions": [d.__dict__ for d in self.distributions],
                      "divergence_bound": self.divergence_bound, "plants": json.loads(json.dumps(plants))})
+
+    def input_files(self) -> List[Path]:
+        """The files the sweep reads: the sweep file and its base scenario."""
+        return [self.source] + ([self.base_file] if self.base_file is not None else [])
 
     @property
     def parts(self) -> Dict[str, str]:
@@ -232,7 +237,8 @@ def load_sweep(path) -> SweepSpec:
     p.raise_if_any()
     return SweepSpec(name=name, source=path, base=base, base_dir=base_dir, divergence_bound=float(bound),
                      grid=grid, samples=samples, seed=seed, distributions=dists,
-                     description=str(data.get("description", "")), plants=plants)
+                     description=str(data.get("description", "")), plants=plants,
+                     base_file=path.parent / data["base"])
 
 
 # -- expansion --------------------------------------------------------------

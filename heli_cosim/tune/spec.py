@@ -174,6 +174,11 @@ class TuneSpec:
                 "objective": digest(self.objective.__dict__),
                 "sampler": self.sampler, "seed": self.seed, "pruner": self.pruner}
 
+    def input_files(self) -> List[Path]:
+        """The files the study reads: the tuning file and its scenario files."""
+        return [self.source] + [Path(folder) / f"{label}.toml"
+                                for label, _, folder, *_ in [*self.scenarios, *self.fixed]]
+
     def distributions(self) -> Dict[str, Dict[str, Any]]:
         """The Optuna distribution of each tuned parameter, as Optuna writes it
         to a journal (``{"name": ..., "attributes": ...}``)."""
