@@ -158,3 +158,60 @@ def test_export_ssp_says_how_other_masters_couple_a_gauss_seidel_scenario(tmp_pa
     jacobi.write_text(scenario.read_text().replace("[simulation]", '[simulation]\ncoupling = "jacobi"'))
     proc = cli("export-ssp", jacobi, "--out", tmp_path / "j.ssp", "--build-dir", build)
     assert proc.returncode == 0 and "Jacobi" not in proc.stderr, proc.stderr
+
+
+def test_a_changed_sweep_is_refused_naming_the_part_that_changed(tmp_path):
+    from heli_cosim.sweep import load_sweep
+    data = copy.deepcopy(BASE)
+    data["simulation"].update(stop_time=1.0, settle_time=0.5)
+    (tmp_path / "base.toml").write_text(toml_text(data))
+    specs = {}
+    for label, body in (("a", '[grid]\n"plant.Ma" = [1.0, 1.1]\n'), ("grid", '[grid]\n"plant.Ma" = [1.0, 1.2]\n'),
+                        ("bound", 'divergence_bound = 3.0\n[grid]\n"plant.Ma" = [1.0, 1.1]\n')):
+        (tmp_path / f"{label}.toml").write_text(f'name = "s"\nbase = "base.toml"\n{body}')
+        specs[label] = load_sweep(tmp_path / f"{label}.toml")
+    out = tmp_path / "out"
+    out.mkdir()
+    claim_folder(out, "sweep", "s", specs["a"].fingerprint, parts=specs["a"].parts)
+    for label, part in (("grid", "grid"), ("bound", "divergence_bound")):
+        with pytest.raises(InputError, match=f"its {part} changed"):
+            claim_folder(out, "sweep", "s", specs[label].fingerprint, parts=specs[label].parts)
+
+
+def test_an_immutable_target_is_named_not_its_temporary_file(tmp_path, scenario, build):
+    import shutil
+    import subprocess
+    target = tmp_path / "x.ssp"
+    assert cli("export-ssp", scenario, "--out", target, "--build-dir", build).returncode == 0
+    if shutil.which("chattr") is None or subprocess.run(["chattr", "+i", str(target)]).returncode != 0:
+        pytest.skip("no chattr +i on this file system")
+    try:
+        proc = cli("export-ssp", scenario, "--out", target, "--build-dir", build)
+    finally:
+        subprocess.run(["chattr", "-i", str(target)])
+    assert proc.returncode == 1 and "Traceback" not in proc.stderr
+    assert f"error: Operation not permitted: {target};" in proc.stderr and ".part" not in proc.stderr, proc.stderr
+    assert not list(tmp_path.glob(".*.part"))
+
+
+@pytest.mark.parametrize("name", ["summary.json", "results.csv", "tracking.png"])
+def test_run_never_writes_over_an_input_in_its_folder(tmp_path, scenario, build, name):
+    folder = tmp_path / "f"
+    folder.mkdir()
+    inp = folder / name
+    inp.write_text(scenario.read_text())  # a scenario file that happens to bear an output's name
+    proc = cli("run", inp, "--out", folder, "--quiet", "--build-dir", build, "--force")
+    refused(proc, "one of this command's inputs")
+    assert inp.read_text() == scenario.read_text()
+
+
+def test_sweep_and_tune_never_write_over_their_inputs(tmp_path, build):
+    data = copy.deepcopy(BASE)
+    data["simulation"].update(stop_time=1.0, settle_time=0.5)
+    (tmp_path / "summary.md").write_text(toml_text(data))  # the base scenario, under a name the sweep writes
+    (tmp_path / "runs.csv").write_text('base = "summary.md"\n[grid]\n"plant.Ma" = [1.0]\n')
+    refused(cli("sweep", tmp_path / "runs.csv", "--out", tmp_path, "--build-dir", build, "--force"), "inputs")
+    (tmp_path / "best.toml").write_text(toml_text(data))
+    (tmp_path / "t.toml").write_text('scenarios = ["best.toml"]\n[parameters]\nk1_pitch = { low = 2.0, high = 6.0 }\n')
+    refused(cli("tune", tmp_path / "t.toml", "--out", tmp_path, "--build-dir", build, "--force"), "best.toml, one of")
+    assert not (tmp_path / OWNER_FILE).exists()

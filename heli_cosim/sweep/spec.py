@@ -69,6 +69,7 @@ class SweepSpec:
     description: str = ""
     plants: Optional[PlantSpec] = None  # the [plants] table: plant samples crossed with the grid
     implementation: Optional[str] = None  # "python" or "c": every run's controller as that twin; None: as written
+    base_file: Optional[Path] = None  # the base scenario's file (an input: never overwritten)
 
     @property
     def fingerprint(self) -> str:
@@ -82,6 +83,10 @@ class SweepSpec:
         if self.implementation is not None:  # the other twin's runs are another experiment's
             made["implementation"] = self.implementation
         return _key(made)
+
+    def input_files(self) -> List[Path]:
+        """The files the sweep reads: the sweep file and its base scenario."""
+        return [self.source] + ([self.base_file] if self.base_file is not None else [])
 
     @property
     def parts(self) -> Dict[str, str]:
@@ -246,7 +251,8 @@ def load_sweep(path) -> SweepSpec:
     p.raise_if_any()
     return SweepSpec(name=name, source=path, base=base, base_dir=base_dir, divergence_bound=float(bound),
                      grid=grid, samples=samples, seed=seed, distributions=dists,
-                     description=str(data.get("description", "")), plants=plants)
+                     description=str(data.get("description", "")), plants=plants,
+                     base_file=path.parent / data["base"])
 
 
 # -- expansion --------------------------------------------------------------
