@@ -54,6 +54,10 @@ class FastCalls(NamedTuple):
     get_reals: Callable[..., int]
     names: tuple
 
+    def function_name(self, call: str) -> str:
+        """The FMI function behind ``call`` ("set_reals", "do_step" or "get_reals")."""
+        return self.names[self._fields.index(call)]
+
 
 @dataclass(frozen=True)
 class Variable:

@@ -47,7 +47,7 @@ import numpy as np
 from fmpy.fmi1 import FMICallException
 
 from .errors import CosimError, FmuLoadError, InputError
-from .fmu import FmuFile, FmuInstance
+from .fmu import FastCalls, FmuFile, FmuInstance
 from .interrupts import Deferred, deferred_signals, signal_name
 from .names import (COLUMNS, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, DISTURBANCE_INPUTS, PLANT_INPUTS, PLANT_OUTPUTS,
                     REFERENCE_SIGNALS, S_MAX, VOLTAGES, reference_channel)
@@ -128,7 +128,7 @@ _ROW_OUTPUTS = _block(COLUMNS, CONTROLLER_OUTPUTS)
 # Reference signals evaluate per axis as [value, rate, acceleration]: where each input's channel is.
 _REF_ORDER = [3 * axis + order for axis, order in map(reference_channel, REFERENCE_SIGNALS)]
 _ANGLES = (PLANT_OUTPUTS.index("theta"), PLANT_OUTPUTS.index("phi"))  # the divergence guard's
-_FMI_OK_OR_WARNING = 1  # a status above this is a failure (fmi2Warning = fmi3Warning = 1)
+_FMI_WARNING = 1  # fmi2Warning = fmi3Warning: a status above it is a failure
 
 
 class Master:
@@ -322,8 +322,9 @@ class _Loop:
         t0, h, n_steps, every = sc.start_time, sc.step_size, sc.n_steps, sc.record_every
         limit = float("inf") if sc.angle_limit is None else sc.angle_limit
         ctrl, plant = self.ctrl, self.plant
-        c_set, c_step, c_get, c_names = ctrl.fast_calls()
-        p_set, p_step, p_get, p_names = plant.fast_calls()
+        c_calls, p_calls = ctrl.fast_calls(), plant.fast_calls()
+        c_set, c_step, c_get = c_calls.set_reals, c_calls.do_step, c_calls.get_reals
+        p_set, p_step, p_get = p_calls.set_reals, p_calls.do_step, p_calls.get_reals
         c_in, c_in_vr, c_out, c_out_vr, c_u_vr = self.c_in, self.c_in_vr, self.c_out, self.c_out_vr, self.c_u_vr
         p_in, p_in_vr, p_out_vr, x_view, u_view = self.p_in, self.p_in_vr, self.p_out_vr, self.x_view, self.u_view
         n_c_in, n_c_out, n_p_in, n_x, n_u = len(c_in), len(c_out), len(p_in), len(x_view), len(u_view)
@@ -331,7 +332,7 @@ class _Loop:
         refs_at, d_at = _REFS_IN_CONTROLLER, _D_IN_PLANT
         row_t, row_in, row_d, row_out = _ROW_TIME, _ROW_INPUTS, _ROW_DISTURBANCES, _ROW_OUTPUTS
         a_th, a_ph = _ANGLES
-        bad = _FMI_OK_OR_WARNING
+        warning = _FMI_WARNING
         jacobi = sc.coupling == "jacobi"
         u_next = self.u_next
         u_dest = u_next if jacobi else u_view
@@ -340,14 +341,14 @@ class _Loop:
         dist_signals = [sc.disturbances["pitch"], sc.disturbances["yaw"]]
         n, row, who = 0, 0, plant
 
-        def failed(names, k, status):  # what fmpy's own wrappers raise
-            raise FMICallException(function=names[k], status=status)
+        def failed(calls: FastCalls, call: str, status: int):  # what fmpy's own wrappers raise
+            raise FMICallException(function=calls.function_name(call), status=status)
         try:
             if stop_request:  # a signal during initialisation
                 raise _Interrupted
             st = p_get(p_out_vr, n_x, x_view)  # initial state x(t_0)
-            if st > bad:
-                failed(p_names, 2, st)
+            if st > warning:
+                failed(p_calls, "get_reals", st)
             if not (-limit <= x_view[a_th] <= limit and -limit <= x_view[a_ph] <= limit):
                 raise _Diverged(t0)
             while n < n_steps:
@@ -360,15 +361,15 @@ class _Loop:
                     who = ctrl
                     c_in_np[refs_at] = refs[i]
                     st = c_set(c_in_vr, n_c_in, c_in)
-                    if st > bad:
-                        failed(c_names, 0, st)
+                    if st > warning:
+                        failed(c_calls, "set_reals", st)
                     st = c_step(t, h, 1)
-                    if st > bad:
-                        failed(c_names, 1, st)
+                    if st > warning:
+                        failed(c_calls, "do_step", st)
                     if n % every == 0:
                         st = c_get(c_out_vr, n_c_out, c_out)
-                        if st > bad:
-                            failed(c_names, 2, st)
+                        if st > warning:
+                            failed(c_calls, "get_reals", st)
                         u_dest[0], u_dest[1] = c_out[0], c_out[1]
                         r = buf[row]
                         r[row_t] = t
@@ -381,19 +382,19 @@ class _Loop:
                             row = 0
                     else:
                         st = c_get(c_u_vr, n_u, u_dest)
-                        if st > bad:
-                            failed(c_names, 2, st)
+                        if st > warning:
+                            failed(c_calls, "get_reals", st)
                     who = plant
                     p_in_np[d_at] = dists[i]
                     st = p_set(p_in_vr, n_p_in, p_in)
-                    if st > bad:
-                        failed(p_names, 0, st)
+                    if st > warning:
+                        failed(p_calls, "set_reals", st)
                     st = p_step(t, h, 1)
-                    if st > bad:
-                        failed(p_names, 1, st)
+                    if st > warning:
+                        failed(p_calls, "do_step", st)
                     st = p_get(p_out_vr, n_x, x_view)
-                    if st > bad:
-                        failed(p_names, 2, st)
+                    if st > warning:
+                        failed(p_calls, "get_reals", st)
                     if jacobi:  # u_n reaches the plant one step later
                         u_view[0], u_view[1] = u_next[0], u_next[1]
                     n += 1

@@ -516,3 +516,23 @@ def test_a_step_whose_decay_factor_is_exactly_zero():
     expected, _ = reference_law(params, inputs, h=1.0)
     assert np.all(np.isfinite(got))
     assert_allclose(got, expected, rtol=1e-9, atol=1e-12 * max(1.0, np.abs(expected).max()))
+
+
+def test_the_step_reads_its_constants_by_their_names():
+    """The step unpacks the law's constants into locals named as _Constants' fields, in their order,
+    and the constants are the parameters they are named after."""
+    import ast
+    import inspect
+    import textwrap
+    import heli_nn_law
+    tree = ast.parse(textwrap.dedent(inspect.getsource(AdaptiveNNLaw.step)))
+    unpack = next(n for n in ast.walk(tree) if isinstance(n, ast.Assign)
+                  and isinstance(n.value, ast.Attribute) and n.value.attr == "_constants")
+    assert tuple(t.id for t in unpack.targets[0].elts) == heli_nn_law._Constants._fields
+    law = AdaptiveNNLaw(LawParameters())
+    c, p = law.constants, law.params
+    assert type(law._constants) is tuple and law._constants == tuple(c)
+    assert (c.k1p, c.k2y, c.f_y, c.gamma, c.s_max, c.use_obs) == (p.k1_pitch, p.k2_yaw, p.F_yaw, p.gamma, p.S_max,
+                                                                   p.use_observer)
+    assert c.decay_rate == p.Gamma_w * p.sigma_1 and c.jy0 == p.nominal.Jy
+

@@ -321,6 +321,35 @@ class MatrixFormLaw:
         return LawOutput(*sat_u.tolist(), *u.tolist(), *z1.tolist(), *xi.tolist(), *nn.tolist())
 
 
+class _Constants(NamedTuple):
+    """What the law's step reads and never changes, fixed when the law is made
+    (:attr:`AdaptiveNNLaw.constants`).  The step unpacks them under these names."""
+
+    k1p: float  # k1 (pitch) of (29) [1/s]
+    k1y: float  # k1 (yaw) [1/s]
+    k2p: float  # k2 (pitch) of (34) [1/s]
+    k2y: float  # k2 (yaw) [1/s]
+    gamma: float  # gamma of (9) [-]
+    f_p: float  # F (pitch) of (10), (18) [1/s]
+    f_y: float  # F (yaw) [1/s]
+    gamma_w: float  # Gamma_w of (35) [-]
+    decay_rate: float  # Gamma_w sigma_1: the weights' decay rate in (35) [1/s]
+    s_max: float  # S_max of (8) [V]
+    use_nn: bool
+    use_obs: bool
+    jp: float  # J_p + M_a l_a^2 of the nominal model [kg m^2]
+    jy0: float  # J_y of the nominal model (M_a l_a^2 cos^2 theta is added per step) [kg m^2]
+    mal2: float  # M_a l_a^2 [kg m^2]
+    mgl: float  # M_a g l_a [N m]
+    dp: float  # D_p [N m s/rad]
+    dy: float  # D_y [N m s/rad]
+    p11: float  # the first row of P (7), constant [rad/(V s^2)]
+    p12: float
+    kyp: float  # K_yp [N m/V]
+    kyy: float  # K_yy [N m/V]
+    m11: float  # (P P^T + gamma I)_11 of (9), constant
+
+
 class AdaptiveNNLaw:
     """The discrete-time controller the FMU runs.  Call :meth:`step` once per sample.
 
@@ -398,11 +427,15 @@ class AdaptiveNNLaw:
         # J_p + M_a l_a^2, the first row of P (7) and M_11 = (P P^T + gamma I)_11 do not depend on the state.
         jp = m.Jp + mal2
         p11, p12 = m.Kpp / jp, m.Kpy / jp
-        # The hot path unpacks this tuple instead of ~40 attribute lookups.
-        self._constants = (p.k1_pitch, p.k1_yaw, p.k2_pitch, p.k2_yaw, p.gamma, p.F_pitch, p.F_yaw,
-                           p.Gamma_w, p.Gamma_w * p.sigma_1, p.S_max, bool(p.use_nn), bool(p.use_observer),
-                           jp, m.Jy, mal2, m.Ma * m.g * m.la, m.Dp, m.Dy, p11, p12, m.Kyp, m.Kyy,
-                           p11 * p11 + p12 * p12 + p.gamma)
+        self.constants = _Constants(
+            k1p=p.k1_pitch, k1y=p.k1_yaw, k2p=p.k2_pitch, k2y=p.k2_yaw, gamma=p.gamma, f_p=p.F_pitch,
+            f_y=p.F_yaw, gamma_w=p.Gamma_w, decay_rate=p.Gamma_w * p.sigma_1, s_max=p.S_max,
+            use_nn=bool(p.use_nn), use_obs=bool(p.use_observer), jp=jp, jy0=m.Jy, mal2=mal2,
+            mgl=m.Ma * m.g * m.la, dp=m.Dp, dy=m.Dy, p11=p11, p12=p12, kyp=m.Kyp, kyy=m.Kyy,
+            m11=p11 * p11 + p12 * p12 + p.gamma)
+        # The hot path unpacks a plain tuple of them (a NamedTuple would unpack through its
+        # iterator), instead of ~40 attribute lookups; its targets are _Constants' field names.
+        self._constants = tuple(self.constants)
         self._nn_arrays = (self.basis_matrix, self._features, self._left_factor, self._right_factor,
                            self._basis_slots)
         self.reset()
