@@ -59,5 +59,5 @@ class Interrupted(HeliCosimError):
 
 
 class DeprecatedSpelling(UserWarning):
-    """An input file uses a spelling of an earlier release: it is read, and
+    """An input file uses a deprecated spelling: it is read, and
     the warning says what to write instead (the CLI prints it as a notice)."""

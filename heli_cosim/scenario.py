@@ -31,7 +31,7 @@ __all__ = ["Scenario", "load_scenario", "parse_scenario", "derive", "check_overr
 
 REFERENCE_AXES = AXES  # [reference.pitch] and [reference.yaw], as [disturbance.pitch] and [disturbance.yaw]
 DISTURBANCE_AXES = AXES
-# Spellings of earlier releases, read (with a notice) until the next one.
+# Deprecated spellings, still read (with a notice).
 _OLD_REFERENCE_AXES = {"theta": "pitch", "phi": "yaw"}
 _TOP_KEYS = {"name", "description", "controller_fmu", "simulation", "reference", "disturbance", "plant",
              "controller"}
@@ -361,7 +361,7 @@ def _upgrade(p: Problems, data: Dict[str, Any], where: str) -> Dict[str, Any]:
         if axis in ref:
             p.add(f"reference.{key}", f"the same axis as reference.{axis}; give one of them")
             continue
-        warnings.warn(f"{where}: reference.{key}: an earlier release's spelling, read as reference.{axis} "
+        warnings.warn(f"{where}: reference.{key}: a deprecated spelling, read as reference.{axis} "
                       f"(write [reference.{axis}]; the old one will not be read by the next release)",
                       DeprecatedSpelling, stacklevel=4)
         new_ref[axis] = value

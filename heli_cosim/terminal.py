@@ -39,7 +39,7 @@ _SHOW_WARNING = None  # Python's own warning display, for warnings that are not 
 
 
 def _show_notice(message, category, filename, lineno, file=None, line=None) -> None:
-    """Warnings of our own (an earlier release's spelling in an input file) as one notice line each;
+    """Warnings of our own (a deprecated spelling in an input file) as one notice line each;
     any other as Python shows it."""
     if issubclass(category, DeprecatedSpelling):
         print(f"notice: {message}", file=sys.stderr)

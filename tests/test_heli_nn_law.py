@@ -166,7 +166,7 @@ def test_state_round_trip_and_reset():
 
 
 def test_state_without_pending_terms_restores():
-    """A state of the first releases (weights, z3, u_prev, steps only) restores
+    """A state without the pending terms (weights, z3, u_prev, steps only) restores
     with W_hat = weights and continues as the matrix form does from there."""
     params = LawParameters(nn_nodes=6, **PER_AXIS)
     inputs = random_inputs(80, seed=2)

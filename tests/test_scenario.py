@@ -179,4 +179,4 @@ def test_the_cli_prints_the_notice_once_and_runs(tmp_path, fmus):
                "--build-dir", next(iter(fmus.values())).parent)
     assert proc.returncode == 0, proc.stderr
     notices = [line for line in proc.stderr.splitlines() if line.startswith("notice: ")]
-    assert len(notices) == 1 and "reference.theta: an earlier release's spelling" in notices[0]
+    assert len(notices) == 1 and "reference.theta: a deprecated spelling" in notices[0]

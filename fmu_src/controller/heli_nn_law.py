@@ -144,8 +144,8 @@ class LawParameters:
     ``scenarios/tuning/nn_rig.toml`` (the rig targets on the worst of three
     scenarios on ten rig-like plants: encoders, angle noise, a thrust lag of
     0-100 ms, pitch stops, +-20 % physical parameters; and 0.1 deg on the
-    ideal plant), rounded to three digits (scenarios/tuning/README.md).  The previous release's defaults,
-    tuned on ideal plants, are ``scenarios/ideal_tuned.toml``; the paper's
+    ideal plant), rounded to three digits (scenarios/tuning/README.md).  The design tuned on
+    ideal plants is ``scenarios/ideal_tuned.toml``; the paper's
     printed Section 4 values are in ``PRINTED`` and in
     ``scenarios/paper_case1.toml``.  ``S_max`` and the NN structure are the
     paper's (the structure is the reproduction's choice, the paper gives none).
@@ -565,8 +565,8 @@ class AdaptiveNNLaw:
 
         ``weights`` is V and ``weight_scale`` the decay, so W_hat =
         weight_scale * (weights + pending_h^T pending_c); stored as they are
-        so that a restored law continues bit for bit.  The format has not
-        changed since the first release that saved the law's state.
+        so that a restored law continues bit for bit.  :meth:`set_state` also
+        reads a state without the pending terms (weights, z3, u_prev, steps).
         """
         k = self._n_pending
         return {"weights": self._folded_weights.tolist(), "weight_scale": self._decay,

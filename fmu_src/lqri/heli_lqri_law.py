@@ -48,9 +48,8 @@ class LQRIParameters:
     ``scenarios/tuning/lqri_rig.toml`` (the same scenarios, rig-like plants,
     objective and budget as the NN controller's tuning), rounded to three
     digits, with r = 1/(24 V)^2 held fixed (only the ratios Q/r matter); the
-    previous release's weights, tuned on ideal plants, are
-    ``scenarios/ideal_tuned_lqri.toml``; ``BRYSON`` holds the Bryson's-rule
-    weights of the first release.
+    weights tuned on ideal plants are ``scenarios/ideal_tuned_lqri.toml``;
+    ``BRYSON`` holds Bryson's-rule weights.
     """
 
     q_angle: float = 11.6

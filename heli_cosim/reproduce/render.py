@@ -324,7 +324,7 @@ def _section_beyond(rep: Reproduction) -> List[str]:
              "tunings (the same scenarios, plants, objective and budget; each file's own description: "
              + "; ".join(f"`{d.source.split('`')[1]}`: \"{d.description}\"" for d in rep.designs
                          if d.key in ("nn_rig", "lqri_rig") and d.description) + "). The ideal-tuned "
-             "designs are the previous release's defaults, tuned on an ideal plant. HeliLQRI is LQR with integral "
+             "designs were tuned the same way on an ideal plant. HeliLQRI is LQR with integral "
              "action on the angles, designed on the linearisation at θ = 0 from its nominal parameters, with "
              "gravity feed-forward and integrators frozen while an input saturates.", ""]
     lines += _designs_table(rep)

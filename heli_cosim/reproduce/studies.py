@@ -207,8 +207,7 @@ def _defaults(fmus: FmuSet, scenario_dir: Path, key: str, label: str, fmu: str, 
 
 def designs(fmus: FmuSet, scenario_dir: Path) -> List[Design]:
     """The designs the report compares, each read from its one place: the
-    printed one, γ = 0.02, the previous release's ideal-tuned NN and LQR+I
-    designs, and the FMUs' defaults (the rig tunings' best)."""
+    printed one, γ = 0.02, the ideal-tuned NN and LQR+I designs, and the FMUs' defaults (the rig tunings' best)."""
     d = Path(scenario_dir)
     return [design(d, "printed", "NN printed", "paper_case1"),
             design(d, "gamma", "NN γ = {gamma:g}", "paper_case1_corrected"),
