@@ -23,7 +23,7 @@ LAW_PATHS = [ROOT / "fmu_src" / "controller", ROOT / "fmu_src" / "lqri", ROOT / 
 
 BASE = load_scenario(SCENARIOS / "paper_case2.toml").data  # a scenario to derive test files from
 
-__all__ = ["ROOT", "SCENARIOS", "LAW_PATHS", "BASE", "TUNE", "cli", "wait_for", "crash_on_index_5", "Entry",
+__all__ = ["ROOT", "SCENARIOS", "LAW_PATHS", "BASE", "TUNE", "toml_text", "cli", "wait_for", "crash_on_index_5", "Entry",
            "write_zip", "members_of", "zip_bomb", "with_member", "assert_host_ended_as_documented", "run_fmu_probe",
            "with_description", "WINE", "IN_CI", "host_cases", "need", "run_host", "needed_libraries", "fmutool"]
 
