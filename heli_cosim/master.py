@@ -49,6 +49,7 @@ from fmpy.fmi1 import FMICallException
 from .errors import CosimError, FmuLoadError, InputError
 from .fmu import FastCalls, FmuFile, FmuInstance
 from .interrupts import Deferred, deferred_signals, signal_name
+from .law_checks import controller_problems
 from .names import (COLUMNS, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, DISTURBANCE_INPUTS, PLANT_INPUTS, PLANT_OUTPUTS,
                     REFERENCE_SIGNALS, S_MAX, VOLTAGES, reference_channel)
 from .outcomes import RunStatus  # importable from master too
@@ -168,7 +169,8 @@ class Master:
     def check(self, scenario: Scenario) -> None:
         """:class:`~heli_cosim.errors.InputError` listing every reason these
         FMUs cannot run ``scenario``: another FMI version than its
-        ``simulation.fmi_version``, bad parameter overrides."""
+        ``simulation.fmi_version``, bad parameter overrides, controller
+        parameters the FMU's law would refuse (:mod:`heli_cosim.law_checks`)."""
         problems = []
         if scenario.fmi_version != self.fmi_version:
             problems.append(f"{scenario.location}: simulation.fmi_version: the scenario runs on FMI "
@@ -178,6 +180,10 @@ class Master:
             check_overrides(scenario, {"plant": self.plant_file, "controller": self.controller_file})
         except InputError as exc:
             problems += exc.problems
+        else:  # values of the right types and ranges: what the law itself would refuse at initialisation
+            problems += [f"{scenario.location}: controller: {problem}" for problem in
+                         controller_problems(self.controller_file.model_identifier, scenario.controller,
+                                             self.controller_file)]
         if problems:
             raise InputError(problems)
 

@@ -105,11 +105,13 @@ def test_failure_mid_run_returns_partial_results(controller_file, plant_file):
 
 
 def test_fmi_error_names_the_fmu_function_and_time(controller_file, plant_file, monkeypatch):
-    """With the master's own range check bypassed (as another tool would), the
-    controller FMU itself refuses nn_nodes = 0 at its first step (fmi2Discard):
-    the run ends incomplete with the FMU, the FMI function and its message."""
+    """With the master's own checks bypassed (its range check and the law's
+    problems(), as another tool would), the controller FMU itself refuses
+    nn_nodes = 0 at its first step (fmi2Discard): the run ends incomplete with
+    the FMU, the FMI function and its message."""
     import heli_cosim.master as master_module
     monkeypatch.setattr(master_module, "check_overrides", lambda *args: None)
+    monkeypatch.setattr(master_module, "controller_problems", lambda *args: [])
     scenario = parse_scenario({"simulation": {"stop_time": 0.5, "step_size": 0.001},
                                "controller": {"nn_nodes": 0}})
     with Master(controller_file, plant_file) as m:
@@ -172,6 +174,7 @@ def test_a_run_that_starts_later_keeps_its_time_base(controller_file, plant_file
         assert r.complete and r.steps_done == 500 and r.data["time"][0] == 2.0 and r.data["time"][-1] == 2.49
         import heli_cosim.master as master_module
         monkeypatch.setattr(master_module, "check_overrides", lambda *args: None)
+        monkeypatch.setattr(master_module, "controller_problems", lambda *args: [])
         bad = m.run(parse_scenario(dict(_short(start_time=2.0, stop_time=2.5, settle_time=2.2),
                                         controller={"nn_nodes": 0})))
     assert bad.status is RunStatus.FMI_ERROR and " at t = 2 s" in bad.error
