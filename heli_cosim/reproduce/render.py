@@ -578,23 +578,7 @@ def _section_rig_nn(rep: Reproduction) -> List[str]:
     if "rig_nn_heatmap" in rep.figures:
         lines += [f"![NN error reduction on the rig over Γw × σ1]({rep.figures['rig_nn_heatmap']})", ""]
     f = rig_nn_findings(rep)
-    table = []
-    for e in f.setups:
-        off = e.off
-        off_cell = (f"{_fmt(off['rms_pitch_nn_off_deg'])} / {_fmt(off['rms_yaw_nn_off_deg'])}, "
-                    f"{str(off['verdict_nn_off']).replace('_', ' ')}")
-        if e.best is not None:
-            best = e.best
-            design = _nn_design(best)
-            red = f"{_share(best['reduction_pitch'])} / {_share(best['reduction_yaw'])}"
-            on_cell = (f"{_fmt(best['rms_pitch_deg'])} / {_fmt(best['rms_yaw_deg'])}, "
-                       f"{best['verdict'].replace('_', ' ')}")
-        else:
-            design = red = on_cell = "-"
-        table.append([e.setup, off_cell, design, red, on_cell, str(e.counts["helps"]), str(e.counts["hurts"]),
-                      str(e.counts["neutral"]), str(e.counts["diverged"])])
-    lines += [_table(["setup", "NN off: RMS p / y [deg], verdict", "largest pitch reduction at", "reduction p / y",
-                      "there, NN on: RMS p / y, verdict", "help", "hurt", "no effect", "diverged"], table), ""]
+    lines += _rig_nn_table(f)
     findings = []
     if f.best is not None:
         best, counts = f.best, f.counts
@@ -614,6 +598,27 @@ def _section_rig_nn(rep: Reproduction) -> List[str]:
     return lines
 
 
+def _rig_nn_table(f) -> List[str]:
+    """6c's table: per setup, the NN off, the best design and the help / hurt counts."""
+    table = []
+    for e in f.setups:
+        off = e.off
+        off_cell = (f"{_fmt(off['rms_pitch_nn_off_deg'])} / {_fmt(off['rms_yaw_nn_off_deg'])}, "
+                    f"{str(off['verdict_nn_off']).replace('_', ' ')}")
+        if e.best is not None:
+            best = e.best
+            design = _nn_design(best)
+            red = f"{_share(best['reduction_pitch'])} / {_share(best['reduction_yaw'])}"
+            on_cell = (f"{_fmt(best['rms_pitch_deg'])} / {_fmt(best['rms_yaw_deg'])}, "
+                       f"{best['verdict'].replace('_', ' ')}")
+        else:
+            design = red = on_cell = "-"
+        table.append([e.setup, off_cell, design, red, on_cell, str(e.counts["helps"]), str(e.counts["hurts"]),
+                      str(e.counts["neutral"]), str(e.counts["diverged"])])
+    return [_table(["setup", "NN off: RMS p / y [deg], verdict", "largest pitch reduction at", "reduction p / y",
+                  "there, NN on: RMS p / y, verdict", "help", "hurt", "no effect", "diverged"], table), ""]
+
+
 def _own_nn(own) -> List[str]:
     """The defaults' own NN on the rig (:class:`.findings.OwnNn`) in words."""
     if own is None:
@@ -622,6 +627,20 @@ def _own_nn(own) -> List[str]:
             f"section 5's rig_realism run) the steady pitch error is {_fmt(own.pitch_on)}° against "
             f"{_fmt(own.pitch_off)}° with the NN off ({_share(own.reduction)} lower; yaw {_fmt(own.yaw_on)}° against "
             f"{_fmt(own.yaw_off)}°)."]
+
+
+def _shares_table(q) -> List[str]:
+    """Section 7's eigenvalues of P Pᵀ and the shares that reach the plant, per nominal model."""
+    t1, qu, qt = q.shares_table1, q.shares_quanser, q.shares_quanser_tuned
+    return ["The eigenvalues of P Pᵀ at θ = 0 (P: the input matrix of the controller's nominal model, section 1) "
+          "and the share λ / (λ + γ) of the commanded acceleration that reaches the plant:", "",
+          _table(["nominal model", "λ1, λ2 of P Pᵀ", "γ", "share λ/(λ+γ)"],
+                 [["Table 1", f"{t1.eigenvalues[0]:.3g}, {t1.eigenvalues[1]:.3g}", f"{t1.gamma:g} (printed)",
+                   f"{100 * t1.shares[0]:.3g} %, {100 * t1.shares[1]:.3g} %"],
+                  ["Quanser", f"{qu.eigenvalues[0]:.3g}, {qu.eigenvalues[1]:.3g}", f"{qu.gamma:g} (printed)",
+                   f"{100 * qu.shares[0]:.3g} %, {100 * qu.shares[1]:.3g} %"],
+                  ["Quanser", f"{qt.eigenvalues[0]:.3g}, {qt.eigenvalues[1]:.3g}", f"{qt.gamma:g} (tuned)",
+                   f"{100 * qt.shares[0]:.4g} %, {100 * qt.shares[1]:.4g} %"]]), ""]
 
 
 def _section_quanser(rep: Reproduction) -> List[str]:
@@ -647,16 +666,8 @@ def _section_quanser(rep: Reproduction) -> List[str]:
         lines += [f"Over the thrust lag on the Quanser rig (noise {q.lags[0].held:g} rad; the margin runs of 6b: "
                   f"{rep.margins.stop_time:g}-s runs):" if rep.margins else "Over the thrust lag on the Quanser rig:",
                   "", _line_table(q.lags, values, lambda x: f"{1000 * x:g} ms"), ""]
-    t1, qu, qt = q.shares_table1, q.shares_quanser, q.shares_quanser_tuned
-    lines += ["The eigenvalues of P Pᵀ at θ = 0 (P: the input matrix of the controller's nominal model, section 1) "
-              "and the share λ / (λ + γ) of the commanded acceleration that reaches the plant:", "",
-              _table(["nominal model", "λ1, λ2 of P Pᵀ", "γ", "share λ/(λ+γ)"],
-                     [["Table 1", f"{t1.eigenvalues[0]:.3g}, {t1.eigenvalues[1]:.3g}", f"{t1.gamma:g} (printed)",
-                       f"{100 * t1.shares[0]:.3g} %, {100 * t1.shares[1]:.3g} %"],
-                      ["Quanser", f"{qu.eigenvalues[0]:.3g}, {qu.eigenvalues[1]:.3g}", f"{qu.gamma:g} (printed)",
-                       f"{100 * qu.shares[0]:.3g} %, {100 * qu.shares[1]:.3g} %"],
-                      ["Quanser", f"{qt.eigenvalues[0]:.3g}, {qt.eigenvalues[1]:.3g}", f"{qt.gamma:g} (tuned)",
-                       f"{100 * qt.shares[0]:.4g} %, {100 * qt.shares[1]:.4g} %"]]), ""]
+    t1, qu = q.shares_table1, q.shares_quanser
+    lines += _shares_table(q)
     f = quanser_findings(rep)
     findings = [f"The Quanser rig's smaller eigenvalue is {_fmt(f.eigenvalue_ratio)}× Table 1's."]
     gamma_ok = f.gamma_starves_table1_only
