@@ -18,14 +18,14 @@ from typing import Dict, Iterator, List, Mapping, Optional, Sequence, Tuple
 from ..metrics import WINDUP_RATIO
 from .records import (AXES, Design, MarginCell, MarginLine, NnEntry, NnEvidence, Reproduction, Row, ScanEntry)
 
-__all__ = ["STARVED_SHARE", "CASE2_TRACKS_DEG", "NN_EFFECT", "NN_HALVES", "SAME_DESIGN_RTOL",
-           "CaseFindings", "case_findings", "ScanFindings", "scan_findings", "ablation_pairs",
-           "NnFactorFindings", "nn_factor_findings", "SetupBest", "Region", "NnGridFindings", "nn_grid_findings",
-           "region", "nn_drift", "not_landed", "same_design", "TunedAgainstTuned", "tuned_against_tuned",
-           "DesignVerdicts", "DESIGN_ORDER", "design_verdicts", "run_lengths", "FanFindings", "fan_findings", "margin_category",
-           "LargestMargin", "largest_margin", "MarginFindings", "margin_findings", "nn_effect", "nn_counts",
-           "RigNnSetup", "OwnNn", "RigNnFindings", "rig_nn_findings", "PrintedLag", "QuanserFindings",
-           "quanser_findings", "grid_runs", "rows_by_setup"]
+__all__ = ["STARVED_SHARE", "CASE2_TRACKS_DEG", "NN_EFFECT", "NN_HALVES", "SAME_DESIGN_RTOL", "CaseFindings",
+           "case_findings", "ScanFindings", "scan_findings", "ablation_pairs", "NnFactorFindings",
+           "nn_factor_findings", "SetupBest", "Region", "NnGridFindings", "nn_grid_findings", "region", "nn_drift",
+           "not_landed", "same_design", "TunedAgainstTuned", "tuned_against_tuned", "DesignVerdicts", "DESIGN_ORDER",
+           "design_verdicts", "run_lengths", "FanFindings", "fan_findings", "margin_category", "LargestMargin",
+           "largest_margin", "MarginFindings", "margin_findings", "nn_effect", "nn_counts", "RigNnSetup", "OwnNn",
+           "RigNnFindings", "rig_nn_findings", "PrintedLag", "QuanserFindings", "quanser_findings", "grid_runs",
+           "rows_by_setup"]
 
 # A share λ / (λ + γ) of the commanded acceleration below this on both axes: most of the
 # command never reaches the plant (the observer has to carry the control and winds up).
