@@ -16,6 +16,16 @@ from .report import apply_equivalents, counts, render_report, stored_results
 from .runner import _serve, run_module
 
 
+def _print_list(names) -> None:
+    """``--list``: every mutant of ``names``, numbered, before -> after."""
+    for name in names:
+        mutants, invalid = list_mutants(name)
+        print(f"{name}: {len(mutants)} mutants of {MODULES[name].path} ({invalid} invalid dropped)")
+        for m in mutants:
+            print(f"  #{m.number:3d} {m.operator:7s} line {m.line:4d}: {_norm(m.before)[:70]!s}")
+            print(f"  {'':33s}-> {_norm(m.after)[:70]!s}")
+
+
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     if argv[:1] == ["--serve"]:
@@ -46,12 +56,7 @@ def main(argv=None) -> int:
         return 2
     names = args.modules or list(MODULES)
     if args.list:
-        for name in names:
-            mutants, invalid = list_mutants(name)
-            print(f"{name}: {len(mutants)} mutants of {MODULES[name].path} ({invalid} invalid dropped)")
-            for m in mutants:
-                print(f"  #{m.number:3d} {m.operator:7s} line {m.line:4d}: {_norm(m.before)[:70]!s}")
-                print(f"  {'':33s}-> {_norm(m.after)[:70]!s}")
+        _print_list(names)
         return 0
     if not args.report_only:
         signal.signal(signal.SIGTERM, signal.default_int_handler)  # a terminated run cleans up like Ctrl-C

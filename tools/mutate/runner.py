@@ -154,6 +154,66 @@ class _Worker:
         _LIVE.discard(self.proc)
 
 
+def _carry(name: str, mutants: List[Mutant], previous: Optional[dict], log) -> Tuple[List[Mutant], List[dict]]:
+    """(the mutants to run, the stored rows kept): with ``previous``, a killed mutant keeps its result."""
+    if previous is None:
+        return mutants, []
+    path = MODULES[name].path
+    if previous["sha256"] != hashlib.sha256((ROOT / path).read_bytes()).hexdigest():
+        raise SystemExit(f"{name}: the stored result is of another version of {path}; run it in full")
+    dead = {(r["before"], r["after"], r["start"]): r for r in previous["mutants"]
+            if r["status"] in ("killed", "timeout", "crash")}
+    carried = [dict(dead[(m.before, m.after, m.start)], number=m.number) for m in mutants
+               if (m.before, m.after, m.start) in dead]
+    mutants = [m for m in mutants if (m.before, m.after, m.start) not in dead]
+    log(f"{name}: {len(carried)} mutants killed in the run of {previous['date']} kept, {len(mutants)} re-run")
+    return mutants, carried
+
+
+def _start_workers(name: str, tmp: Path, n: int, tests: Sequence[str], marker: str) -> Tuple[List[_Worker], float]:
+    """``n`` tree copies with their pytest servers, and the unmutated selection's time [s] (it must pass)."""
+    copies = []
+    for w in range(n):
+        copy = tmp / f"tree{w}"
+        _copy_tree(ROOT, copy)
+        copies.append(_Worker(copy))
+    status, baseline, detail = copies[0].pytest(tests, 3600, marker)
+    if status != "survived":
+        raise SystemExit(f"{name}: the unmutated tests do not pass ({status}: {detail})")
+    return copies, baseline
+
+
+def _run_all(run_one, mutants: List[Mutant], copies: List[_Worker]) -> List[dict]:
+    """``run_one(mutant, worker)`` for every mutant, each on a free worker, a thread per worker; an
+    interruption kills the workers."""
+    free: "queue.Queue[_Worker]" = queue.Queue()
+    for c in copies:
+        free.put(c)
+
+    def one(m: Mutant) -> Optional[dict]:
+        if _STOP.is_set():
+            return None
+        worker = free.get()
+        try:
+            return run_one(m, worker)
+        finally:
+            free.put(worker)
+
+    pool = concurrent.futures.ThreadPoolExecutor(len(copies))
+    try:
+        rows = [r for r in pool.map(one, mutants) if r is not None]
+    except BaseException:  # interrupted: stop the workers, then the temporary trees are removed
+        _STOP.set()
+        for proc in list(_LIVE):
+            _kill(proc)
+        pool.shutdown(wait=True, cancel_futures=True)
+        raise
+    pool.shutdown()
+    for w in copies:
+        w.close()
+    return rows
+
+
 def run_module(name: str, jobs: int, tests: Optional[Sequence[str]], only: Optional[set],
                marker: str, log, previous: Optional[dict] = None, sample: int = 1) -> dict:
     """Run a module's mutants.  With ``previous`` (a stored result of the same file), only the
@@ -165,47 +225,24 @@ def run_module(name: str, jobs: int, tests: Optional[Sequence[str]], only: Optio
         mutants = [m for m in mutants if m.number in only]
     if sample > 1:
         mutants = [m for m in mutants if m.number % sample == 1]
-    carried = []
-    if previous is not None:
-        if previous["sha256"] != hashlib.sha256((ROOT / module.path).read_bytes()).hexdigest():
-            raise SystemExit(f"{name}: the stored result is of another version of {module.path}; run it in full")
-        dead = {(r["before"], r["after"], r["start"]): r for r in previous["mutants"]
-                if r["status"] in ("killed", "timeout", "crash")}
-        carried = [dict(dead[(m.before, m.after, m.start)], number=m.number) for m in mutants
-                   if (m.before, m.after, m.start) in dead]
-        mutants = [m for m in mutants if (m.before, m.after, m.start) not in dead]
-        log(f"{name}: {len(carried)} mutants killed in the run of {previous['date']} kept, {len(mutants)} re-run")
+    mutants, carried = _carry(name, mutants, previous, log)
     tests = list(tests or module.tests)
     equivalents = load_equivalents()
     original = (ROOT / module.path).read_bytes()
     t_start = time.monotonic()
     with tempfile.TemporaryDirectory(prefix=f"mutate_{name}_") as tmp:
-        copies = []
-        for w in range(max(1, min(jobs, len(mutants) or 1))):
-            copy = Path(tmp) / f"tree{w}"
-            _copy_tree(ROOT, copy)
-            copies.append(_Worker(copy))
-        status, baseline, detail = copies[0].pytest(tests, 3600, marker)
-        if status != "survived":
-            raise SystemExit(f"{name}: the unmutated tests do not pass ({status}: {detail})")
+        copies, baseline = _start_workers(name, Path(tmp), max(1, min(jobs, len(mutants) or 1)), tests, marker)
         timeout = max(60.0, 4.0 * baseline)
         log(f"{name}: {len(mutants)} mutants ({invalid} invalid dropped), selection {' '.join(tests)}, "
             f"baseline {baseline:.1f} s, timeout {timeout:.0f} s, {len(copies)} worker(s)")
-        free: "queue.Queue[_Worker]" = queue.Queue()
-        for c in copies:
-            free.put(c)
 
-        def one(m: Mutant) -> Optional[dict]:
-            if _STOP.is_set():
-                return None
-            worker = free.get()
+        def one(m: Mutant, worker: _Worker) -> dict:
             target = worker.copy / module.path
             try:
                 target.write_bytes(m.apply(original))
                 status, dt, detail = worker.pytest(tests, timeout, marker)
             finally:
                 target.write_bytes(original)
-                free.put(worker)
             row = asdict(m)
             row.update(status=status, seconds=round(dt, 2), detail=detail)
             eq = equivalents.get((module.path, *m.key()))
@@ -214,22 +251,10 @@ def run_module(name: str, jobs: int, tests: Optional[Sequence[str]], only: Optio
             log(f"  #{m.number:3d} {m.operator:7s} line {m.line:4d}: {status:8s} {dt:5.1f} s  {detail[:90]}")
             return row
 
-        pool = concurrent.futures.ThreadPoolExecutor(len(copies))
-        try:
-            rows = [r for r in pool.map(one, mutants) if r is not None]
-        except BaseException:  # interrupted: stop the workers, then the temporary trees are removed
-            _STOP.set()
-            for proc in list(_LIVE):
-                _kill(proc)
-            pool.shutdown(wait=True, cancel_futures=True)
-            raise
-        pool.shutdown()
-        for w in copies:
-            w.close()
-    equivalents_now = equivalents
+        rows = _run_all(one, mutants, copies)
     for row in carried:
         row.pop("equivalent", None)
-        eq = equivalents_now.get((module.path, _norm(row["before"]), _norm(row["after"])))
+        eq = equivalents.get((module.path, _norm(row["before"]), _norm(row["after"])))
         if eq is not None:
             row["equivalent"] = eq
     rows = sorted(rows + carried, key=lambda r: r["number"])
