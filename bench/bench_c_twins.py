@@ -121,6 +121,22 @@ def _metric_columns(rows):
     return [k for k in rows[0] if k.endswith(("_rms_error", "_max_abs_error", "_saturated_fraction", "_chatter"))]
 
 
+def _trial_table(folder: Path):
+    """A tune's trials as (trial, parameters, score rounded to 9 digits): what makes the same study."""
+    with open(folder / "trials.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    keep = [k for k in rows[0] if k not in ("seconds", "worst_run", "status_detail")] if rows else []
+    return [tuple(f"{float(r[k]):.9g}" if _is_number(r[k]) else r[k] for k in keep) for r in rows]
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+        return True
+    except ValueError:
+        return False
+
+
 def bench_studies(build_dir: Path, folder: Path):
     """A 100-run sweep and a 50-trial tune on each twin: {study: {impl: wall [s]}}, and their results' gap."""
     out = {}
@@ -137,15 +153,16 @@ def bench_studies(build_dir: Path, folder: Path):
     gap = max(abs(float(a[c]) - float(b[c])) for a, b in zip(rows["python"], rows["c"]) for c in cols
               if a[c] and b[c])
     out["sweep gap"] = gap
-    tune = ROOT / "scenarios" / "tuning" / "nn_rig.toml"
-    out["tune of 50 trials (nn_rig)"] = {}
+    tune = ROOT / "bench" / "studies" / "tune_bench.toml"
+    out["tune of 50 trials (bench/studies/tune_bench.toml)"] = {}
     best = {}
     for impl in ("python", "c"):
         target = folder / f"tune_{impl}"
-        out["tune of 50 trials (nn_rig)"][impl] = _cli("tune", tune, "--impl", impl, "--trials", 50, "--out", target,
-                                                       "--quiet", "--build-dir", build_dir)
+        out["tune of 50 trials (bench/studies/tune_bench.toml)"][impl] = _cli(
+            "tune", tune, "--impl", impl, "--trials", 50, "--out", target, "--quiet", "--build-dir", build_dir)
         best[impl] = json.loads((target / "summary.json").read_text())
     out["tune best"] = {impl: (best[impl]["best"] or {}).get("score") for impl in best}
+    out["tune same trials"] = _trial_table(folder / "tune_python") == _trial_table(folder / "tune_c")
     return out
 
 
@@ -200,11 +217,13 @@ def main(argv=None) -> None:
     print(f"| HeliController (Python) | {py:.3f} s | 1.00 |\n| HeliControllerC (C) | {c:.3f} s | {py / c:.2f}x faster |")
     if studies:
         print("\n| study, 2 local workers | python | c | ratio |\n|---|---|---|---|")
-        for name in ("sweep of 100 runs (robustness_rig)", "tune of 50 trials (nn_rig)"):
+        for name in ("sweep of 100 runs (robustness_rig)", "tune of 50 trials (bench/studies/tune_bench.toml)"):
             p, q = studies[name]["python"], studies[name]["c"]
             print(f"| {name} | {p:.1f} s | {q:.1f} s | {p / q:.2f}x faster |")
         print(f"\nThe sweep's metrics on the two twins differ by at most {studies['sweep gap']:.3g} (their units); "
-              f"the tune's best objective: python {studies['tune best']['python']}, c {studies['tune best']['c']}.")
+              f"the tune's best objective: python {studies['tune best']['python']}, c {studies['tune best']['c']}; "
+              f"the two tunes' trial tables (parameters and scores to 9 digits) are "
+              f"{'the same' if studies['tune same trials'] else 'NOT the same'}.")
     print("\n| scenario | twins | FMI 2.0: max abs difference | FMI 3.0 | in |\n|---|---|---|---|---|")
     for name, pair in sorted({(k[0], k[1]) for k in b2b}):
         d2, c2 = b2b[(name, pair, 2)]

@@ -289,3 +289,39 @@ def test_ecos_runs_the_fmi3_export_with_the_c_twin(fmus3, tmp_path, monkeypatch)
     diff = max(np.abs(theirs[:, 0] - ours["theta"]).max(), np.abs(theirs[:, 1] - ours["phi"]).max())
     print(f"Ecos (FMI 3.0, HeliControllerC) against our master (Jacobi): max |difference| = {diff:.3g} rad")
     assert np.abs(ours["theta"]).max() > 0.05 and diff < 1e-9
+
+
+# -- the bare one-FMU hosts of both FMI versions --------------------------------------------------
+
+HELD_INPUTS = {"theta": 0.05, "phi": -0.1, "theta_dot": 0.02, "phi_dot": 0.01, "theta_ref": 0.1, "phi_ref": 0.2}
+
+
+@pytest.mark.parametrize("version", (2, 3))
+@pytest.mark.parametrize("name", TWINS)
+def test_a_bare_host_of_either_fmi_version_steps_the_c_twin_as_fmpy_does(fmus, fmus3, tmp_path, name, version):
+    cc = shutil.which("cc") or shutil.which("gcc")
+    need(cc is not None, "a C compiler")
+    source = {2: "bare_host.c", 3: "bare_host3.c"}[version]
+    host = tmp_path / "bare"
+    subprocess.run([cc, "-O2", "-Wall", "-I", str(INCLUDE), str(HERE / "native_host" / source), "-o", str(host),
+                    "-ldl"], check=True)
+    outputs = ["Vp", "Vy", "u_pitch", "xi_hat_pitch", "nn_yaw", "e_yaw"]
+    with FmuFile((fmus if version == 2 else fmus3)[name], name, fmi_version=version) as f:
+        args = [host, f.binary, f.model_description.guid, 2000, 0.001]
+        args += [a for n, v in HELD_INPUTS.items() for a in ("-i", f"{f.variables[n].valueReference}={v!r}")]
+        args += [a for n in outputs for a in ("-o", str(f.variables[n].valueReference))]
+        proc = run(args, env=dict(os.environ, HELI_HOST_RETURN="1"), cwd=f.unzip_dir)  # returns from main
+        native = np.loadtxt(proc.stdout.splitlines(), ndmin=2)
+        inst = f.instantiate("reference")
+        try:
+            inst.setup_experiment(0.0)
+            inst.enter_initialization_mode()
+            inst.exit_initialization_mode()
+            rows = []
+            for k in range(2000):
+                inst.set(HELD_INPUTS)
+                inst.do_step(k * 0.001, 0.001)
+                rows.append(inst.get_real(outputs))
+        finally:
+            inst.free()
+    np.testing.assert_array_equal(native, np.array(rows))  # the same binary, the same calls: the same bits
