@@ -1,13 +1,20 @@
 """Shared fixtures: the real FMUs, built once per test session into a
 temporary folder with the project's own build code."""
 
+import os
 import sys
 from collections.abc import Mapping
 from pathlib import Path
 
 import pytest
+from hypothesis import Phase, settings
 
 from helpers import LAW_PATHS, SCENARIOS
+
+# tools/mutate runs the tests once per mutant: a failure is all it needs, not the smallest example.
+settings.register_profile("mutation", phases=(Phase.explicit, Phase.reuse, Phase.generate), print_blob=False)
+if os.environ.get("HYPOTHESIS_PROFILE"):
+    settings.load_profile(os.environ["HYPOTHESIS_PROFILE"])
 
 for _path in LAW_PATHS:  # the laws' modules, importable by the tests as the FMUs import them
     sys.path.insert(0, str(_path))

@@ -113,8 +113,10 @@ class _Worker:
         # No plugin autoloading: the selections use none, and scanning the installed distributions'
         # entry points (pytest-benchmark, hypothesis, ...) costs more than most test files.  One BLAS
         # thread: the server forks after numpy is loaded.
+        # HYPOTHESIS_PROFILE: tests/conftest.py's "mutation" profile, which does not shrink a failing
+        # example (a killed mutant needs the failure, not the smallest one: shrinking took minutes).
         env = dict(os.environ, PYTHONPATH=str(copy), PYTHONDONTWRITEBYTECODE="1", PYTEST_DISABLE_PLUGIN_AUTOLOAD="1",
-                   OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
+                   OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", HYPOTHESIS_PROFILE="mutation")
         self.proc = subprocess.Popen([sys.executable, str(SCRIPT), "--serve", str(copy)],
                                      cwd=copy, env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
                                      start_new_session=True)
