@@ -21,7 +21,7 @@ from heli_cosim.errors import FmuLoadError, InputError
 from heli_cosim.fmu import FmuFile
 from heli_cosim.fmuset import FmuSet
 from heli_cosim.master import COLUMNS, Master
-from heli_cosim.names import CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, PLANT_INPUTS, PLANT_OUTPUTS
+from heli_cosim.names import CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, FMU_NAMES, PLANT_INPUTS, PLANT_OUTPUTS
 from heli_cosim.results import run_to_folder
 from heli_cosim.scenario import (derive, fmi_version_of, load_scenario, on_fmi_version, parse_scenario,
                                  with_fmi_version)
@@ -231,8 +231,7 @@ def test_run_fmi_3_on_the_cli_and_the_option_overrides_the_file(fmus, fmus3, tmp
 def test_build_fmi_3_builds_and_prints_the_fmi3_set_only(tmp_path):
     proc = cli("build", "--fmi", "3", "--build-dir", tmp_path)
     assert proc.returncode == 0, proc.stderr
-    expected = [f"{n}: {tmp_path / 'fmi3' / f'{n}.fmu'}" for n in ("HeliPlant", "HeliController", "HeliSignals",
-                                                                     "HeliLQRI")]
+    expected = [f"{n}: {tmp_path / 'fmi3' / f'{n}.fmu'}" for n in FMU_NAMES]
     assert proc.stdout.splitlines() == expected
     assert not list(tmp_path.glob("*.fmu")) and all(p.split(": ")[1] for p in expected)
 

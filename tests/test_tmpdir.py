@@ -17,6 +17,7 @@ import pytest
 
 from helpers import ROOT
 from helpers import BASE, TUNE, toml_text
+from heli_cosim.names import FMU_NAMES
 
 ODD = {"e-acute": "é", "apostrophe": "'", "double-quote": '"', "percent": "%", "hash": "#", "question-mark": "?"}
 
@@ -71,10 +72,9 @@ def test_build_under_an_odd_tmpdir(tmp_path, char):
     tmpdir, temp = folders(tmp_path, char)
     proc, why = heli_cosim("build", "--build-dir", tmp_path / "build", tmpdir=tmpdir, temp=temp)
     assert proc.returncode == 0, why
-    assert sorted(p.name for p in (tmp_path / "build").iterdir()) == [
-        "HeliController.fmu", "HeliLQRI.fmu", "HeliPlant.fmu", "HeliSignals.fmu", "fmi3"]  # both versions
-    assert sorted(p.name for p in (tmp_path / "build" / "fmi3").iterdir()) == [
-        "HeliController.fmu", "HeliLQRI.fmu", "HeliPlant.fmu", "HeliSignals.fmu"]
+    fmu_files = sorted(f"{n}.fmu" for n in FMU_NAMES)
+    assert sorted(p.name for p in (tmp_path / "build").iterdir()) == fmu_files + ["fmi3"]  # both versions
+    assert sorted(p.name for p in (tmp_path / "build" / "fmi3").iterdir()) == fmu_files
     assert entries(tmpdir, temp) == {str(tmpdir): [], str(temp): []}
 
 
