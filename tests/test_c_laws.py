@@ -170,3 +170,38 @@ def test_the_c_laws_print_a_float_as_python_does(driver, x):
     params = _flat(LawParameters(k1_pitch=-abs(x) if x == x else x))
     text = c_law(driver, "nn", params, ["problems"]).strip()
     assert text.startswith(f"k1_pitch must be a finite number > 0, got {-abs(x) if x == x else x!r}")
+
+
+NN_REAL = ("k1_pitch", "k1_yaw", "k2_pitch", "k2_yaw", "gamma", "F_pitch", "F_yaw", "Gamma_w", "sigma_1", "S_max",
+           "nn_width", "nn_scale_angle", "nn_scale_rate", "nn_scale_u")
+NOMINAL = tuple(f.name for f in dataclasses.fields(NominalModel))
+BAD_VALUES = (0.0, -2.5, math.nan, math.inf, -math.inf)
+
+
+def _with(params, name: str, value: float):
+    """``params`` with one parameter (a ``*_nom`` one in the nominal model) set to ``value``."""
+    if name.endswith("_nom"):
+        return dataclasses.replace(params, nominal=dataclasses.replace(params.nominal, **{name[:-4]: value}))
+    return dataclasses.replace(params, **{name: value})
+
+
+@pytest.mark.parametrize("name", NN_REAL + tuple(f"{n}_nom" for n in NOMINAL))
+def test_every_nn_parameter_is_refused_under_its_own_name(driver, name):
+    for value in BAD_VALUES:
+        params = _with(LawParameters(), name, value)
+        want = "; ".join(params.problems()) or "ok"
+        assert c_law(driver, "nn", _flat(params), ["problems"]).strip() == want, (name, value)
+
+
+@pytest.mark.parametrize("name", ("q_angle", "q_rate", "q_int", "r", "S_max") + tuple(f"{n}_nom" for n in NOMINAL))
+def test_every_lqri_parameter_is_refused_under_its_own_name(driver, name):
+    for value in BAD_VALUES:
+        params = _with(LQRIParameters(), name, value)
+        problems = params.problems()
+        if not problems:
+            try:
+                design(params)
+            except ValueError as exc:
+                problems = [str(exc)]
+        assert c_law(driver, "lqri", _flat(params), ["problems"]).strip() == ("; ".join(problems) or "ok"), (
+            name, value)
