@@ -105,7 +105,8 @@ _C_LAWS_DIR = SOURCE_ROOT / "c_laws"  # the C controllers' laws, shared by their
 
 def _c_law_files(*names: str) -> tuple:
     """A C twin's files of fmu_src/c_laws: the law's and what every C controller shares."""
-    return tuple(_C_LAWS_DIR / n for n in (*names, "controller_common.c", "controller_common.h", "heli_nominal.h"))
+    return tuple(_C_LAWS_DIR / n for n in (*names, "controller_common.c", "controller_common.h", "controller_hooks.h",
+                                           "heli_nominal.h"))
 
 
 def _assemble_c_sources(source_dir: Path, unzip: Path, fmi_version: int, extra_files=(),

@@ -153,13 +153,7 @@ LQRI_BAD = st.builds(LQRIParameters, q_angle=st.sampled_from([11.6, 0.0, -1.0, m
 @settings(max_examples=100, deadline=None, suppress_health_check=list(HealthCheck))
 @given(params=LQRI_BAD)
 def test_the_c_lqri_law_refuses_parameters_in_the_python_laws_words(driver, params):
-    problems = params.problems()
-    if not problems:
-        try:
-            design(params)
-        except ValueError as exc:
-            problems = [str(exc)]
-    assert c_law(driver, "lqri", _flat(params), ["problems"]).strip() == ("; ".join(problems) or "ok")
+    assert c_law(driver, "lqri", _flat(params), ["problems"]).strip() == _problems_text("lqri", params)
 
 
 @pytest.mark.parametrize("x", [0.0, -0.0, 1.0, -1.5, 4.07, 1e-12, 1e-5, 1e-4, 0.00399, 123456789.0, 1e16, 1.5e16,
@@ -185,23 +179,24 @@ def _with(params, name: str, value: float):
     return dataclasses.replace(params, **{name: value})
 
 
-@pytest.mark.parametrize("name", NN_REAL + tuple(f"{n}_nom" for n in NOMINAL))
-def test_every_nn_parameter_is_refused_under_its_own_name(driver, name):
-    for value in BAD_VALUES:
-        params = _with(LawParameters(), name, value)
-        want = "; ".join(params.problems()) or "ok"
-        assert c_law(driver, "nn", _flat(params), ["problems"]).strip() == want, (name, value)
+def _problems_text(law: str, params) -> str:
+    """What the Python twin refuses ``params`` with, as one line: its problems, else the design's error."""
+    problems = params.problems()
+    if not problems and law == "lqri":
+        try:
+            design(params)
+        except ValueError as exc:
+            problems = [str(exc)]
+    return "; ".join(problems) or "ok"
 
 
-@pytest.mark.parametrize("name", ("q_angle", "q_rate", "q_int", "r", "S_max") + tuple(f"{n}_nom" for n in NOMINAL))
-def test_every_lqri_parameter_is_refused_under_its_own_name(driver, name):
+OWN_NAMES = ([("nn", n) for n in NN_REAL + tuple(f"{n}_nom" for n in NOMINAL)]
+             + [("lqri", n) for n in ("q_angle", "q_rate", "q_int", "r", "S_max") + tuple(f"{n}_nom" for n in NOMINAL)])
+
+
+@pytest.mark.parametrize("law,name", OWN_NAMES, ids=[f"{law}-{name}" for law, name in OWN_NAMES])
+def test_every_parameter_is_refused_under_its_own_name(driver, law, name):
+    defaults = LawParameters() if law == "nn" else LQRIParameters()
     for value in BAD_VALUES:
-        params = _with(LQRIParameters(), name, value)
-        problems = params.problems()
-        if not problems:
-            try:
-                design(params)
-            except ValueError as exc:
-                problems = [str(exc)]
-        assert c_law(driver, "lqri", _flat(params), ["problems"]).strip() == ("; ".join(problems) or "ok"), (
-            name, value)
+        params = _with(defaults, name, value)
+        assert c_law(driver, law, _flat(params), ["problems"]).strip() == _problems_text(law, params), (name, value)

@@ -18,7 +18,7 @@ import fmpy
 import numpy as np
 import pytest
 
-from helpers import SCENARIOS, WINE, need, needed_libraries
+from helpers import SCENARIOS, WINE, need, needed_libraries, run_ecos
 from heli_cosim.fmu import FmuFile
 from heli_cosim.fmuset import FmuSet
 from heli_cosim.names import C_TWINS, CONTROLLER_INPUTS, FMU_NAMES
@@ -268,23 +268,12 @@ def test_libcosim_runs_an_export_with_a_c_twin_as_the_controller(fmus, tmp_path,
 @pytest.mark.slow
 def test_ecos_runs_the_fmi3_export_with_the_c_twin(fmus3, tmp_path, monkeypatch):
     pytest.importorskip("ecospy")
-    from ecospy import EcosSimulation
     from heli_cosim.ssp import PARAMETER_SET, export_ssp
     monkeypatch.setenv("TMPDIR", str(tmp_path))  # Ecos leaves its extracted SSP there
     scenario = derive(load_scenario(SCENARIOS / "plant_mismatch.toml"), controller_fmu="HeliControllerC",
                       simulation={"stop_time": 10.0, "settle_time": 5.0, "fmi_version": 3})
     paths = {n: fmus3[n] for n in FMU_NAMES}
-    ssp = export_ssp(scenario, paths, tmp_path / "x3.ssp")
-    sim = EcosSimulation(step_size=scenario.step_size, ssp_path=str(ssp))
-    sim.init(parameter_set=PARAMETER_SET)
-    try:
-        theirs = np.empty((scenario.n_steps, 2))
-        for k in range(scenario.n_steps):
-            theirs[k] = sim.get_real("plant::theta"), sim.get_real("plant::phi")
-            sim.step()
-    finally:
-        sim.terminate()
-        del sim
+    theirs = run_ecos(export_ssp(scenario, paths, tmp_path / "x3.ssp"), scenario, PARAMETER_SET)
     ours = _jacobi_reference(paths, scenario, 3)
     diff = max(np.abs(theirs[:, 0] - ours["theta"]).max(), np.abs(theirs[:, 1] - ours["phi"]).max())
     print(f"Ecos (FMI 3.0, HeliControllerC) against our master (Jacobi): max |difference| = {diff:.3g} rad")

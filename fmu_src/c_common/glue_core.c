@@ -189,30 +189,28 @@ GlueStatus glue_set_values(Instance *inst, const char *fn, const unsigned int vr
     return GLUE_OK;
 }
 
-GlueStatus glue_set_integers(Instance *inst, const char *fn, const unsigned int vr[], size_t nvr,
-                             const int *values) {
+/* Integers or Booleans (``type``) given as ints, stored in the table's doubles (a Boolean as 0 / 1). */
+static GlueStatus set_ints(Instance *inst, const char *fn, const unsigned int vr[], size_t nvr, const int *values,
+                           int type) {
     double buf[N_VARIABLES];
     size_t i;
     if (nvr > N_VARIABLES) {
         glue_log(inst, GLUE_ERROR, "%s: %zu values for %d variables", fn, nvr, N_VARIABLES);
         return GLUE_ERROR;
     }
-    if (nvr > 0 && values == NULL) return glue_set_values(inst, fn, vr, nvr, TYPE_INTEGER, NULL);
-    for (i = 0; i < nvr; i++) buf[i] = (double)values[i];
-    return glue_set_values(inst, fn, vr, nvr, TYPE_INTEGER, buf);
+    if (nvr > 0 && values == NULL) return glue_set_values(inst, fn, vr, nvr, type, NULL);
+    for (i = 0; i < nvr; i++) buf[i] = type == TYPE_BOOLEAN ? (values[i] ? 1.0 : 0.0) : (double)values[i];
+    return glue_set_values(inst, fn, vr, nvr, type, buf);
+}
+
+GlueStatus glue_set_integers(Instance *inst, const char *fn, const unsigned int vr[], size_t nvr,
+                             const int *values) {
+    return set_ints(inst, fn, vr, nvr, values, TYPE_INTEGER);
 }
 
 GlueStatus glue_set_booleans(Instance *inst, const char *fn, const unsigned int vr[], size_t nvr,
                              const int *values) {
-    double buf[N_VARIABLES];
-    size_t i;
-    if (nvr > N_VARIABLES) {
-        glue_log(inst, GLUE_ERROR, "%s: %zu values for %d variables", fn, nvr, N_VARIABLES);
-        return GLUE_ERROR;
-    }
-    if (nvr > 0 && values == NULL) return glue_set_values(inst, fn, vr, nvr, TYPE_BOOLEAN, NULL);
-    for (i = 0; i < nvr; i++) buf[i] = values[i] ? 1.0 : 0.0;
-    return glue_set_values(inst, fn, vr, nvr, TYPE_BOOLEAN, buf);
+    return set_ints(inst, fn, vr, nvr, values, TYPE_BOOLEAN);
 }
 
 GlueStatus glue_no_variables(Instance *inst, const char *fn, size_t nvr) {
