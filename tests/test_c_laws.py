@@ -200,3 +200,15 @@ def test_every_parameter_is_refused_under_its_own_name(driver, law, name):
     for value in BAD_VALUES:
         params = _with(defaults, name, value)
         assert c_law(driver, law, _flat(params), ["problems"]).strip() == _problems_text(law, params), (name, value)
+
+
+@pytest.mark.parametrize("gamma,where", [(1e-10, "theta = 1.5708 rad"), (1e-12, "theta = 0 rad"), (1e-8, None)],
+                         ids=["singular-at-pi/2-only", "singular-at-0", "well-conditioned"])
+def test_the_conditioning_refusal_names_the_first_angle_where_it_fails(driver, gamma, where):
+    """With no pitch thrust and a heavy, far centre of mass, P's yaw row is 12 times larger at
+    theta = pi/2 than at 0, and so is P P^T + gamma I's condition number squared: a gamma can
+    leave it singular at pi/2 only."""
+    params = LawParameters(gamma=gamma, nominal=NominalModel(Kpp=0.0, Kpy=0.0, Kyp=1.0, Kyy=1.0, Ma=3.0, la=0.3))
+    want = _problems_text("nn", params)
+    assert (where in want) if where else want == "ok"
+    assert c_law(driver, "nn", _flat(params), ["problems"]).strip() == want

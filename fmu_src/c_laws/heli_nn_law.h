@@ -4,7 +4,8 @@
  * and states every choice where the paper is silent (the observer read as in
  * (20), the previous sample's u in the NN input, H (F^-1 z2)^T in (35), the
  * input scaling, explicit Euler over the sample period).  This file follows
- * it equation by equation; tests/test_c_twins.py holds the two equal.
+ * it equation by equation; tests/test_c_laws.py (the laws) and tests/test_c_twins.py
+ * (the FMUs, closed loop) hold the two equal.
  *
  * Plain data, no FMI, no heap, no global mutable state: a law is one struct
  * that the caller owns (the FMU keeps it in its instance, so its FMU state is
