@@ -212,3 +212,14 @@ def test_the_conditioning_refusal_names_the_first_angle_where_it_fails(driver, g
     want = _problems_text("nn", params)
     assert (where in want) if where else want == "ok"
     assert c_law(driver, "nn", _flat(params), ["problems"]).strip() == want
+
+
+@pytest.mark.parametrize("gamma", [1e-13, 3e-12, 1e-11, 2e-9])
+def test_the_condition_number_in_a_refusal_is_the_python_laws(driver, gamma):
+    """Both rows of P non-zero and parallel (rank 1): P P^T + gamma I has eigenvalues gamma and
+    |P|^2 + gamma, coupled through its off-diagonal entry; the refusal prints the condition number
+    to three digits, so every term of it must be right."""
+    params = LawParameters(gamma=gamma, nominal=NominalModel(Kpp=0.1, Kpy=0.2, Kyp=0.05, Kyy=0.1, Ma=2.0, la=0.2))
+    want = _problems_text("nn", params)
+    assert "condition number" in want or gamma == 2e-9
+    assert c_law(driver, "nn", _flat(params), ["problems"]).strip() == want

@@ -143,6 +143,20 @@ void rbf_centres(int nodes, uint32_t seed, double centres[][NN_INPUTS]) {
 
 /* ---- parameters ----------------------------------------------------------- */
 
+/* The 2-norm condition number of M = P P^T + gamma I (9), its eigenvalues' ratio: the larger
+ * from the trace and the spread, the smaller as det(M) / larger with det(M) = det(P)^2 +
+ * gamma tr(P P^T) + gamma^2, which does not cancel near singularity; as _condition_number of
+ * the Python law, in its order. */
+static double condition_number(const double P[2][2], double gamma) {
+    double g11 = P[0][0] * P[0][0] + P[0][1] * P[0][1], g12 = P[0][0] * P[1][0] + P[0][1] * P[1][1];
+    double g22 = P[1][0] * P[1][0] + P[1][1] * P[1][1];
+    double a = g11 + gamma, d = g22 + gamma, det_p = P[0][0] * P[1][1] - P[0][1] * P[1][0];
+    double det = det_p * det_p + gamma * (g11 + g22) + gamma * gamma;
+    double largest = 0.5 * (a + d) + sqrt(0.25 * (a - d) * (a - d) + g12 * g12);
+    double smallest = det / largest;
+    return smallest > 0 ? largest / smallest : INFINITY;
+}
+
 int nn_law_problems(const NNLawParameters *p, char *msg, size_t len) {
     const struct { const char *name; double value; } positive[] = {
         {"k1_pitch", p->k1_pitch}, {"k1_yaw", p->k1_yaw}, {"k2_pitch", p->k2_pitch}, {"k2_yaw", p->k2_yaw},
@@ -182,17 +196,9 @@ int nn_law_problems(const NNLawParameters *p, char *msg, size_t len) {
         const double thetas[2] = {0.0, 1.5707963267948966};
         int k;
         for (k = 0; k < 2; k++) {
-            double pm[2][2], a, b, d, mean, radius, largest, smallest, cond;
+            double pm[2][2], cond;
             nominal_p(m, thetas[k], pm);
-            a = pm[0][0] * pm[0][0] + pm[0][1] * pm[0][1] + p->gamma;
-            b = pm[0][0] * pm[1][0] + pm[0][1] * pm[1][1];
-            d = pm[1][0] * pm[1][0] + pm[1][1] * pm[1][1] + p->gamma;
-            /* the 2-norm condition number of a symmetric 2 x 2: its eigenvalues' ratio */
-            mean = 0.5 * (a + d);
-            radius = hypot(0.5 * (a - d), b);
-            largest = mean + radius;
-            smallest = (a * d - b * b) / largest;
-            cond = smallest > 0 ? largest / smallest : INFINITY;
+            cond = condition_number(pm, p->gamma);
             if (!(cond < 1e12)) {
                 char gamma_text[40];
                 problems_add(&out, "gamma = %s with the nominal P leaves P P^T + gamma I numerically singular "

@@ -209,10 +209,7 @@ class LawParameters:
             # P P^T + gamma I is positive definite for gamma > 0, but a tiny gamma with a
             # rank-deficient nominal P leaves it numerically singular; (34) inverts it.
             for theta in (0.0, math.pi / 2):
-                (p11, p12), (p21, p22) = nominal_p(self.nominal, theta)
-                m = np.array([[p11 * p11 + p12 * p12 + self.gamma, p11 * p21 + p12 * p22],
-                              [p11 * p21 + p12 * p22, p21 * p21 + p22 * p22 + self.gamma]])
-                cond = np.linalg.cond(m)
+                cond = _condition_number(nominal_p(self.nominal, theta), self.gamma)
                 if not cond < 1e12:
                     out.append(f"gamma = {self.gamma!r} with the nominal P leaves P P^T + gamma I "
                                f"numerically singular (condition number {cond:.3g} at theta = {theta:g} rad)")
@@ -222,6 +219,21 @@ class LawParameters:
             if isinstance(value, (int, float)) and math.isfinite(value) and value < 0:
                 out.append(f"{name}_nom must be >= 0, got {value!r}")
         return out
+
+
+def _condition_number(p, gamma: float) -> float:
+    """The 2-norm condition number of M = P P^T + gamma I (9), the ratio of its eigenvalues: the
+    larger from the trace and the spread, the smaller as det(M) / larger with det(M) = det(P)^2 +
+    gamma tr(P P^T) + gamma^2, which does not cancel when M is nearly singular (numpy's SVD
+    resolves the small one only to ~1e-16 of the large one).  The C twin computes it in this order."""
+    (p11, p12), (p21, p22) = p
+    g11, g12, g22 = p11 * p11 + p12 * p12, p11 * p21 + p12 * p22, p21 * p21 + p22 * p22
+    a, d = g11 + gamma, g22 + gamma
+    det_p = p11 * p22 - p12 * p21
+    det = det_p * det_p + gamma * (g11 + g22) + gamma * gamma
+    largest = 0.5 * (a + d) + math.sqrt(0.25 * (a - d) * (a - d) + g12 * g12)
+    smallest = det / largest
+    return largest / smallest if smallest > 0 else math.inf
 
 
 class LawOutput(NamedTuple):
