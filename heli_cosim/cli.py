@@ -259,8 +259,146 @@ def cmd_info(args) -> int:
     return EXIT_OK
 
 
+def _pair(text: str, what: str, problems: List[str], cast=float):
+    """``A,B`` as two numbers, or None with a problem recorded."""
+    parts = text.split(",")
+    try:
+        if len(parts) != 2:
+            raise ValueError
+        return cast(parts[0]), cast(parts[1])
+    except ValueError:
+        problems.append(f"{what} {text!r}: two numbers separated by a comma")
+        return None
+
+
+def _identify_inputs(args):
+    """The rig statement, the log format and the fixed values of `identify`, every problem at once."""
+    import math
+    from .identify.logs import CANONICAL, LogFormat
+    from .identify.model import PARAMETERS, Rig
+    problems: List[str] = []
+    counts = _pair(args.encoder_counts, "--encoder-counts", problems, int) or (0, 0)
+    if min(counts) < 0:
+        problems.append(f"--encoder-counts {args.encoder_counts}: counts per turn are >= 0")
+    stops = None if args.pitch_stops.strip().lower() == "none" else _pair(args.pitch_stops, "--pitch-stops",
+                                                                            problems)
+    if stops and not stops[0] < stops[1]:
+        problems.append(f"--pitch-stops {args.pitch_stops}: MIN must be below MAX")
+    if not (args.v_max > 0 and math.isfinite(args.v_max)):
+        problems.append(f"--v-max {args.v_max:g}: must be > 0")
+    if not 0 <= args.validation < 0.9:
+        problems.append(f"--validation {args.validation:g}: a share in [0, 0.9)")
+    if not 0.2 <= args.segment <= 30:
+        problems.append(f"--segment {args.segment:g}: between 0.2 and 30 s")
+    fixed = {}
+    for item in args.fix:
+        name, sep, value = item.partition("=")
+        name = name.strip()
+        if not sep:
+            problems.append(f"--fix {item}: NAME=VALUE, e.g. --fix Ma=1.3872")
+        elif name not in PARAMETERS:
+            problems.append(f"--fix {item}: {name} is not a parameter of (1)-(2); one of {', '.join(PARAMETERS)} "
+                            f"(g is fixed at 9.81)")
+        else:
+            try:
+                fixed[name] = float(value)
+                if not math.isfinite(fixed[name]):
+                    raise ValueError
+            except ValueError:
+                problems.append(f"--fix {item}: {value!r} is not a number")
+    columns = {c: c for c in CANONICAL}
+    for item in (args.columns.split(",") if args.columns else []):
+        key, sep, value = item.partition("=")
+        if not sep or key.strip() not in CANONICAL or not value.strip():
+            problems.append(f"--columns {item}: NAME=COLUMN with NAME one of {', '.join(CANONICAL)}")
+        else:
+            columns[key.strip()] = value.strip()
+    out = Path(args.out)
+    if out.suffix != ".toml":
+        problems.append(f"--out {out}: the rig scenario, a .toml file")
+    from .fileio import check_file_target
+    problems += check_file_target(out, "--out")
+    _require(problems)
+    rig = Rig(v_max=args.v_max, pitch_min=stops[0] if stops else None, pitch_max=stops[1] if stops else None,
+              counts_pitch=counts[0], counts_yaw=counts[1], noise_std=args.noise_std)
+    fmt = LogFormat(columns=columns, pitch_unit=args.pitch_unit or args.angle_unit,
+                    yaw_unit=args.yaw_unit or args.angle_unit, time_unit=args.time_unit,
+                    voltage_scale=args.voltage_scale)
+    return rig, fmt, fixed, out
+
+
+def cmd_identify(args) -> int:
+    from .identify.fit import FitOptions, identify
+    from .identify.logs import read_logs
+    from .identify.report import write_outputs
+    from .scenario import resolve_scenario_path
+    from .validation import read_toml
+    rig, fmt, fixed, out = _identify_inputs(args)
+    template_path = resolve_scenario_path(args.template)
+    template = read_toml(template_path, "scenario")
+    tuning_template = read_toml(resolve_scenario_path("quanser_2dof", "tuning"), "tuning")
+    logs = read_logs(args.logs, fmt, rig)
+    opts = FitOptions(segment=args.segment, validation=args.validation)
+    result = identify(logs, rig, fixed, opts)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    paths = write_outputs(out, result, rig, template, tuning_template, [log.name for log in logs],
+                          {"segment_s": opts.segment, "validation": opts.validation, "fit_rate_hz": opts.fit_rate,
+                           "bootstrap": opts.bootstrap})
+    if not args.quiet:
+        from .identify.model import PARAMETERS, UNITS
+        for n in PARAMETERS:
+            if n in result.fixed:
+                print(f"{n:>22} = {result.estimate[n]:<12.6g} {UNITS[n]:<10} fixed")
+            else:
+                lo, hi = result.interval[n]
+                print(f"{n:>22} = {result.estimate[n]:<12.6g} {UNITS[n]:<10} 95 % [{lo:.5g}, {hi:.5g}]")
+        for part, table in (("estimation", result.fit_estimation), ("validation", result.fit_validation)):
+            for log, fit in table.items():
+                print(f"fit {part} {Path(log).name}: pitch {fit['pitch']:.2f} %, yaw {fit['yaw']:.2f} %")
+        for warning in result.warnings:
+            print(f"warning: {warning}")
+    print(f"wrote {paths['scenario']}, {paths['tuning'].name}, {paths['json'].name}, {paths['report'].name} and "
+          f"{len(paths['figures'])} figure(s) in {paths['scenario'].parent}; next: heli-cosim tune "
+          f"{paths['tuning']}")
+    return EXIT_OK
+
+
+def cmd_excite(args) -> int:
+    import math
+    from .build import nominal_table1
+    from .fileio import check_file_target, write_text
+    from .identify.excite import experiment, nominal_of, signal_table
+    from .scenario import load_scenario, parse_scenario
+    from .tomlwrite import dumps
+    out = Path(args.out)
+    problems = check_file_target(out, "--out") + (check_file_target(Path(args.signals), "--signals")
+                                                  if args.signals else [])
+    for name in ("duration", "budget", "yaw_span", "pitch_offset"):
+        if not math.isfinite(getattr(args, name)):
+            problems.append(f"--{name.replace('_', '-')}: must be finite")
+    _require(problems)
+    rig = load_scenario(args.rig).data if args.rig else None
+    data, note = experiment(rig, nominal_of(rig, nominal_table1()), duration=args.duration, seed=args.seed,
+                            budget=args.budget, pitch_span=args.pitch_span, yaw_span=args.yaw_span,
+                            pitch_offset=args.pitch_offset, name=out.stem)
+    parse_scenario(data, str(out), out.parent)  # what is written is a valid scenario
+    out.parent.mkdir(parents=True, exist_ok=True)
+    write_text(out, dumps(data, note))
+    if args.signals:
+        import io
+        import numpy as np
+        buf = io.StringIO()
+        buf.write("time,theta_ref,phi_ref,theta_ref_dot,phi_ref_dot,theta_ref_ddot,phi_ref_ddot\n")
+        np.savetxt(buf, signal_table(data), delimiter=",", fmt="%.9g")
+        write_text(Path(args.signals), buf.getvalue())
+    print(f"wrote {out}{' and ' + args.signals if args.signals else ''}; next: heli-cosim run {out} --out RUN, "
+          f"then heli-cosim identify RUN --out RIG.toml --fix Ma=... --fix la=... --fix Jy=...")
+    return EXIT_OK
+
+
 COMMANDS = {"build": cmd_build, "run": cmd_run, "plot": cmd_plot, "compare": cmd_compare, "info": cmd_info,
-            "export-ssp": cmd_export_ssp, "sweep": cmd_sweep, "tune": cmd_tune, "reproduce": cmd_reproduce}
+            "export-ssp": cmd_export_ssp, "sweep": cmd_sweep, "tune": cmd_tune, "reproduce": cmd_reproduce,
+            "excite": cmd_excite, "identify": cmd_identify}
 
 
 _SHOW_WARNING = None  # Python's own warning display, for warnings that are not ours

@@ -45,6 +45,7 @@ def create_parser() -> argparse.ArgumentParser:
     _fmu_commands(sub)
     _run_commands(sub)
     _study_commands(sub)
+    _identify_commands(sub)
     return parser
 
 
@@ -160,3 +161,60 @@ def _study_commands(sub) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     _add_build_dir(p)
     p.set_defaults(command="reproduce")
+
+
+def _identify_commands(sub) -> None:
+    """The sub-parsers of excite, identify, identify-study."""
+    p = sub.add_parser("excite", help="write an identification experiment (scenario, optionally its references)",
+                       description="Write a scenario that runs the current design in closed loop on multisine "
+                                   "references sweeping both angles within the stops and a voltage budget (the "
+                                   "small fast terms dither the voltages), logged at 1 kHz. With --rig, on that "
+                                   "rig's plant and design; `heli-cosim run` it and identify the run.")
+    p.add_argument("--rig", help="a rig scenario: its [plant] (the simulated rig) and [controller] (the design) "
+                                 "are kept (default: the FMUs' defaults)")
+    p.add_argument("--out", required=True, help="the experiment scenario to write (.toml)")
+    p.add_argument("--duration", type=float, default=60.0, help="length [s] (default: %(default)s)")
+    p.add_argument("--seed", type=int, default=1, help="seed of the multisines' phases (default: %(default)s)")
+    p.add_argument("--budget", type=float, default=0.75,
+                   help="largest share of S_max the references may need through the nominal model "
+                        "(default: %(default)s)")
+    p.add_argument("--pitch-span", type=float, help="pitch excursion [rad] (default: 70 %% of the room to the "
+                                                    "nearer stop)")
+    p.add_argument("--yaw-span", type=float, default=0.8, help="yaw excursion [rad] (default: %(default)s)")
+    p.add_argument("--pitch-offset", type=float, default=0.0, help="pitch centre [rad] (default: %(default)s)")
+    p.add_argument("--signals", help="also write the references as CSV (time, theta_ref, phi_ref, rates, "
+                                     "accelerations) for a real-time host")
+    p.set_defaults(command="excite")
+    p = sub.add_parser("identify", help="identify the plant (1)-(2) and the lag from logs; write a rig scenario",
+                       description="Grey-box output-error identification (multiple shooting) of Jp, Jy, Ma, la, "
+                                   "Dp, Dy, Kpp, Kpy, Kyp, Kyy and thrust_time_constant from logged voltages and "
+                                   "angles. Writes RIG.toml (a scenario: [plant] identified, [controller] the same "
+                                   "nominal model), RIG_tuning.toml, RIG.json, RIG.md and RIG_fit_N.png. Refuses "
+                                   "(exit 2) when the logs do not determine a direction, naming what to --fix.")
+    p.add_argument("logs", nargs="+", help="logs: CSV (time,u_pitch,u_yaw,pitch,yaw in s, V, rad), .mat, or run "
+                                           "folders / results.csv of heli-cosim run")
+    p.add_argument("--out", required=True, help="the rig scenario to write (RIG.toml); the other files beside it")
+    p.add_argument("--fix", action="append", default=[], metavar="NAME=VALUE",
+                   help="hold a parameter at a measured value, SI units (repeatable), e.g. --fix Ma=1.3872 "
+                        "--fix la=0.186 --fix Jy=0.0432")
+    p.add_argument("--encoder-counts", default="0,0", metavar="PITCH,YAW",
+                   help="encoder counts per turn, e.g. 4096,8192 (default: %(default)s, not quantised)")
+    p.add_argument("--noise-std", type=float, default=0.0, help="angle noise [rad], written to the scenario")
+    p.add_argument("--v-max", type=float, default=24.0, help="amplifier limit [V] (default: %(default)s)")
+    p.add_argument("--pitch-stops", default="-0.65,0.65", metavar="MIN,MAX",
+                   help="pitch stops [rad], or 'none' (default: %(default)s)")
+    p.add_argument("--columns", help="the log's column (or .mat variable) names: time=T,u_pitch=A,u_yaw=B,"
+                                     "pitch=P,yaw=Y (any subset)")
+    p.add_argument("--angle-unit", choices=("rad", "deg", "counts"), default="rad", help="both angles' unit")
+    p.add_argument("--pitch-unit", choices=("rad", "deg", "counts"), help="pitch's unit (default: --angle-unit)")
+    p.add_argument("--yaw-unit", choices=("rad", "deg", "counts"), help="yaw's unit (default: --angle-unit)")
+    p.add_argument("--time-unit", choices=("s", "ms"), default="s", help="time's unit (default: %(default)s)")
+    p.add_argument("--voltage-scale", type=float, default=1.0, help="logged voltage x this = volts")
+    p.add_argument("--segment", type=float, default=2.0, help="shooting segment [s] (default: %(default)s)")
+    p.add_argument("--validation", type=float, default=0.2,
+                   help="share of each log held back for validation (default: %(default)s)")
+    p.add_argument("--template", default="quanser_2dof",
+                   help="scenario whose simulation, references and disturbance RIG.toml takes "
+                        "(default: %(default)s)")
+    p.add_argument("--quiet", action="store_true", help="print only the last line")
+    p.set_defaults(command="identify")
