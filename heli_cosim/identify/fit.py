@@ -426,10 +426,42 @@ def _noise_floor(logs: Sequence[Log], rig: Rig) -> np.ndarray:
     return np.maximum(np.sqrt((e ** 2).mean(axis=0)), np.maximum(q, 1e-6))
 
 
-def _axis_of(names: Sequence[str]) -> str:
-    pitch = any(n in PITCH_GROUP for n in names)
-    yaw = any(n in YAW_GROUP for n in names)
-    return "both" if pitch and yaw else ("pitch" if pitch else "yaw")
+def _refusals(free: Sequence[str], directions: Sequence[Tuple[np.ndarray, float]]) -> List[str]:
+    """One message per axis whose scale some direction leaves free: the axis (by the direction's weight on each
+    axis's parameters), its free parameters, the largest spread [relative, 1 sigma] and what to fix."""
+    worst: Dict[str, float] = {}
+    for vec, spread in directions:
+        weight = {axis: float(sum(vec[i] ** 2 for i, n in enumerate(free) if n in group))
+                  for axis, group in (("pitch", PITCH_GROUP), ("yaw", YAW_GROUP))}
+        axis = "pitch" if weight["pitch"] > 0.8 else "yaw" if weight["yaw"] > 0.8 else "both"
+        worst[axis] = max(worst.get(axis, 0.0), spread)
+    out = []
+    for axis, spread in worst.items():
+        groups = {"pitch": PITCH_GROUP, "yaw": YAW_GROUP, "both": PITCH_GROUP + YAW_GROUP}[axis]
+        names = [n for n in groups if n in free]
+        what = "the pitch and yaw scales" if axis == "both" else f"the {axis} scale"
+        out.append(f"the log does not determine {what}: {', '.join(names)} can change together by "
+                   f"+-{min(100 * 1.96 * spread, 999):.0f} % (95 %) at nearly the same fit; {FIX_ADVICE[axis]}")
+    return sorted(out)
+
+
+INFLATION = 5.0  # how much wider than the Jacobian's the true spread of a direction may be (3-8x measured)
+
+
+def _early_check(problem: "_Problem", z0: np.ndarray, weak: float) -> None:
+    """Refuse before the fit what the starting point already shows: a direction whose Jacobian spread, at the
+    noise floor and widened by :data:`INFLATION`, exceeds ``weak``.  The curvature depends on where the
+    parameters are, not on how well they fit, so the starting point tells it; the full check (bootstrap) runs
+    again at the optimum."""
+    J = problem.jac(z0)
+    H_s, _ = _reduced(problem, J, np.zeros(J.shape[0]))
+    unit = np.array([abs(problem.params(z0[:problem.P])[_IDX[n]]) / problem.scale[n] if n in SIGNED else 1.0
+                     for n in problem.free])
+    evals, evecs = np.linalg.eigh(np.diag(unit) @ H_s.sum(axis=0) @ np.diag(unit))
+    spreads = INFLATION * np.sqrt(1.0 / np.maximum(evals, 1e-300))
+    problems = _refusals(problem.free, [(vec, sp) for sp, vec in zip(spreads, evecs.T) if sp > weak])
+    if problems:
+        raise InputError(problems)
 
 
 def _fit_states(problem: _Problem, zp: np.ndarray, x0: np.ndarray, nfev: int = 10) -> np.ndarray:
@@ -496,11 +528,15 @@ def identify(logs: Sequence[Log], rig: Rig, fixed: Dict[str, float], opts: Optio
     z0 = np.concatenate([problem.z_params(start), est.x0.reshape(-1)])
     lb = np.full(len(z0), -np.inf)
     ub = np.full(len(z0), np.inf)
+    for i, n in enumerate(free):  # within a factor of 1000 of the start: a wandering scale stays finite
+        if n in POSITIVE:
+            lb[i], ub[i] = z0[i] - math.log(1e3), z0[i] + math.log(1e3)
     if "thrust_time_constant" in free:
         i = free.index("thrust_time_constant")
         lb[i], ub[i] = 0.0, 1.0 / TAU_UNIT  # 0 ... 1 s
         z0[i] = min(max(z0[i], 0.0), ub[i])
     t1 = _time.perf_counter()
+    _early_check(problem, z0, opts.weak)
     sol = least_squares(problem.fun, z0, jac=problem.jac, bounds=(lb, ub), x_scale="jac", method="trf",
                         max_nfev=opts.max_nfev, ftol=1e-10, xtol=1e-10, gtol=1e-10)
     timings["fit"] = _time.perf_counter() - t1
@@ -547,15 +583,12 @@ def identify(logs: Sequence[Log], rig: Rig, fixed: Dict[str, float], opts: Optio
         spectrum.append(entry)
         if spread > opts.weak or lam / lam_max < 1e-9:
             entry["determined"] = False
-            axis = _axis_of(involved)
-            refuse.append(f"the log does not determine the {axis} scale: {', '.join(involved)} move together by "
-                          f"+-{min(100 * 1.96 * max(spread, jac_spread), 999):.0f} % (95 %) at the same fit; "
-                          f"{FIX_ADVICE[axis]}")
+            refuse.append((vec, max(spread, jac_spread)))
         else:
             entry["determined"] = True
     timings["uncertainty"] = _time.perf_counter() - t2
     if refuse:
-        raise InputError(sorted(set(refuse)))
+        raise InputError(_refusals(free, refuse))
 
     estimate = {n: float(p_hat[_IDX[n]]) for n in PARAMETERS}
     se_j, se_b, interval = {}, {}, {}
