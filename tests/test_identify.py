@@ -166,7 +166,8 @@ def test_the_log_formats_read_the_same(rig_run, tmp_path):
 BAD_LOGS = {
     "too_short": (lambda t, u, y: (t[:5000], u[:5000], y[:5000]), "too short"),
     "constant_input": (lambda t, u, y: (t, np.column_stack([u[:, 0], np.full(len(t), 3.0)]), y), "u_yaw is constant"),
-    "nan": (lambda t, u, y: (t, u, np.where(np.arange(len(t))[:, None] == 4000, np.nan, y)), "missing"),
+    "nan": (lambda t, u, y: (t, u, np.column_stack([np.where(np.arange(len(t)) == 4000, np.nan, y[:, 0]), y[:, 1]])),
+            "missing"),
     "time_backwards": (lambda t, u, y: (np.concatenate([t[:3000], t[3000:] - 0.5]), u, y), "time goes backwards"),
     "stops_all_the_time": (lambda t, u, y: (t, u, np.column_stack([np.where(np.arange(len(t)) % 10 < 8, 0.65,
                                                                                 y[:, 0]), y[:, 1]])),
