@@ -52,7 +52,7 @@ def rig_run(tmp_path_factory, fmus):
 
 def test_the_simulator_is_the_plant_fmu(tmp_path, fmus):
     """On ideal sensors (true angles and rates recorded), the identification model simulated from a recorded
-    state reproduces the FMU's angles to rounding: the same equations, clipping, lag and stops."""
+    state reproduces the FMU's angles to 1e-6 rad: the same equations, clipping, lag and stops."""
     build = next(iter(fmus.values())).parent
     text = hidden_rig(tmp_path).read_text()
     for key, value in (("encoder_counts_pitch", 0), ("encoder_counts_yaw", 0), ("noise_std", 0.0),
@@ -77,7 +77,8 @@ def test_the_simulator_is_the_plant_fmu(tmp_path, fmus):
                                            "thrust_time_constant")]])
     y = simulate(params, x0, ve0, v[idx], np.diff(t)[idx], None, Rig(24.0))
     measured = np.stack([data["theta"], data["phi"]], -1)[np.vstack([idx, idx[-1:] + 1])]
-    np.testing.assert_allclose(y[:, 0], measured, atol=1e-9)
+    # 1e-6 rad: the lag enters each 1 ms step as its mean (the plant: RK4 at 0.25 ms), far below a count
+    np.testing.assert_allclose(y[:, 0], measured, atol=1e-6)
 
 
 @pytest.mark.slow

@@ -110,6 +110,7 @@ def run_case(case, build: str):
             row["error"] = "refused: " + "; ".join(exc.problems)[:200]
             return row
         row["time_s"] = time.perf_counter() - t0
+        row["evaluations"], row["timings"] = result.nfev, result.timings
         truth = {**plant, "thrust_time_constant": lag}
         row["error_pct"] = {n: 100 * (result.estimate[n] / truth[n] - 1) for n in ESTIMATED}
         row["lag_error_ms"] = 1000 * (result.estimate["thrust_time_constant"] - lag)

@@ -445,6 +445,7 @@ def _refusals(free: Sequence[str], directions: Sequence[Tuple[np.ndarray, float]
     return sorted(out)
 
 
+PRECISION = 1e-4  # relative (the lag: per 10 ms), the smallest standard error stated
 INFLATION = 5.0  # how much wider than the Jacobian's the true spread of a direction may be (3-8x measured)
 
 
@@ -591,18 +592,27 @@ def identify(logs: Sequence[Log], rig: Rig, fixed: Dict[str, float], opts: Optio
         raise InputError(_refusals(free, refuse))
 
     estimate = {n: float(p_hat[_IDX[n]]) for n in PARAMETERS}
+    # the fit's own precision (finite-difference Jacobian, stopping tolerances): an interval no narrower than
+    # this, which only a noise-free log comes near
+    se_zj, se_zb = np.maximum(se_zj, PRECISION), np.maximum(se_zb, PRECISION)
+    # few segments for many parameters: the bootstrap's variance times S / (S - P) and Student's quantile
+    # with S - P degrees of freedom (the small-cluster corrections of a cluster-robust covariance)
+    from scipy.stats import t as student
+    dof = max(S - problem.P, 1)
+    se_zb = se_zb * math.sqrt(S / dof)
+    quantile = float(student.ppf(0.975, dof))
     se_j, se_b, interval = {}, {}, {}
     for i, n in enumerate(free):
         if n in POSITIVE:  # log-normal: the interval stays positive
             val_ = estimate[n]
             se_j[n], se_b[n] = val_ * se_zj[i], val_ * se_zb[i]
             wide = max(se_zj[i], se_zb[i])
-            interval[n] = (val_ * math.exp(-1.96 * wide), val_ * math.exp(1.96 * wide))
+            interval[n] = (val_ * math.exp(-quantile * wide), val_ * math.exp(quantile * wide))
         else:
             se_j[n], se_b[n] = problem.scale[n] * se_zj[i], problem.scale[n] * se_zb[i]
             wide = max(se_j[n], se_b[n])
-            lo = estimate[n] - 1.96 * wide
-            interval[n] = (max(lo, 0.0) if n == "thrust_time_constant" else lo, estimate[n] + 1.96 * wide)
+            lo = estimate[n] - quantile * wide
+            interval[n] = (max(lo, 0.0) if n == "thrust_time_constant" else lo, estimate[n] + quantile * wide)
     corr_m = cov_b / np.outer(np.maximum(se_zb, 1e-300), np.maximum(se_zb, 1e-300))
     correlation = {a: {b: float(corr_m[i, j]) for j, b in enumerate(free) if j != i} for i, a in enumerate(free)}
     warnings = []

@@ -148,19 +148,20 @@ def simulate(params: np.ndarray, x0: np.ndarray, ve0: np.ndarray, v: np.ndarray,
         m = int(n_sub[k])
         h = dt[k][None] / m
         for _ in range(m):
-            # the lagged voltage over the interval, exact for a held input: V + (Ve - V) exp(-s / tau)
-            e_half, e_full = np.exp(-0.5 * h * inv_tau), np.exp(-h * inv_tau)
-            dvp, dvy = vep - vp, vey - vy
-            vp0, vy0 = np.where(tau > 0, vep, vp), np.where(tau > 0, vey, vy)
-            vp1, vy1 = vp + dvp * e_half, vy + dvy * e_half
-            vp2, vy2 = vp + dvp * e_full, vy + dvy * e_full
-            a1, b1 = accel(th, thd, phd, vp0, vy0, dk)
+            # the lagged voltage, V + (Ve - V) exp(-s / tau) for a held input, taken at its exact mean over
+            # the step: smooth in tau down to 0 (where it is V, as in the plant), which sampling it at the RK4
+            # nodes is not for a lag shorter than the step
+            e_full = np.exp(-h * inv_tau)
+            mean = np.where(tau > 0, tau / h * (1.0 - e_full), 0.0)
+            vpm, vym = vp + (vep - vp) * mean, vy + (vey - vy) * mean
+            vp2, vy2 = vp + (vep - vp) * e_full, vy + (vey - vy) * e_full
+            a1, b1 = accel(th, thd, phd, vpm, vym, dk)
             th2, thd2, phd2 = th + 0.5 * h * thd, thd + 0.5 * h * a1, phd + 0.5 * h * b1
-            a2, b2 = accel(th2, thd2, phd2, vp1, vy1, dk)
+            a2, b2 = accel(th2, thd2, phd2, vpm, vym, dk)
             th3, thd3, phd3 = th + 0.5 * h * thd2, thd + 0.5 * h * a2, phd + 0.5 * h * b2
-            a3, b3 = accel(th3, thd3, phd3, vp1, vy1, dk)
+            a3, b3 = accel(th3, thd3, phd3, vpm, vym, dk)
             th4, thd4, phd4 = th + h * thd3, thd + h * a3, phd + h * b3
-            a4, b4 = accel(th4, thd4, phd4, vp2, vy2, dk)
+            a4, b4 = accel(th4, thd4, phd4, vpm, vym, dk)
             h6 = h / 6.0
             th = th + h6 * (thd + 2.0 * thd2 + 2.0 * thd3 + thd4)
             ph = ph + h6 * (phd + 2.0 * phd2 + 2.0 * phd3 + phd4)
