@@ -170,9 +170,8 @@ BAD_LOGS = {
     "nan": (lambda t, u, y: (t, u, np.column_stack([np.where(np.arange(len(t)) == 4000, np.nan, y[:, 0]), y[:, 1]])),
             "missing"),
     "time_backwards": (lambda t, u, y: (np.concatenate([t[:3000], t[3000:] - 0.5]), u, y), "time goes backwards"),
-    "stops_all_the_time": (lambda t, u, y: (t, u, np.column_stack([np.where(np.arange(len(t)) % 10 < 8, 0.65,
-                                                                                y[:, 0]), y[:, 1]])),
-                           "rests on a stop"),
+    "stops_all_the_time": (lambda t, u, y: (t, u, np.column_stack([np.where(t > 0.4 * t[-1], 0.65, y[:, 0]),
+                                                                    y[:, 1]])), "rests on a stop"),
     "mixed_units": (lambda t, u, y: (t, u, np.column_stack([np.degrees(y[:, 0]), y[:, 1]])), "pitch"),
 }
 

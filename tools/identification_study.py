@@ -147,14 +147,14 @@ def _fmt_row(r) -> str:
     track = "; ".join(f"{v['verdict']} {v.get('rms_deg', float('nan')):.3f} deg {v.get('saturated_pct', float('nan')):.1f} %"
                       for v in r["tracking"].values())
     return (head + f" {err} | {r['lag_error_ms']:+.2f} | {cover}/{len(r['covered'])} | {r['fit_validation']:.2f} | "
-            f"{r['time_s']:.0f} | {track} |")
+            f"{r['time_s']:.0f} ({r.get('evaluations', '?')}) | {track} |")
 
 
 def table(rows, spec: str) -> str:
     ok = [r for r in rows if "error" not in r]
     lines = [f"Cases: {spec}. {len(ok)} of {len(rows)} identified.", "",
              "| plant | sensors | lag [ms] | noise [1e-4 rad] | error [%] of " + ", ".join(ESTIMATED) +
-             " | lag error [ms] | truth in 95 % interval | validation fit [%] (worst axis) | time [s] | "
+             " | lag error [ms] | truth in 95 % interval | validation fit [%] (worst axis) | time [s] (evaluations) | "
              "tracking of the paper's references on the true plant: nominal model identified; from the wrong rig |",
              "|---|---|---|---|---|---|---|---|---|---|"]
     lines += [_fmt_row(r) for r in rows]
