@@ -71,7 +71,7 @@ def main() -> None:
           f"{os.cpu_count()} cores, load {os.getloadavg()[0]:.1f})")
     t = result.timings
     rows = [("read the log", read_wall), ("starting values (regression)", t["start"]),
-            ("fit (least squares)", t["fit"]), ("  of which the simulator", t["fit_simulation"]),
+            ("fit (early spectrum check, least squares)", t["fit"]), ("  of which the simulator", t["fit_simulation"]),
             ("  of which the rest (trust region, SVD)", t["fit"] - t["fit_simulation"]),
             ("uncertainty (Jacobian, bootstrap, spectrum)", t["uncertainty"]),
             ("validation (initial states, fit %)", t["validation"])]
