@@ -339,7 +339,12 @@ def cmd_identify(args) -> int:
     tuning_template = read_toml(resolve_scenario_path("quanser_2dof", "tuning"), "tuning")
     logs = read_logs(args.logs, fmt, rig)
     opts = FitOptions(segment=args.segment, validation=args.validation)
-    result = identify(logs, rig, fixed, opts)
+    import numpy as np
+    try:
+        result = identify(logs, rig, fixed, opts)
+    except np.linalg.LinAlgError as exc:  # a log so degenerate that even the regression is singular
+        raise InputError([f"{', '.join(map(str, args.logs))}: the fit is singular on these logs ({exc}): do they "
+                          f"excite both axes?"]) from None
     out.parent.mkdir(parents=True, exist_ok=True)
     paths = write_outputs(out, result, rig, template, tuning_template, [log.name for log in logs],
                           {"segment_s": opts.segment, "validation": opts.validation, "fit_rate_hz": opts.fit_rate,

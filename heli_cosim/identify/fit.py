@@ -358,7 +358,8 @@ class _Problem:
         seg = self.seg
         B = params.shape[0]
         ve0 = lag_states(seg.hv, seg.hdt, params[:, 10], np.broadcast_to(seg.hve, (B,) + seg.hve.shape))
-        y = simulate(params, x0, ve0, seg.v, seg.dt, seg.d, self.rig)
+        with np.errstate(over="ignore", invalid="ignore"):  # a trial set that blows up is held finite below
+            y = simulate(params, x0, ve0, seg.v, seg.dt, seg.d, self.rig)
         self.sim_time += _time.perf_counter() - t0
         self.nsim += 1
         r = y[self.k, :, self.s] / self.sigma - self.meas[:, None, :]  # (rows, B, 2)
@@ -545,7 +546,7 @@ def identify(logs: Sequence[Log], rig: Rig, fixed: Dict[str, float], opts: Optio
 
     # ---- uncertainty
     t2 = _time.perf_counter()
-    zp, xs = problem.split(sol.x)
+    zp, _ = problem.split(sol.x)
     p_hat = problem.params(zp)
     r = sol.fun
     J = problem.jac(sol.x)
