@@ -10,7 +10,7 @@ Quanser rig on Table 1's plant).  Printed and written: the error of every
 estimate, whether the truth lies in its 95 % interval (the coverage), the
 validation fit, the lag's error, the time, the tracking.
 
-    python tools/identification_study.py                 # the full study (74 cases; about an hour on 2 cores)
+    python tools/identification_study.py                 # the full study (72 cases; about an hour on 2 cores)
     python tools/identification_study.py --reduced       # 11 cases, what docs/identification.md shows now
     python tools/identification_study.py --workers 2 --docs docs/identification.md
 
@@ -184,7 +184,7 @@ def table(rows, spec: str) -> str:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--reduced", action="store_true", help="11 cases instead of 74")
+    ap.add_argument("--reduced", action="store_true", help="11 cases instead of 72")
     ap.add_argument("--random", type=int, default=10, help="random plants within +-50 %% of the Quanser rig")
     ap.add_argument("--seed", type=int, default=24)
     ap.add_argument("--workers", type=int, default=1)
