@@ -330,7 +330,7 @@ def _identify_inputs(args):
 def cmd_identify(args) -> int:
     from .identify.fit import FitOptions, identify
     from .identify.logs import read_logs
-    from .identify.report import write_outputs
+    from .identify.report import short_name, write_outputs
     from .scenario import resolve_scenario_path
     from .validation import read_toml
     rig, fmt, fixed, out = _identify_inputs(args)
@@ -359,7 +359,7 @@ def cmd_identify(args) -> int:
                 print(f"{n:>22} = {result.estimate[n]:<12.6g} {UNITS[n]:<10} 95 % [{lo:.5g}, {hi:.5g}]")
         for part, table in (("estimation", result.fit_estimation), ("validation", result.fit_validation)):
             for log, fit in table.items():
-                print(f"fit {part} {Path(log).name}: pitch {fit['pitch']:.2f} %, yaw {fit['yaw']:.2f} %")
+                print(f"fit {part} {short_name(log)}: pitch {fit['pitch']:.2f} %, yaw {fit['yaw']:.2f} %")
         for warning in result.warnings:
             print(f"warning: {warning}")
     print(f"wrote {paths['scenario']}, {paths['tuning'].name}, {paths['json'].name}, {paths['report'].name} and "

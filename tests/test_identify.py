@@ -215,3 +215,23 @@ def test_excite_writes_a_valid_experiment_within_the_stops(tmp_path):
     assert table[0, 1] == pytest.approx(0.0, abs=1e-12)
     proc = cli("excite", "--out", tmp_path / "e.toml", "--pitch-offset", "0.9")
     assert proc.returncode == 2 and "outside the pitch stops" in proc.stderr
+
+
+@pytest.mark.slow
+def test_two_logs_in_one_fit(rig_run, tmp_path):
+    """A second experiment (other phases, 20 s) fitted with the first: one set of estimates, the fit and a
+    figure for each log."""
+    run, build = rig_run
+    exp = tmp_path / "second.toml"
+    assert cli("excite", "--rig", hidden_rig(tmp_path), "--out", exp, "--duration", "20", "--seed", "2").returncode == 0
+    second = tmp_path / "second"
+    assert cli("run", exp, "--out", second, "--no-plot", "--quiet", "--build-dir", build).returncode == 0
+    out = tmp_path / "id" / "two.toml"
+    proc = cli("identify", run, second, "--out", out, *FIX, *SENSORS)
+    assert proc.returncode == 0, proc.stderr
+    assert "fit validation run/results.csv" in proc.stdout and "fit validation second/results.csv" in proc.stdout
+    import json
+    summary = json.loads(out.with_suffix(".json").read_text())
+    assert len(summary["fit_percent"]["validation"]) == 2
+    assert summary["parameters"]["Jp"]["value"] == pytest.approx(TRUTH["Jp"], rel=0.05)
+    assert out.with_name("two_fit_2.png").is_file()

@@ -427,7 +427,7 @@ def _noise_floor(logs: Sequence[Log], rig: Rig) -> np.ndarray:
     return np.maximum(np.sqrt((e ** 2).mean(axis=0)), np.maximum(q, 1e-6))
 
 
-def _refusals(free: Sequence[str], directions: Sequence[Tuple[np.ndarray, float]]) -> List[str]:
+def _refusals(free: Sequence[str], directions: Sequence[Tuple[np.ndarray, float]], misfit: str = "") -> List[str]:
     """One message per axis whose scale some direction leaves free: the axis (by the direction's weight on each
     axis's parameters), its free parameters, the largest spread [relative, 1 sigma] and what to fix."""
     worst: Dict[str, float] = {}
@@ -441,8 +441,13 @@ def _refusals(free: Sequence[str], directions: Sequence[Tuple[np.ndarray, float]
         groups = {"pitch": PITCH_GROUP, "yaw": YAW_GROUP, "both": PITCH_GROUP + YAW_GROUP}[axis]
         names = [n for n in groups if n in free]
         what = "the pitch and yaw scales" if axis == "both" else f"the {axis} scale"
+        scale_fixed = {"pitch": {"Ma", "la"}.isdisjoint(free), "yaw": not {"Jy", "Kyy", "Kyp", "Dy"} <= set(free)}
+        settled = scale_fixed["pitch"] and scale_fixed["yaw"] if axis == "both" else scale_fixed[axis]
+        advice = (f"its scale is fixed already, so the log itself does not hold it{misfit}: log a longer or "
+                  f"richer experiment (heli-cosim excite), with every applied voltage sample"
+                  if settled else FIX_ADVICE[axis])
         out.append(f"the log does not determine {what}: {', '.join(names)} can change together by "
-                   f"+-{min(100 * 1.96 * spread, 999):.0f} % (95 %) at nearly the same fit; {FIX_ADVICE[axis]}")
+                   f"+-{min(100 * 1.96 * spread, 999):.0f} % (95 %) at nearly the same fit; {advice}")
     return sorted(out)
 
 
@@ -590,7 +595,10 @@ def identify(logs: Sequence[Log], rig: Rig, fixed: Dict[str, float], opts: Optio
             entry["determined"] = True
     timings["uncertainty"] = _time.perf_counter() - t2
     if refuse:
-        raise InputError(_refusals(free, refuse))
+        rms = np.sqrt((r.reshape(-1, 2) ** 2).mean(axis=0))  # in units of each axis's noise floor
+        misfit = (f" (the residual is {rms.max():.1f}x the noise floor: unmodelled dynamics or a missing input)"
+                  if rms.max() > 1.5 else "")
+        raise InputError(_refusals(free, refuse, misfit))
 
     estimate = {n: float(p_hat[_IDX[n]]) for n in PARAMETERS}
     # the fit's own precision (finite-difference Jacobian, stopping tolerances): an interval no narrower than

@@ -152,7 +152,7 @@ def simulate(params: np.ndarray, x0: np.ndarray, ve0: np.ndarray, v: np.ndarray,
             # the step: smooth in tau down to 0 (where it is V, as in the plant), which sampling it at the RK4
             # nodes is not for a lag shorter than the step
             e_full = np.exp(-h * inv_tau)
-            mean = np.where(tau > 0, tau / h * (1.0 - e_full), 0.0)
+            mean = np.where(tau > 0, tau / np.where(h > 0, h, 1.0) * (1.0 - e_full), 0.0)  # h = 0: padding
             vpm, vym = vp + (vep - vp) * mean, vy + (vey - vy) * mean
             vp2, vy2 = vp + (vep - vp) * e_full, vy + (vey - vy) * e_full
             a1, b1 = accel(th, thd, phd, vpm, vym, dk)

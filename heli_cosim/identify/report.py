@@ -19,7 +19,13 @@ from ..tomlwrite import dumps
 from .fit import Identification
 from .model import PARAMETERS, UNITS, Rig
 
-__all__ = ["rig_scenario", "tuning_file", "write_outputs", "summary_json"]
+__all__ = ["rig_scenario", "tuning_file", "write_outputs", "summary_json", "short_name"]
+
+
+def short_name(log: str) -> str:
+    """A log's name for a table or a title: the file's name, with its folder for a run's ``results.csv``."""
+    path = Path(log)
+    return f"{path.parent.name}/{path.name}" if path.name == "results.csv" else path.name
 
 _DESIGN_KEEP = ("S_max",)  # controller keys of the template kept beside the nominal model
 
@@ -31,7 +37,7 @@ def rig_scenario(result: Identification, rig: Rig, template: Mapping[str, Any], 
     model (the design stays the FMU's default until ``heli-cosim tune``)."""
     data = {k: v for k, v in template.items() if k in ("simulation", "reference", "disturbance")}
     data = {"name": name,
-            "description": f"identified from {', '.join(Path(x).name for x in logs)} (heli-cosim identify)",
+            "description": f"identified from {', '.join(short_name(x) for x in logs)} (heli-cosim identify)",
             **json.loads(json.dumps(data))}
     plant: Dict[str, Any] = {n: _round(result.estimate[n]) for n in PARAMETERS}
     tplant = dict(template.get("plant", {}) or {})
@@ -125,7 +131,7 @@ def _figure(result: Identification, log: str, path: Path) -> None:
     axs[1].set_ylabel("yaw [deg]")
     axs[2].set_ylabel("measured - simulated [deg]")
     axs[2].set_xlabel("time [s]")
-    axs[0].set_title(f"{Path(log).name}: measured (grey) and simulated (colour; green: validation, not fitted)",
+    axs[0].set_title(f"{short_name(log)}: measured (grey) and simulated (colour; green: validation, not fitted)",
                      loc="left", fontsize=10)
     for ax in axs:
         ax.grid(True, alpha=0.3)
@@ -153,7 +159,7 @@ def _markdown(result: Identification, summary: Dict, figures: List[str], rig_nam
               "| log | part | pitch [%] | yaw [%] |", "|---|---|---|---|"]
     for part, table in (("estimation", result.fit_estimation), ("validation", result.fit_validation)):
         for log, fit in table.items():
-            lines.append(f"| {Path(log).name} | {part} | {fit['pitch']:.2f} | {fit['yaw']:.2f} |")
+            lines.append(f"| {short_name(log)} | {part} | {fit['pitch']:.2f} | {fit['yaw']:.2f} |")
     lines += ["", f"Residual RMS {result.residual_rms['pitch']:.3g} / {result.residual_rms['yaw']:.3g} rad "
               f"(pitch / yaw) against a noise floor of {result.noise_floor['pitch']:.3g} / "
               f"{result.noise_floor['yaw']:.3g} rad (the angles about their smoothed course, at least a count's "
@@ -183,7 +189,7 @@ def write_outputs(out: Path, result: Identification, rig: Rig, template: Mapping
     scenario = rig_scenario(result, rig, template, stem, logs)
     tuning = tuning_file(tuning_template, out.name, f"{stem}_tuning")
     summary = summary_json(result, rig, logs, options)
-    header = (f"The rig identified by heli-cosim identify from {', '.join(Path(x).name for x in logs)}.\n"
+    header = (f"The rig identified by heli-cosim identify from {', '.join(short_name(x) for x in logs)}.\n"
               f"[plant]: the estimates (see {paths['json'].name}, {paths['report'].name}), the lag, the sensors "
               f"and stops as stated;\n[controller]: the same values as the nominal model. Fixed: "
               f"{', '.join(f'{k} = {v:g}' for k, v in result.fixed.items()) or 'none'}.\n"
