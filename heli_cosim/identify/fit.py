@@ -443,8 +443,8 @@ def _refusals(free: Sequence[str], directions: Sequence[Tuple[np.ndarray, float]
         what = "the pitch and yaw scales" if axis == "both" else f"the {axis} scale"
         scale_fixed = {"pitch": {"Ma", "la"}.isdisjoint(free), "yaw": not {"Jy", "Kyy", "Kyp", "Dy"} <= set(free)}
         settled = scale_fixed["pitch"] and scale_fixed["yaw"] if axis == "both" else scale_fixed[axis]
-        advice = (f"its scale is fixed already, so the log itself does not hold it{misfit}: log a longer or "
-                  f"richer experiment (heli-cosim excite), with every applied voltage sample"
+        advice = (f"the fixed values set this scale already, so the log itself does not hold it{misfit}: log a "
+                  f"longer or richer experiment (heli-cosim excite), with every applied voltage sample"
                   if settled else FIX_ADVICE[axis])
         out.append(f"the log does not determine {what}: {', '.join(names)} can change together by "
                    f"+-{min(100 * 1.96 * spread, 999):.0f} % (95 %) at nearly the same fit; {advice}")
