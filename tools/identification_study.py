@@ -11,7 +11,8 @@ estimate, whether the truth lies in its 95 % interval (the coverage), the
 validation fit, the lag's error, the time, the tracking.
 
     python tools/identification_study.py                 # the full study (72 cases; about an hour on 2 cores)
-    python tools/identification_study.py --reduced       # 11 cases, what docs/identification.md shows now
+    python tools/identification_study.py --reduced       # 11 cases
+    python tools/identification_study.py --reduced --random 10 --workers 2   # 18 cases: docs/identification.md
     python tools/identification_study.py --workers 2 --docs docs/identification.md
 
 Run from the checkout's root.  The Markdown is written only when every case
@@ -59,7 +60,7 @@ def cases(reduced: bool, n_random: int, seed: int):
             [(f"random {i + 1}", p, "quanser") for i, p in enumerate(randoms)]:
         for s in sensors:
             for lag in LAGS:
-                if reduced and label.startswith("random") and (s == "ideal" or lag != LAGS[int(label[-1]) % 3]):
+                if reduced and label.startswith("random") and (s == "ideal" or lag != LAGS[int(label.split()[1]) % 3]):
                     continue
                 if reduced and not label.startswith("random") and s == "ideal" and lag != 0.03:
                     continue
@@ -184,8 +185,11 @@ def table(rows, spec: str) -> str:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--reduced", action="store_true", help="11 cases instead of 72")
-    ap.add_argument("--random", type=int, default=10, help="random plants within +-50 %% of the Quanser rig")
+    ap.add_argument("--reduced", action="store_true",
+                    help="Table 1 and Quanser at three lags with rig sensors and at 30 ms with ideal ones, each random "
+                         "plant at one lag with rig sensors (11 cases with 3 random plants) instead of 72")
+    ap.add_argument("--random", type=int, default=None,
+                    help="random plants within +-50 %% of the Quanser rig (default: 3 reduced, 10 full)")
     ap.add_argument("--seed", type=int, default=24)
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--build-dir", default=str(ROOT / "build"))
@@ -194,7 +198,8 @@ def main() -> None:
     args = ap.parse_args()
     from heli_cosim.build import ensure_built
     ensure_built(Path(args.build_dir), fmi=2)
-    todo = cases(args.reduced, 3 if args.reduced else args.random, args.seed)
+    n_random = args.random if args.random is not None else (3 if args.reduced else 10)
+    todo = cases(args.reduced, n_random, args.seed)
     t0 = time.perf_counter()
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
         rows = []
@@ -202,8 +207,9 @@ def main() -> None:
             print(_fmt_row(row), flush=True)
             rows.append(row)
     spec = ("reduced: Table 1 and the Quanser rig with rig sensors at lags 0, 30 and 100 ms and with ideal sensors at "
-            "30 ms; 3 random plants (within +-50 % of the Quanser rig) with rig sensors, one lag each"
-            if args.reduced else f"Table 1, the Quanser rig and {args.random} random plants (within +-50 % of the "
+            f"30 ms; {n_random} random plants (within +-50 % of the Quanser rig) with rig sensors, one lag each "
+            "(0, 30, 100 ms in turn)"
+            if args.reduced else f"Table 1, the Quanser rig and {n_random} random plants (within +-50 % of the "
             f"Quanser rig), each with rig sensors and ideal ones, at lags 0, 30 and 100 ms")
     spec += (f"; rig sensors: encoders 4096 / 8192 counts, noise uniform in 1-3e-4 rad; seed {args.seed}; "
              f"{time.perf_counter() - t0:.0f} s with {args.workers} worker(s)")
