@@ -7,20 +7,23 @@ the error messages, one line per problem without a traceback, in
 
 from __future__ import annotations
 
+import math
 import signal
 import sys
 from pathlib import Path
 from typing import List, Optional
 
-from .build import DEFAULT_BUILD_DIR, build_all, ensure_built, fmi_versions, version_dir
+from .build import DEFAULT_BUILD_DIR, build_all, ensure_built, fmi_versions, nominal_table1, version_dir
 from .cli_parser import create_parser
 from .cluster import check_scheduler
 from .errors import InputError
 from .fileio import (OWNER_FILE, check_file_target, check_folder, claim_folder, is_marked_png, output_file_problems,
-                     output_folder_problems)
+                     output_folder_problems, write_text)
 from .interrupts import exit_code
 from .names import CONTROLLER_FMUS, FMU_NAMES, implementation_of, twin_of
 from .progress import Progress
+from .tomlwrite import dumps
+from .validation import read_toml
 from .terminal import EXIT_FAILED, EXIT_OK, end_process, notice, run_guarded, show_notices, stopped, usable_streams
 
 __all__ = ["main", "create_parser"]
@@ -396,9 +399,8 @@ def _pair(text: str, what: str, problems: List[str], cast=float):
 
 def _identify_inputs(args):
     """The rig statement, the log format and the fixed values of `identify`, every problem at once."""
-    import math
-    from .identify.logs import CANONICAL, LogFormat
-    from .identify.model import PARAMETERS, Rig
+    from .identify.logs import CANONICAL, LogFormat  # heavy
+    from .identify.model import PARAMETERS, Rig  # heavy
     problems: List[str] = []
     counts = _pair(args.encoder_counts, "--encoder-counts", problems, int) or (0, 0)
     if min(counts) < 0:
@@ -439,7 +441,6 @@ def _identify_inputs(args):
     out = Path(args.out)
     if out.suffix != ".toml":
         problems.append(f"--out {out}: the rig scenario, a .toml file")
-    from .fileio import check_file_target
     problems += check_file_target(out, "--out")
     _require(problems)
     rig = Rig(v_max=args.v_max, pitch_min=stops[0] if stops else None, pitch_max=stops[1] if stops else None,
@@ -451,11 +452,10 @@ def _identify_inputs(args):
 
 
 def cmd_identify(args) -> int:
-    from .identify.fit import FitOptions, identify
-    from .identify.logs import read_logs
-    from .identify.report import short_name, write_outputs
-    from .scenario import resolve_scenario_path
-    from .validation import read_toml
+    from .identify.fit import FitOptions, identify  # heavy
+    from .identify.logs import read_logs  # heavy
+    from .identify.report import short_name, write_outputs  # heavy
+    from .scenario import resolve_scenario_path  # heavy
     rig, fmt, fixed, out = _identify_inputs(args)
     template_path = resolve_scenario_path(args.template)
     template = read_toml(template_path, "scenario")
@@ -473,7 +473,7 @@ def cmd_identify(args) -> int:
                           {"segment_s": opts.segment, "validation": opts.validation, "fit_rate_hz": opts.fit_rate,
                            "bootstrap": opts.bootstrap})
     if not args.quiet:
-        from .identify.model import PARAMETERS, UNITS
+        from .identify.model import PARAMETERS, UNITS  # heavy
         for n in PARAMETERS:
             if n in result.fixed:
                 print(f"{n:>22} = {result.estimate[n]:<12.6g} {UNITS[n]:<10} fixed")
@@ -492,12 +492,8 @@ def cmd_identify(args) -> int:
 
 
 def cmd_excite(args) -> int:
-    import math
-    from .build import nominal_table1
-    from .fileio import check_file_target, write_text
-    from .identify.excite import experiment, nominal_of, signal_table
-    from .scenario import load_scenario, parse_scenario
-    from .tomlwrite import dumps
+    from .identify.excite import experiment, nominal_of, signal_table  # heavy
+    from .scenario import load_scenario, parse_scenario  # heavy
     out = Path(args.out)
     problems = check_file_target(out, "--out") + (check_file_target(Path(args.signals), "--signals")
                                                   if args.signals else [])
