@@ -9,8 +9,10 @@
    of 10^6 steps at the default 32 nodes;
 3. the 40 s paper run (paper_references, 1 kHz) through the master with each
    twin, the same process and plant: wall-time medians and the ratio;
-4. a sweep of 100 runs and a 50-trial tune on each twin (the same files, the
-   same plants): wall times, the ratio, and how far apart their results are;
+4. a sweep of 100 runs (2 workers) and a 50-trial tune (1 worker: with two,
+   which trial ends first steers the sampler, and two runs of one twin differ)
+   on each twin, the same files and plants: wall times, the ratio, and how far
+   apart their results are;
 5. back to back: every shipped scenario on both twins of its controller, both
    FMI versions, the largest |difference| of any recorded value [SI units].
 
@@ -46,6 +48,8 @@ from heli_cosim.names import C_TWINS, FMU_NAMES  # noqa: E402
 from heli_cosim.scenario import derive, load_scenario  # noqa: E402
 
 CONTROLLERS = ("HeliController", "HeliControllerC", "HeliLQRI", "HeliLQRIC")
+SWEEP_ROW = "sweep of 100 runs (robustness_rig, 2 workers)"
+TUNE_ROW = "tune of 50 trials (bench/studies/tune_bench.toml, 1 worker)"
 PLANT_IO = (["Vp", "Vy", "d_pitch", "d_yaw"], ["theta", "phi", "theta_dot", "phi_dot"])
 
 
@@ -142,11 +146,12 @@ def bench_studies(build_dir: Path, folder: Path):
     out = {}
     sweep = ROOT / "scenarios" / "sweeps" / "robustness_rig.toml"
     rows = {}
-    out["sweep of 100 runs (robustness_rig)"] = {}
+    sweep_name, tune_name = SWEEP_ROW, TUNE_ROW
+    out[sweep_name] = {}
     for impl in ("python", "c"):
         target = folder / f"sweep_{impl}"
-        out["sweep of 100 runs (robustness_rig)"][impl] = _cli("sweep", sweep, "--impl", impl, "--out", target,
-                                                               "--quiet", "--build-dir", build_dir)
+        out[sweep_name][impl] = _cli("sweep", sweep, "--impl", impl, "--out", target, "--quiet", "--build-dir",
+                                     build_dir)
         with open(target / "runs.csv", newline="") as fh:
             rows[impl] = sorted(csv.DictReader(fh), key=lambda r: int(r["index"]))
     cols = _metric_columns(rows["python"])
@@ -154,12 +159,13 @@ def bench_studies(build_dir: Path, folder: Path):
               if a[c] and b[c])
     out["sweep gap"] = gap
     tune = ROOT / "bench" / "studies" / "tune_bench.toml"
-    out["tune of 50 trials (bench/studies/tune_bench.toml)"] = {}
+    out[tune_name] = {}
     best = {}
     for impl in ("python", "c"):
         target = folder / f"tune_{impl}"
-        out["tune of 50 trials (bench/studies/tune_bench.toml)"][impl] = _cli(
-            "tune", tune, "--impl", impl, "--trials", 50, "--out", target, "--quiet", "--build-dir", build_dir)
+        out[tune_name][impl] = _cli(
+            "tune", tune, "--impl", impl, "--trials", 50, "--workers", 1, "--out", target, "--quiet", "--build-dir",
+            build_dir)
         best[impl] = json.loads((target / "summary.json").read_text())
     out["tune best"] = {impl: (best[impl]["best"] or {}).get("score") for impl in best}
     out["tune same trials"] = _trial_table(folder / "tune_python") == _trial_table(folder / "tune_c")
@@ -214,10 +220,11 @@ def main(argv=None) -> None:
             print(f"| {name} | {med:.0f} ns | {worst / 1e3:.0f} us | {allocs} |")
     py, c = statistics.median(walls["HeliController"]), statistics.median(walls["HeliControllerC"])
     print("\n| 40 s paper run (paper_references) | wall median | ratio |\n|---|---|---|")
-    print(f"| HeliController (Python) | {py:.3f} s | 1.00 |\n| HeliControllerC (C) | {c:.3f} s | {py / c:.2f}x faster |")
+    print(f"| HeliController (Python) | {py:.3f} s | 1.00 |")
+    print(f"| HeliControllerC (C) | {c:.3f} s | {py / c:.2f}x faster |")
     if studies:
-        print("\n| study, 2 local workers | python | c | ratio |\n|---|---|---|---|")
-        for name in ("sweep of 100 runs (robustness_rig)", "tune of 50 trials (bench/studies/tune_bench.toml)"):
+        print("\n| study (local workers) | python | c | ratio |\n|---|---|---|---|")
+        for name in (SWEEP_ROW, TUNE_ROW):
             p, q = studies[name]["python"], studies[name]["c"]
             print(f"| {name} | {p:.1f} s | {q:.1f} s | {p / q:.2f}x faster |")
         print(f"\nThe sweep's metrics on the two twins differ by at most {studies['sweep gap']:.3g} (their units); "
