@@ -10,7 +10,7 @@
 3. the 40 s paper run (paper_references, 1 kHz) through the master with each
    twin, the same process and plant: wall-time medians and the ratio;
 4. a sweep of 100 runs (2 workers) and a 50-trial tune (1 worker: with two,
-   which trial ends first steers the sampler, and two runs of one twin differ)
+   the sampler sees the trials' results in the order they end, which timing decides)
    on each twin, the same files and plants: wall times, the ratio, and how far
    apart their results are;
 5. back to back: every shipped scenario on both twins of its controller, both
@@ -125,20 +125,23 @@ def _metric_columns(rows):
     return [k for k in rows[0] if k.endswith(("_rms_error", "_max_abs_error", "_saturated_fraction", "_chatter"))]
 
 
-def _trial_table(folder: Path):
-    """A tune's trials as (trial, parameters, score rounded to 9 digits): what makes the same study."""
+def _trials(folder: Path) -> list:
+    """A tune's trials.csv rows."""
     with open(folder / "trials.csv", newline="") as fh:
-        rows = list(csv.DictReader(fh))
-    keep = [k for k in rows[0] if k not in ("seconds", "worst_run", "status_detail")] if rows else []
-    return [tuple(f"{float(r[k]):.9g}" if _is_number(r[k]) else r[k] for k in keep) for r in rows]
+        return list(csv.DictReader(fh))
 
 
-def _is_number(text: str) -> bool:
-    try:
-        float(text)
-        return True
-    except ValueError:
-        return False
+def _compare_tunes(a: Path, b: Path, parameters) -> dict:
+    """How far two tunes of one file agree: the trials whose parameters are the same (to the bit),
+    and among those the ones whose scores agree to 1e-9 (relative)."""
+    ra, rb = _trials(a), _trials(b)
+    same = [(x, y) for x, y in zip(ra, rb) if all(x[p] == y[p] for p in parameters)]
+    close = [x for x, y in same if x["score"] and y["score"]
+             and abs(float(x["score"]) - float(y["score"])) <= 1e-9 * max(1.0, abs(float(x["score"])))]
+    worst = max(same, key=lambda xy: abs(float(xy[0]["score"] or 0) - float(xy[1]["score"] or 0)), default=None)
+    return {"trials": len(ra), "same_parameters": len(same), "same_scores": len(close),
+            "worst": None if worst is None else (worst[0]["trial"], worst[0]["score"], worst[1]["score"],
+                                                  worst[0]["saturated_pct"])}
 
 
 def bench_studies(build_dir: Path, folder: Path):
@@ -168,7 +171,8 @@ def bench_studies(build_dir: Path, folder: Path):
             build_dir)
         best[impl] = json.loads((target / "summary.json").read_text())
     out["tune best"] = {impl: (best[impl]["best"] or {}).get("score") for impl in best}
-    out["tune same trials"] = _trial_table(folder / "tune_python") == _trial_table(folder / "tune_c")
+    out["tune agreement"] = _compare_tunes(folder / "tune_python", folder / "tune_c",
+                                           ("k1", "k2", "F", "gamma", "Gamma_w", "sigma_1"))
     return out
 
 
@@ -228,9 +232,12 @@ def main(argv=None) -> None:
             p, q = studies[name]["python"], studies[name]["c"]
             print(f"| {name} | {p:.1f} s | {q:.1f} s | {p / q:.2f}x faster |")
         print(f"\nThe sweep's metrics on the two twins differ by at most {studies['sweep gap']:.3g} (their units); "
-              f"the tune's best objective: python {studies['tune best']['python']}, c {studies['tune best']['c']}; "
-              f"the two tunes' trial tables (parameters and scores to 9 digits) are "
-              f"{'the same' if studies['tune same trials'] else 'NOT the same'}.")
+              f"the tune's best objective: python {studies['tune best']['python']!r}, c {studies['tune best']['c']!r}.")
+        agree = studies["tune agreement"]
+        trial, a, b, sat = agree["worst"] or ("-", "", "", "")
+        print(f"The two tunes drew the same parameters in {agree['same_parameters']} of {agree['trials']} trials; "
+              f"their scores agree to 1e-9 in {agree['same_scores']}; the largest gap is trial {trial} "
+              f"({a} against {b}, saturated {sat} % of the time).")
     print("\n| scenario | twins | FMI 2.0: max abs difference | FMI 3.0 | in |\n|---|---|---|---|---|")
     for name, pair in sorted({(k[0], k[1]) for k in b2b}):
         d2, c2 = b2b[(name, pair, 2)]
