@@ -163,23 +163,39 @@ def _mat_arrays(path: Path, fmt: LogFormat, problems: List[str]) -> Optional[Dic
     return None
 
 
-def _check(name: str, a: Dict[str, np.ndarray], rig: Rig, problems: List[str]) -> bool:
-    """Problems of a log already in SI units; True when it can be used."""
-    before = len(problems)
+def _check_present(name: str, a: Dict[str, np.ndarray], problems: List[str]) -> bool:
+    """Append the problems of a log with too few rows or missing samples; True when it has neither.
+
+    Parameters
+    ----------
+    name : str
+        The log's file, for the messages.
+    a : dict
+        The log's columns (``CANONICAL``) in SI units [s, V, V, rad, rad].
+    problems : list of str
+        Where the problems go.
+    """
     n = len(a["time"])
     if n < 3:
         problems.append(f"{name}: too short: {n} samples (at least {MIN_DURATION:g} s are needed)")
         return False
+    clean = True
     for k in CANONICAL:
         finite = np.isfinite(a[k])
         if not finite.all():
             first = int(np.argmin(finite))
             problems.append(f"{name}: {k}: {int((~finite).sum())} missing or non-numeric samples, the first at "
                             f"row {first + 2} (missing samples are not filled in: cut them out or log again)")
-    if len(problems) > before:
-        return False
-    t = a["time"]
-    steps = np.diff(t)
+            clean = False
+    return clean
+
+
+def _check_time(name: str, t: np.ndarray, steps: np.ndarray, problems: List[str]) -> bool:
+    """Append the problems of the time column [s]; False when time runs backwards (nothing more to check).
+
+    ``steps`` is ``np.diff(t)`` [s]; a log too short in seconds or with a gap can still be checked further,
+    so that every problem is reported at once.
+    """
     if (steps <= 0).any():
         i = int(np.argmax(steps <= 0))
         problems.append(f"{name}: time goes backwards or repeats at row {i + 3} (t = {t[i + 1]:g} s after "
@@ -193,6 +209,11 @@ def _check(name: str, a: Dict[str, np.ndarray], rig: Rig, problems: List[str]) -
         i = int(np.argmax(steps))
         problems.append(f"{name}: a gap of {steps[i]:.3g} s after t = {t[i]:g} s (median step {median:.3g} s): "
                         f"missing samples; cut the log there into two files")
+    return True
+
+
+def _check_voltages(name: str, a: Dict[str, np.ndarray], rig: Rig, problems: List[str]) -> None:
+    """Append the problems of the voltage columns [V]: constant (no excitation) or in another unit."""
     for k in ("u_pitch", "u_yaw"):
         if np.ptp(a[k]) < 1e-3:
             problems.append(f"{name}: {k} is constant ({a[k][0]:g} V): the log does not excite the motors; log a "
@@ -200,6 +221,13 @@ def _check(name: str, a: Dict[str, np.ndarray], rig: Rig, problems: List[str]) -
         elif np.abs(a[k]).max() > 2 * rig.v_max:
             problems.append(f"{name}: {k} reaches {np.abs(a[k]).max():.4g} V, twice V_max = {rig.v_max:g} V: "
                             f"another unit (mV?) or amplifier gain; scale it with --voltage-scale or set --v-max")
+
+
+def _check_angles(name: str, a: Dict[str, np.ndarray], steps: np.ndarray, rig: Rig, problems: List[str]) -> None:
+    """Append the problems of the angle columns [rad]: not moving, or too fast for radians.
+
+    ``steps`` are the time steps [s]; "does not move" means a range within one encoder count.
+    """
     counts = {"pitch": rig.counts_pitch, "yaw": rig.counts_yaw}
     for k in ("pitch", "yaw"):
         step = 2 * math.pi / counts[k] if counts[k] else 1e-6
@@ -211,20 +239,52 @@ def _check(name: str, a: Dict[str, np.ndarray], rig: Rig, problems: List[str]) -
         if fast > MAX_RATE:
             problems.append(f"{name}: {k} moves at {fast:.3g} units/s, faster than any rig turns in rad/s: "
                             f"degrees or counts? (--{k}-unit deg / counts)")
+
+
+def _check_stops(name: str, pitch: np.ndarray, rig: Rig, problems: List[str]) -> None:
+    """Append the problems of the pitch [rad] against the rig's stops: beyond them (other units or other
+    stops), or resting on one most of the time (the log then says little about pitch)."""
+    span = rig.pitch_max - rig.pitch_min
+    lo, hi = pitch.min(), pitch.max()
+    if lo < rig.pitch_min - 0.1 * span or hi > rig.pitch_max + 0.1 * span:
+        problems.append(f"{name}: pitch spans [{lo:.4g}, {hi:.4g}] rad, beyond the stops "
+                        f"[{rig.pitch_min:g}, {rig.pitch_max:g}] rad: other units (--pitch-unit) or other "
+                        f"stops (--pitch-stops)")
+        return
+    near = max(2 * math.pi / rig.counts_pitch if rig.counts_pitch else 0.0, 0.005)
+    at_stop = (pitch <= rig.pitch_min + near) | (pitch >= rig.pitch_max - near)
+    if at_stop.mean() > STOP_SHARE:
+        problems.append(f"{name}: pitch rests on a stop in {100 * at_stop.mean():.0f} % of the samples: "
+                        f"the log says little about pitch; keep the pitch between the stops "
+                        f"(smaller references, heli-cosim excite)")
+
+
+def _check(name: str, a: Dict[str, np.ndarray], rig: Rig, problems: List[str]) -> bool:
+    """Problems of a log already in SI units; True when it can be used.
+
+    Parameters
+    ----------
+    name : str
+        The log's file, for the messages.
+    a : dict
+        The log's columns (``CANONICAL``) in SI units [s, V, V, rad, rad].
+    rig : Rig
+        V_max [V], encoder counts and stops [rad] the log is checked against.
+    problems : list of str
+        Where the problems go, each naming the file.
+    """
+    before = len(problems)
+    if not _check_present(name, a, problems):
+        return False
+    t = a["time"]
+    steps = np.diff(t)
+    if not _check_time(name, t, steps, problems):
+        return False
+    _check_voltages(name, a, rig, problems)
+    _check_angles(name, a, steps, rig, problems)
+    # a pitch in other units would be "beyond the stops" too: one message for one cause
     if rig.has_stops and not any("pitch moves at" in p for p in problems[before:]):
-        span = rig.pitch_max - rig.pitch_min
-        lo, hi = a["pitch"].min(), a["pitch"].max()
-        if lo < rig.pitch_min - 0.1 * span or hi > rig.pitch_max + 0.1 * span:
-            problems.append(f"{name}: pitch spans [{lo:.4g}, {hi:.4g}] rad, beyond the stops "
-                            f"[{rig.pitch_min:g}, {rig.pitch_max:g}] rad: other units (--pitch-unit) or other "
-                            f"stops (--pitch-stops)")
-        else:
-            near = max(2 * math.pi / rig.counts_pitch if rig.counts_pitch else 0.0, 0.005)
-            at_stop = (a["pitch"] <= rig.pitch_min + near) | (a["pitch"] >= rig.pitch_max - near)
-            if at_stop.mean() > STOP_SHARE:
-                problems.append(f"{name}: pitch rests on a stop in {100 * at_stop.mean():.0f} % of the samples: "
-                                f"the log says little about pitch; keep the pitch between the stops "
-                                f"(smaller references, heli-cosim excite)")
+        _check_stops(name, a["pitch"], rig, problems)
     return len(problems) == before
 
 
