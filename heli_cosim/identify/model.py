@@ -116,13 +116,38 @@ def simulate(params: np.ndarray, x0: np.ndarray, ve0: np.ndarray, v: np.ndarray,
     ndarray, shape (K + 1, B, S, 2)
         Pitch and yaw [rad] at the K + 1 sample times.
     """
+    accel = _accelerations(params, g)
+    tau = params[:, 10:11]  # (B, 1) [s]: broadcasts over the segments
+    vc = np.clip(v, -rig.v_max, rig.v_max)
+    th, ph, thd, phd = (np.array(x0[..., j], dtype=float) for j in range(4))
+    vep, vey = np.array(ve0[..., 0], dtype=float), np.array(ve0[..., 1], dtype=float)
+    out = np.empty((v.shape[0] + 1,) + th.shape + (2,))
+    out[0, ..., 0], out[0, ..., 1] = th, ph
+    _integrate(out, (th, ph, thd, phd), (vep, vey), vc, dt, d, tau, accel, rig)
+    return out
+
+
+def _accelerations(params: np.ndarray, g: float):
+    """The right-hand side of (1)-(2) for many parameter sets, its coefficients computed once.
+
+    Parameters
+    ----------
+    params : ndarray, shape (B, 11)
+        Parameter sets in the order of :data:`PARAMETERS` (SI units).
+    g : float
+        Gravity [m/s^2].
+
+    Returns
+    -------
+    callable
+        ``accel(theta, theta_dot, phi_dot, Vp, Vy, dk) -> (theta_ddot, phi_ddot)`` [rad, rad/s, rad/s, V, V,
+        rad/s^2 or None -> rad/s^2], broadcasting (B, 1) coefficients over (B, S) states.
+    """
     p = params[:, :, None]  # (B, 11, 1): each parameter broadcasts over the segments
-    Jp, Jy, Ma, la, Dp, Dy, Kpp, Kpy, Kyp, Kyy, tau = (p[:, i] for i in range(11))
+    Jp, Jy, Ma, la, Dp, Dy, Kpp, Kpy, Kyp, Kyy, _ = (p[:, i] for i in range(11))
     mal2 = Ma * la * la
     inv_ip = 1.0 / (Jp + mal2)
     mgl = Ma * g * la
-    inv_tau = np.where(tau > 0, 1.0 / np.maximum(tau, 1e-300), np.inf)
-    vc = np.clip(v, -rig.v_max, rig.v_max)
 
     def accel(th, thd, phd, vp, vy, dk):
         s, c = np.sin(th), np.cos(th)
@@ -135,13 +160,30 @@ def simulate(params: np.ndarray, x0: np.ndarray, ve0: np.ndarray, v: np.ndarray,
             phdd = phdd + dk[1]
         return thdd, phdd
 
-    th, ph, thd, phd = (np.array(x0[..., j], dtype=float) for j in range(4))
-    vep, vey = np.array(ve0[..., 0], dtype=float), np.array(ve0[..., 1], dtype=float)
-    K = v.shape[0]
-    out = np.empty((K + 1,) + th.shape + (2,))
-    out[0, ..., 0], out[0, ..., 1] = th, ph
+    return accel
+
+
+def _substeps(dt: np.ndarray) -> np.ndarray:
+    """RK4 substeps of each interval: the fewest equal ones of at most :data:`MAX_STEP` for the longest of
+    its segments' intervals ``dt`` (K, S) [s], at least one."""
+    return np.maximum(1, np.ceil(dt.max(axis=1) / MAX_STEP * (1 - 1e-12)).astype(int))
+
+
+def _integrate(out: np.ndarray, x, ve, vc: np.ndarray, dt: np.ndarray, d: Optional[np.ndarray], tau: np.ndarray,
+               accel, rig: Rig) -> None:
+    """Integrate all parameter sets and segments over the K intervals, writing the angles to ``out[1:]``.
+
+    ``x`` are the initial (theta, phi, theta_dot, phi_dot) and ``ve`` the lagged voltages (pitch, yaw), each
+    (B, S) [rad, rad/s, V]; ``vc`` (K, S, 2) the clipped voltages [V], ``dt`` (K, S) the intervals [s], ``d``
+    the disturbance [rad/s^2] or None, ``tau`` (B, 1) the lags [s], ``accel`` from :func:`_accelerations`.
+    The loop stays whole, with no call per step beyond the four of ``accel``: it is the hot path.
+    """
+    th, ph, thd, phd = x
+    vep, vey = ve
+    inv_tau = np.where(tau > 0, 1.0 / np.maximum(tau, 1e-300), np.inf)
+    K = vc.shape[0]
     stops = rig.has_stops
-    n_sub = np.maximum(1, np.ceil(dt.max(axis=1) / MAX_STEP * (1 - 1e-12)).astype(int)) if K else []
+    n_sub = _substeps(dt) if K else []
     for k in range(K):
         vp, vy = vc[k, :, 0][None], vc[k, :, 1][None]
         dk = None if d is None else (d[k, :, 0][None], d[k, :, 1][None])
@@ -177,4 +219,3 @@ def simulate(params: np.ndarray, x0: np.ndarray, ve0: np.ndarray, v: np.ndarray,
             # a trial parameter set that blows up: held finite, so its residuals are merely huge
             th, ph, thd, phd = (np.nan_to_num(a, nan=1e3, posinf=1e3, neginf=-1e3) for a in (th, ph, thd, phd))
         out[k + 1, ..., 0], out[k + 1, ..., 1] = th, ph
-    return out
