@@ -490,6 +490,260 @@ def _fit_states(problem: _Problem, zp: np.ndarray, x0: np.ndarray, nfev: int = 1
     return x
 
 
+def _check_fixed(fixed: Dict[str, float]) -> None:
+    """Refuse fixed names that are not parameters of (1)-(2) or the lag, all at once."""
+    unknown = sorted(set(fixed) - set(PARAMETERS))
+    if unknown:
+        raise InputError([f"--fix {n}: not a parameter of (1)-(2); one of {', '.join(PARAMETERS)}" for n in unknown])
+
+
+def _parts(logs: Sequence[Log], rig: Rig, opts: FitOptions) -> Tuple[Segments, Optional[Segments]]:
+    """The estimation segments and the validation ones (None when nothing is held back).
+
+    Raises
+    ------
+    InputError
+        When the logs give fewer than two estimation segments.
+    """
+    est = _cut(logs, rig, opts, "estimation")
+    val = _cut(logs, rig, opts, "validation") if opts.validation > 0 else None
+    if est is None or est.n < 2:
+        raise InputError(["the logs are too short for two estimation segments"])
+    return est, val
+
+
+def _prepare(logs: Sequence[Log], rig: Rig, fixed: Dict[str, float], opts: FitOptions):
+    """What the fit starts from: the estimation and validation segments (:func:`_parts`), the noise floor
+    [rad] (2,) and the starting values [SI], after refusing unknown fixed names."""
+    _check_fixed(fixed)
+    est, val = _parts(logs, rig, opts)
+    sigma = _noise_floor(logs, rig)
+    start = _starting_values(logs, rig, opts, fixed)
+    return est, val, sigma, start
+
+
+def _initial_point(problem: _Problem, start: Dict[str, float], x0: np.ndarray):
+    """The optimiser's start z0 and its bounds (lb, ub).
+
+    A positive parameter stays within a factor of 1000 of its start (a wandering scale stays finite), the lag
+    within 0 ... 1 s; the segments' initial states ``x0`` (S, 4) are free.
+    """
+    free = problem.free
+    z0 = np.concatenate([problem.z_params(start), x0.reshape(-1)])
+    lb = np.full(len(z0), -np.inf)
+    ub = np.full(len(z0), np.inf)
+    for i, n in enumerate(free):
+        if n in POSITIVE:
+            lb[i], ub[i] = z0[i] - math.log(1e3), z0[i] + math.log(1e3)
+    if "thrust_time_constant" in free:
+        i = free.index("thrust_time_constant")
+        lb[i], ub[i] = 0.0, 1.0 / TAU_UNIT  # 0 ... 1 s
+        z0[i] = min(max(z0[i], 0.0), ub[i])
+    return z0, lb, ub
+
+
+def _solve(problem: _Problem, start: Dict[str, float], opts: FitOptions):
+    """The least-squares fit from the starting values [SI] and the segments' smoothed initial states, after
+    the early identifiability check (scipy's ``OptimizeResult``)."""
+    from scipy.optimize import least_squares
+    z0, lb, ub = _initial_point(problem, start, problem.seg.x0)
+    _early_check(problem, z0, opts.weak)
+    return least_squares(problem.fun, z0, jac=problem.jac, bounds=(lb, ub), x_scale="jac", method="trf",
+                         max_nfev=opts.max_nfev, ftol=1e-10, xtol=1e-10, gtol=1e-10)
+
+
+def _bootstrap_covariance(H_s: np.ndarray, g_s: np.ndarray, S: int, P: int, opts: FitOptions) -> np.ndarray:
+    """Covariance (P, P) of the parameters in z over bootstrap replicates of the segments.
+
+    Each replicate draws the S segments with replacement and takes one Gauss-Newton step from the optimum
+    with their curvatures ``H_s`` (S, P, P) and gradients ``g_s`` (S, P), so that the correlation of the
+    residuals within a segment is kept.
+    """
+    rng = np.random.default_rng(opts.seed)
+    deltas = np.empty((opts.bootstrap, P))
+    for b in range(opts.bootstrap):
+        w = rng.multinomial(S, np.full(S, 1.0 / S)).astype(float)
+        Hb = np.tensordot(w, H_s, axes=1)
+        gb = w @ g_s
+        deltas[b] = -np.linalg.lstsq(Hb, gb, rcond=None)[0]
+    deltas -= deltas.mean(axis=0)
+    return np.cov(deltas.T).reshape(P, P)
+
+
+def _spectrum(free: List[str], Hrel: np.ndarray, cov_b_rel: np.ndarray, s2: float, weak: float):
+    """The directions of the curvature in relative units and how far each is determined.
+
+    Parameters
+    ----------
+    free : list of str
+    Hrel : ndarray, shape (P, P)
+        Curvature in relative units (log for the positive parameters, share of |p| for the cross-couplings,
+        10 ms for the lag).
+    cov_b_rel : ndarray, shape (P, P)
+        Bootstrap covariance in the same units.
+    s2 : float
+        Residual variance (in units of the noise floor).
+    weak : float
+        Spread beyond which a direction counts as not determined.
+
+    Returns
+    -------
+    (list of dict, list of (ndarray, float))
+        One entry per eigenvalue for the report, and the undetermined directions with their spreads.
+    """
+    evals, evecs = np.linalg.eigh(Hrel)
+    spectrum, refuse = [], []
+    lam_max = max(evals.max(), 1e-300)
+    for lam, vec in zip(evals, evecs.T):
+        spread = float(math.sqrt(max(vec @ cov_b_rel @ vec, 0.0)))
+        jac_spread = float(math.sqrt(s2 / max(lam, 1e-300)))
+        involved = [free[i] for i in np.argsort(-np.abs(vec)) if abs(vec[i]) > 0.25]
+        entry = {"eigenvalue": float(lam), "relative": float(lam / lam_max), "se_jacobian": jac_spread,
+                 "se_bootstrap": spread, "direction": {free[i]: float(vec[i]) for i in range(len(free))},
+                 "involved": involved}
+        spectrum.append(entry)
+        if spread > weak or lam / lam_max < 1e-9:
+            entry["determined"] = False
+            refuse.append((vec, max(spread, jac_spread)))
+        else:
+            entry["determined"] = True
+    return spectrum, refuse
+
+
+def _uncertainty(problem: _Problem, sol, opts: FitOptions):
+    """Curvature and spread at the optimum ``sol``.
+
+    Returns
+    -------
+    tuple
+        The parameter vector (11,) [SI], the residuals (in units of the noise floor), the Jacobian and
+        bootstrap covariances of the free parameters in z (P, P), the spectrum entries and the undetermined
+        directions (:func:`_spectrum`).
+    """
+    free = problem.free
+    zp, _ = problem.split(sol.x)
+    p_hat = problem.params(zp)
+    r = sol.fun
+    J = problem.jac(sol.x)
+    n_res, n_var = J.shape
+    s2 = float(r @ r) / max(1, n_res - n_var)
+    H_s, g_s = _reduced(problem, J, r)
+    # relative units: d(log p) for the positive parameters (their z already), d p / |p| for the
+    # cross-couplings, 10 ms for the lag; unit = dz / d(relative)
+    unit = np.array([abs(p_hat[_IDX[n]]) / problem.scale[n] if n in SIGNED else 1.0 for n in free])
+    H = H_s.sum(axis=0)
+    Hrel = np.diag(unit) @ H @ np.diag(unit)
+    cov_j = s2 * np.linalg.pinv(H)
+    cov_b = _bootstrap_covariance(H_s, g_s, problem.S, problem.P, opts)
+    cov_b_rel = np.diag(1.0 / unit) @ cov_b @ np.diag(1.0 / unit)
+    spectrum, refuse = _spectrum(free, Hrel, cov_b_rel, s2, opts.weak)
+    return p_hat, r, cov_j, cov_b, spectrum, refuse
+
+
+def _refuse_undetermined(free: List[str], refuse, r: np.ndarray) -> None:
+    """Raise the refusals of the undetermined directions, if any, saying when the residuals ``r`` (in units
+    of each axis's noise floor) point to a model that does not fit."""
+    if not refuse:
+        return
+    rms = np.sqrt((r.reshape(-1, 2) ** 2).mean(axis=0))
+    misfit = (f" (the residual is {rms.max():.1f}x the noise floor: unmodelled dynamics or a missing input)"
+              if rms.max() > 1.5 else "")
+    raise InputError(_refusals(free, refuse, misfit))
+
+
+def _intervals(problem: _Problem, estimate: Dict[str, float], cov_j: np.ndarray, cov_b: np.ndarray):
+    """Standard errors and 95 % intervals of the free parameters [SI].
+
+    Returns
+    -------
+    (dict, dict, dict, ndarray)
+        Jacobian and bootstrap standard errors, the intervals (lo, hi), and the bootstrap standard errors in z
+        (P,) as corrected here (for the correlations).
+    """
+    free, S = problem.free, problem.S
+    se_zj, se_zb = np.sqrt(np.clip(np.diag(cov_j), 0, None)), np.sqrt(np.clip(np.diag(cov_b), 0, None))
+    # the fit's own precision (finite-difference Jacobian, stopping tolerances): an interval no narrower than
+    # this, which only a noise-free log comes near
+    se_zj, se_zb = np.maximum(se_zj, PRECISION), np.maximum(se_zb, PRECISION)
+    # few segments for many parameters: the bootstrap's variance times S / (S - P) and Student's quantile
+    # with S - P degrees of freedom (the small-cluster corrections of a cluster-robust covariance)
+    from scipy.stats import t as student
+    dof = max(S - problem.P, 1)
+    se_zb = se_zb * math.sqrt(S / dof)
+    quantile = float(student.ppf(0.975, dof))
+    se_j, se_b, interval = {}, {}, {}
+    for i, n in enumerate(free):
+        if n in POSITIVE:  # log-normal: the interval stays positive
+            val_ = estimate[n]
+            se_j[n], se_b[n] = val_ * se_zj[i], val_ * se_zb[i]
+            wide = max(se_zj[i], se_zb[i])
+            interval[n] = (val_ * math.exp(-quantile * wide), val_ * math.exp(quantile * wide))
+        else:
+            se_j[n], se_b[n] = problem.scale[n] * se_zj[i], problem.scale[n] * se_zb[i]
+            wide = max(se_j[n], se_b[n])
+            lo = estimate[n] - quantile * wide
+            interval[n] = (max(lo, 0.0) if n == "thrust_time_constant" else lo, estimate[n] + quantile * wide)
+    return se_j, se_b, interval, se_zb
+
+
+def _correlation(free: List[str], cov_b: np.ndarray, se_zb: np.ndarray):
+    """The bootstrap correlations of the free parameters: as a matrix (P, P) and as the report's nested dict
+    (each parameter's correlation with every other), from the covariance and standard errors in z."""
+    corr_m = cov_b / np.outer(np.maximum(se_zb, 1e-300), np.maximum(se_zb, 1e-300))
+    correlation = {a: {b: float(corr_m[i, j]) for j, b in enumerate(free) if j != i} for i, a in enumerate(free)}
+    return corr_m, correlation
+
+
+def _warnings(free: List[str], estimate: Dict[str, float], interval, corr_m: np.ndarray) -> List[str]:
+    """Warnings of parameters the log determines poorly (an interval wider than the estimate) and of pairs
+    that trade off (|correlation| above 0.95)."""
+    warnings = []
+    for n in free:
+        lo, hi = interval[n]
+        if hi - lo > abs(estimate[n]):
+            warnings.append(f"{n}: the log determines it poorly: its 95 % interval [{lo:.4g}, {hi:.4g}] is wider "
+                            f"than the estimate {estimate[n]:.4g}")
+    for i, a in enumerate(free):
+        for j, b in enumerate(free[i + 1:], i + 1):
+            if abs(corr_m[i, j]) > 0.95:
+                warnings.append(f"{a} and {b} trade off (correlation {corr_m[i, j]:+.2f}): the log fixes a "
+                                f"combination of the two better than either")
+    return warnings
+
+
+def _figures(prob: _Problem, z: np.ndarray, part: str, logs: Sequence[Log], traces: Optional[list]):
+    """Fit percentages per log and axis at ``z``, and the residuals [rad] (rows, 2).
+
+    When ``traces`` is a list, each log's measured and simulated angles [rad] of ``part`` are appended to it.
+    """
+    sigma = prob.sigma
+    res = prob.fun(z).reshape(-1, 2) * sigma
+    meas = prob.meas * sigma
+    out = {}
+    for j, log in enumerate(logs):
+        rows = prob.seg.log[prob.s] == j
+        if rows.any():
+            out[log.name] = {axis: fit_percent(meas[rows, a], meas[rows, a] + res[rows, a])
+                             for a, axis in enumerate(("pitch", "yaw"))}
+            if traces is not None:
+                traces.append({"log": log.name, "part": part, "time": prob.seg.t[prob.k[rows], prob.s[rows]],
+                               "measured": meas[rows], "simulated": meas[rows] + res[rows],
+                               "segment": prob.s[rows]})
+    return out, res
+
+
+def _validation(val: Optional[Segments], problem: _Problem, estimate: Dict[str, float], logs: Sequence[Log],
+                traces: Optional[list]) -> Dict[str, Dict[str, float]]:
+    """Fit percentages on the held-back segments: the parameters at ``estimate`` [SI], only the segments'
+    initial states fitted."""
+    if val is None or not val.n:
+        return {}
+    vprob = _Problem(val, problem.rig, problem.free, {n: estimate[n] for n in PARAMETERS}, problem.sigma)
+    zv = vprob.z_params(estimate)
+    xv = _fit_states(vprob, zv, val.x0, nfev=6)
+    return _figures(vprob, np.concatenate([zv, xv.reshape(-1)]), "validation", logs, traces)[0]
+
+
 def identify(logs: Sequence[Log], rig: Rig, fixed: Dict[str, float], opts: Optional[FitOptions] = None,
              keep_traces: bool = True) -> Identification:
     """Identify (1)-(2) and the thrust lag from logs.
@@ -515,158 +769,37 @@ def identify(logs: Sequence[Log], rig: Rig, fixed: Dict[str, float], opts: Optio
     InputError
         When the logs do not determine some parameter direction: one message per direction, naming what to fix.
     """
-    from scipy.optimize import least_squares
     opts = opts or FitOptions()
     timings: Dict[str, float] = {}
     t0 = _time.perf_counter()
-    unknown = sorted(set(fixed) - set(PARAMETERS))
-    if unknown:
-        raise InputError([f"--fix {n}: not a parameter of (1)-(2); one of {', '.join(PARAMETERS)}" for n in unknown])
-    est = _cut(logs, rig, opts, "estimation")
-    val = _cut(logs, rig, opts, "validation") if opts.validation > 0 else None
-    if est is None or est.n < 2:
-        raise InputError(["the logs are too short for two estimation segments"])
-    sigma = _noise_floor(logs, rig)
-    start = _starting_values(logs, rig, opts, fixed)
+    est, val, sigma, start = _prepare(logs, rig, fixed, opts)
     timings["start"] = _time.perf_counter() - t0
 
     free = [n for n in PARAMETERS if n not in fixed]
     problem = _Problem(est, rig, free, start, sigma)
-    z0 = np.concatenate([problem.z_params(start), est.x0.reshape(-1)])
-    lb = np.full(len(z0), -np.inf)
-    ub = np.full(len(z0), np.inf)
-    for i, n in enumerate(free):  # within a factor of 1000 of the start: a wandering scale stays finite
-        if n in POSITIVE:
-            lb[i], ub[i] = z0[i] - math.log(1e3), z0[i] + math.log(1e3)
-    if "thrust_time_constant" in free:
-        i = free.index("thrust_time_constant")
-        lb[i], ub[i] = 0.0, 1.0 / TAU_UNIT  # 0 ... 1 s
-        z0[i] = min(max(z0[i], 0.0), ub[i])
     t1 = _time.perf_counter()
-    _early_check(problem, z0, opts.weak)
-    sol = least_squares(problem.fun, z0, jac=problem.jac, bounds=(lb, ub), x_scale="jac", method="trf",
-                        max_nfev=opts.max_nfev, ftol=1e-10, xtol=1e-10, gtol=1e-10)
+    sol = _solve(problem, start, opts)
     timings["fit"] = _time.perf_counter() - t1
     timings["fit_simulation"] = problem.sim_time
 
-    # ---- uncertainty
     t2 = _time.perf_counter()
-    zp, _ = problem.split(sol.x)
-    p_hat = problem.params(zp)
-    r = sol.fun
-    J = problem.jac(sol.x)
-    n_res, n_var = J.shape
-    s2 = float(r @ r) / max(1, n_res - n_var)
-    H_s, g_s = _reduced(problem, J, r)
-    # relative units: d(log p) for the positive parameters (their z already), d p / |p| for the
-    # cross-couplings, 10 ms for the lag; unit = dz / d(relative)
-    unit = np.array([abs(p_hat[_IDX[n]]) / problem.scale[n] if n in SIGNED else 1.0 for n in free])
-    H = H_s.sum(axis=0)
-    Hrel = np.diag(unit) @ H @ np.diag(unit)
-    cov_j = s2 * np.linalg.pinv(H)
-    rng = np.random.default_rng(opts.seed)
-    S = problem.S
-    deltas = np.empty((opts.bootstrap, problem.P))
-    for b in range(opts.bootstrap):
-        w = rng.multinomial(S, np.full(S, 1.0 / S)).astype(float)
-        Hb = np.tensordot(w, H_s, axes=1)
-        gb = w @ g_s
-        deltas[b] = -np.linalg.lstsq(Hb, gb, rcond=None)[0]
-    deltas -= deltas.mean(axis=0)
-    cov_b = np.cov(deltas.T).reshape(problem.P, problem.P)
-    se_zj, se_zb = np.sqrt(np.clip(np.diag(cov_j), 0, None)), np.sqrt(np.clip(np.diag(cov_b), 0, None))
-    # ---- identifiability: directions of the relative-unit curvature, spread by the bootstrap
-    evals, evecs = np.linalg.eigh(Hrel)
-    cov_b_rel = np.diag(1.0 / unit) @ cov_b @ np.diag(1.0 / unit)
-    spectrum, refuse = [], []
-    lam_max = max(evals.max(), 1e-300)
-    for lam, vec in zip(evals, evecs.T):
-        spread = float(math.sqrt(max(vec @ cov_b_rel @ vec, 0.0)))
-        jac_spread = float(math.sqrt(s2 / max(lam, 1e-300)))
-        involved = [free[i] for i in np.argsort(-np.abs(vec)) if abs(vec[i]) > 0.25]
-        entry = {"eigenvalue": float(lam), "relative": float(lam / lam_max), "se_jacobian": jac_spread,
-                 "se_bootstrap": spread, "direction": {free[i]: float(vec[i]) for i in range(len(free))},
-                 "involved": involved}
-        spectrum.append(entry)
-        if spread > opts.weak or lam / lam_max < 1e-9:
-            entry["determined"] = False
-            refuse.append((vec, max(spread, jac_spread)))
-        else:
-            entry["determined"] = True
+    p_hat, r, cov_j, cov_b, spectrum, refuse = _uncertainty(problem, sol, opts)
     timings["uncertainty"] = _time.perf_counter() - t2
-    if refuse:
-        rms = np.sqrt((r.reshape(-1, 2) ** 2).mean(axis=0))  # in units of each axis's noise floor
-        misfit = (f" (the residual is {rms.max():.1f}x the noise floor: unmodelled dynamics or a missing input)"
-                  if rms.max() > 1.5 else "")
-        raise InputError(_refusals(free, refuse, misfit))
-
+    _refuse_undetermined(free, refuse, r)
     estimate = {n: float(p_hat[_IDX[n]]) for n in PARAMETERS}
-    # the fit's own precision (finite-difference Jacobian, stopping tolerances): an interval no narrower than
-    # this, which only a noise-free log comes near
-    se_zj, se_zb = np.maximum(se_zj, PRECISION), np.maximum(se_zb, PRECISION)
-    # few segments for many parameters: the bootstrap's variance times S / (S - P) and Student's quantile
-    # with S - P degrees of freedom (the small-cluster corrections of a cluster-robust covariance)
-    from scipy.stats import t as student
-    dof = max(S - problem.P, 1)
-    se_zb = se_zb * math.sqrt(S / dof)
-    quantile = float(student.ppf(0.975, dof))
-    se_j, se_b, interval = {}, {}, {}
-    for i, n in enumerate(free):
-        if n in POSITIVE:  # log-normal: the interval stays positive
-            val_ = estimate[n]
-            se_j[n], se_b[n] = val_ * se_zj[i], val_ * se_zb[i]
-            wide = max(se_zj[i], se_zb[i])
-            interval[n] = (val_ * math.exp(-quantile * wide), val_ * math.exp(quantile * wide))
-        else:
-            se_j[n], se_b[n] = problem.scale[n] * se_zj[i], problem.scale[n] * se_zb[i]
-            wide = max(se_j[n], se_b[n])
-            lo = estimate[n] - quantile * wide
-            interval[n] = (max(lo, 0.0) if n == "thrust_time_constant" else lo, estimate[n] + quantile * wide)
-    corr_m = cov_b / np.outer(np.maximum(se_zb, 1e-300), np.maximum(se_zb, 1e-300))
-    correlation = {a: {b: float(corr_m[i, j]) for j, b in enumerate(free) if j != i} for i, a in enumerate(free)}
-    warnings = []
-    for n in free:
-        lo, hi = interval[n]
-        if hi - lo > abs(estimate[n]):
-            warnings.append(f"{n}: the log determines it poorly: its 95 % interval [{lo:.4g}, {hi:.4g}] is wider "
-                            f"than the estimate {estimate[n]:.4g}")
-    for i, a in enumerate(free):
-        for j, b in enumerate(free[i + 1:], i + 1):
-            if abs(corr_m[i, j]) > 0.95:
-                warnings.append(f"{a} and {b} trade off (correlation {corr_m[i, j]:+.2f}): the log fixes a "
-                                f"combination of the two better than either")
+    se_j, se_b, interval, se_zb = _intervals(problem, estimate, cov_j, cov_b)
+    corr_m, correlation = _correlation(free, cov_b, se_zb)
 
-    # ---- fit figures
     t3 = _time.perf_counter()
     traces: List[Dict[str, np.ndarray]] = []
-
-    def figures(prob: _Problem, z, part: str):
-        res = prob.fun(z).reshape(-1, 2) * sigma
-        meas = prob.meas * sigma
-        out = {}
-        for j, log in enumerate(logs):
-            rows = prob.seg.log[prob.s] == j
-            if rows.any():
-                out[log.name] = {axis: fit_percent(meas[rows, a], meas[rows, a] + res[rows, a])
-                                 for a, axis in enumerate(("pitch", "yaw"))}
-                if keep_traces:
-                    traces.append({"log": log.name, "part": part, "time": prob.seg.t[prob.k[rows], prob.s[rows]],
-                                   "measured": meas[rows], "simulated": meas[rows] + res[rows],
-                                   "segment": prob.s[rows]})
-        return out, res
-
-    fit_est, res_est = figures(problem, sol.x, "estimation")
-    fit_val: Dict[str, Dict[str, float]] = {}
-    if val is not None and val.n:
-        vprob = _Problem(val, rig, free, {n: estimate[n] for n in PARAMETERS}, sigma)
-        zv = vprob.z_params(estimate)
-        xv = _fit_states(vprob, zv, val.x0, nfev=6)
-        fit_val, _ = figures(vprob, np.concatenate([zv, xv.reshape(-1)]), "validation")
+    fit_est, res_est = _figures(problem, sol.x, "estimation", logs, traces if keep_traces else None)
+    fit_val = _validation(val, problem, estimate, logs, traces if keep_traces else None)
     timings["validation"] = _time.perf_counter() - t3
     timings["total"] = _time.perf_counter() - t0
     return Identification(
         free=free, fixed=dict(fixed), estimate=estimate, se_jacobian=se_j, se_bootstrap=se_b, interval=interval,
-        correlation=correlation, warnings=warnings, fit_estimation=fit_est, fit_validation=fit_val,
+        correlation=correlation, warnings=_warnings(free, estimate, interval, corr_m),
+        fit_estimation=fit_est, fit_validation=fit_val,
         residual_rms={a: float(np.sqrt((res_est[:, i] ** 2).mean())) for i, a in enumerate(("pitch", "yaw"))},
         noise_floor={a: float(sigma[i]) for i, a in enumerate(("pitch", "yaw"))}, spectrum=spectrum,
         timings=timings, nfev=int(sol.nfev), segments={"estimation": est.n, "validation": val.n if val else 0},
