@@ -58,6 +58,13 @@ def fmus3(fmus):
     return build_all(next(iter(fmus.values())).parent, fmi=3)
 
 
+@pytest.fixture()
+def version_fmus(request, version):
+    """The FMU paths of the test's FMI ``version`` (2 or 3; a test parametrises ``version``), by name:
+    ``fmus`` for FMI 2.0, still built one by one as asked for, and ``fmus3`` only for FMI 3.0."""
+    return request.getfixturevalue("fmus" if version == 2 else "fmus3")
+
+
 @pytest.fixture(scope="session")
 def plant_file(fmus):
     from heli_cosim.fmu import FmuFile

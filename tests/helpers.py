@@ -192,7 +192,7 @@ def with_description(target: Path, base_fmu: Path, edit) -> Path:
     return write_zip(target, entries)
 
 
-# -- the host tests (test_hosts.py, test_fmi3_hosts.py) --------------------------------------------------
+# -- the host tests (test_hosts.py, test_c_twin_hosts.py) ----------------------------------------------
 WINE = Path("/usr/lib/wine/wine64")  # Debian's wine64 puts it here, not on PATH
 IN_CI = os.environ.get("CI") == "true"
 HOST_STEPS, HOST_H = 3000, 1e-3
