@@ -5,7 +5,7 @@ same numbers as their FMI 2.0 twins, step by step, bit for bit.
 The FMI 2.0 and FMI 3.0 twins run the same code (the C model and glue core,
 the Python laws and life cycle); what differs is the FMI layer, which passes
 doubles through unchanged, so every comparison here is exact equality.
-(Hostile calls: test_fmi3_hostile.py; hosts and checkers: test_hosts.py.)"""
+(Hostile calls: test_hostile.py; hosts and checkers: test_hosts.py.)"""
 
 import json
 import math
