@@ -23,9 +23,19 @@ LAW_PATHS = [ROOT / "fmu_src" / "controller", ROOT / "fmu_src" / "lqri", ROOT / 
 
 BASE = load_scenario(SCENARIOS / "paper_case2.toml").data  # a scenario to derive test files from
 
-__all__ = ["ROOT", "SCENARIOS", "LAW_PATHS", "BASE", "TUNE", "toml_text", "cli", "wait_for", "crash_on_index_5", "Entry",
-           "write_zip", "members_of", "zip_bomb", "with_member", "assert_host_ended_as_documented", "run_fmu_probe",
-           "with_description", "WINE", "IN_CI", "host_cases", "need", "run_host", "needed_libraries", "fmutool"]
+__all__ = ["ROOT", "SCENARIOS", "LAW_PATHS", "BASE", "case2_cut", "TUNE", "toml_text", "cli", "wait_for",
+           "crash_on_index_5", "Entry", "write_zip", "members_of", "zip_bomb", "with_member",
+           "assert_host_ended_as_documented", "run_fmu_probe", "with_description", "WINE", "IN_CI", "host_cases",
+           "need", "run_host", "needed_libraries", "fmutool"]
+
+
+def case2_cut(name="short", stop_time=4.0, **simulation):
+    """Paper case 2 cut to ``stop_time`` [s] (metrics from half of it), as a scenario's parsed TOML;
+    ``simulation`` adds or replaces keys of its simulation table."""
+    data = dict(BASE, name=name)
+    data["simulation"] = {**BASE["simulation"], "stop_time": stop_time, "settle_time": stop_time / 2, **simulation}
+    return data
+
 
 # A small tuning file on a base.toml beside it (format: controller, parameters).
 TUNE = """

@@ -1,15 +1,31 @@
-"""Closed-loop co-simulation of both FMUs through the fmpy master."""
+"""Closed-loop co-simulation of both FMUs through the fmpy master; on the
+FMI 3.0 twins, the same loop, sinks, metrics and verdict, and the same bytes
+as the FMI 2.0 run, one version per master; FMU state through the master's
+own instances on either version.
+
+The twins run the same code, and the FMI layer passes doubles through
+unchanged (test_fmi3.py), so every comparison of the versions is exact
+equality.  (The bench, bench/bench_fmi3.py and bench/run_all.py, times the
+two.)  Choosing the version (the scenario key, --fmi, sweeps and tunes on
+either set) is in test_fmi_version.py."""
 
 import json
+from ctypes import c_double, c_uint
 
 import numpy as np
 import pytest
 
+from heli_cosim.errors import FmuLoadError, InputError
+from heli_cosim.fmu import FmuFile
+from heli_cosim.fmuset import FmuSet
 from heli_cosim.master import COLUMNS, Master, RunStatus
 from heli_cosim.metrics import compute_metrics
-from heli_cosim.scenario import load_scenario, parse_scenario
+from heli_cosim.names import CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, PLANT_INPUTS, PLANT_OUTPUTS
+from heli_cosim.results import run_to_folder
+from heli_cosim.scenario import derive, load_scenario, on_fmi_version, parse_scenario
+from heli_cosim.signals import stack
 
-from helpers import SCENARIOS
+from helpers import SCENARIOS, case2_cut
 
 
 def test_case2_bounded_and_respects_saturation(paper_runs):
@@ -397,3 +413,130 @@ def test_long_runs_cross_the_signal_and_row_chunks_without_a_seam(controller_fil
     assert len(t) == 10000 and np.array_equal(t, np.arange(10000) * 0.001)
     np.testing.assert_allclose(r.data["theta_ref"], 0.1 * np.sin(2.0 * t), rtol=0, atol=1e-15)
     assert np.all(np.diff(r.data["theta"][4090:4100]) != 0)  # a real trajectory across the row seam
+
+
+# -- the FMI 3.0 twins: the FMI 2.0 run's bytes, one version per master ----------------------------------
+@pytest.mark.parametrize("case", ["paper_case1", "paper_case2"])
+def test_a_paper_case_on_the_fmi3_twins_writes_the_bytes_of_the_fmi2_run(fmus, fmus3, tmp_path, case):
+    """The whole of ``heli-cosim run`` below the CLI (master, CSV sink,
+    metrics, verdict, summary) on each set: results.csv byte for byte, the
+    same metrics and verdict, and summary.json saying which version ran."""
+    records, summaries = {}, {}
+    for v, paths in ((2, fmus), (3, fmus3)):
+        scenario = on_fmi_version(load_scenario(SCENARIOS / f"{case}.toml"), v)
+        with FmuSet(paths, v) as s:
+            records[v] = run_to_folder(s, scenario, tmp_path / str(v), plot=False)
+        summaries[v] = json.loads((tmp_path / str(v) / "summary.json").read_text())
+    csv2, csv3 = ((tmp_path / str(v) / "results.csv").read_bytes() for v in (2, 3))
+    assert records[2].result.complete and records[3].result.complete
+    assert csv2.count(b"\n") == 4001 and csv3 == csv2  # 40 s every 10 ms, and a header
+    assert records[3].metrics == records[2].metrics and records[3].verdict.as_dict() == records[2].verdict.as_dict()
+    for v in (2, 3):
+        assert summaries[v]["fmi_version"] == v
+        assert {f["fmiVersion"] for f in summaries[v]["fmus"].values()} == {f"{v}.0"}
+        assert all(("/fmi3/" in f["path"]) == (v == 3) for f in summaries[v]["fmus"].values())
+    assert summaries[3]["metrics"] == summaries[2]["metrics"]
+
+
+def test_the_master_runs_one_version_and_says_so(fmus, fmus3):
+    with FmuFile(fmus["HeliController"], fmi_version=2) as c2, FmuFile(fmus3["HeliPlant"], fmi_version=3) as p3:
+        with pytest.raises(FmuLoadError) as info:
+            Master(c2, p3)
+    assert str(fmus["HeliController"]) in str(info.value) and str(fmus3["HeliPlant"]) in str(info.value)
+    assert "FMI 2.0" in str(info.value) and "FMI 3.0" in str(info.value)
+    scenario = parse_scenario(case2_cut(), "s.toml")
+    assert scenario.fmi_version == 2
+    with FmuSet(fmus3, 3) as s:
+        master = s.master()
+        assert master.fmi_version == 3
+        with pytest.raises(InputError) as info:
+            master.run(scenario)  # a scenario for FMI 2.0 on FMI 3.0 FMUs
+        assert master.controller is None  # refused before any instance
+    assert info.value.problems == [f"s.toml: simulation.fmi_version: the scenario runs on FMI 2.0, and "
+                                   f"{fmus3['HeliController']} and {fmus3['HeliPlant']} are FMI 3.0 FMUs"]
+    with FmuSet(fmus3, 2) as s, pytest.raises(FmuLoadError, match="an FMI 3.0 FMU where an FMI 2.0 FMU is expected"):
+        s.file("HeliPlant")
+
+
+# -- FMU state through the master's instances, on either version ----------------------------------------
+class Stepper:
+    """The master's Gauss-Seidel step, taken one at a time with the raw calls
+    the master's loop uses (``fast_calls``) on the master's own instances.
+    Each step returns the row the master records at that step (:data:`COLUMNS`)."""
+
+    def __init__(self, ctrl, plant, scenario):
+        self.calls = ctrl.fast_calls(), plant.fast_calls()
+        cf, pf = ctrl.file, plant.file
+
+        def vrs(file, names):
+            return (c_uint * len(names))(*file.vr(names))
+        self.c_in_vr, self.c_out_vr = vrs(cf, CONTROLLER_INPUTS), vrs(cf, CONTROLLER_OUTPUTS)
+        self.p_in_vr, self.p_out_vr = vrs(pf, PLANT_INPUTS), vrs(pf, PLANT_OUTPUTS)
+        self.c_in, self.c_out = (c_double * 10)(), (c_double * 10)()
+        self.p_in, self.x = (c_double * 4)(), (c_double * 4)()
+        self.h = scenario.step_size
+        self.times = scenario.start_time + np.arange(scenario.n_steps) * self.h
+        sc = scenario
+        self.refs = stack([sc.references["pitch"], sc.references["yaw"]], self.times)[:, [0, 3, 1, 4, 2, 5]]
+        self.dist = stack([sc.disturbances["pitch"], sc.disturbances["yaw"]], self.times)[:, [0, 3]]
+        self.n = 0
+
+    def step(self):
+        (c_set, c_step, c_get, _), (p_set, p_step, p_get, _) = self.calls
+        n, t = self.n, self.times[self.n]
+        statuses = [p_get(self.p_out_vr, 4, self.x)]
+        self.c_in[:] = list(self.x) + list(self.refs[n])
+        statuses += [c_set(self.c_in_vr, 10, self.c_in), c_step(t, self.h, 1), c_get(self.c_out_vr, 10, self.c_out)]
+        self.p_in[:] = [self.c_out[0], self.c_out[1], *self.dist[n]]
+        statuses += [p_set(self.p_in_vr, 4, self.p_in), p_step(t, self.h, 1)]
+        assert statuses == [0] * 6, statuses
+        self.n += 1
+        return [t, *self.c_in, *self.dist[n], *self.c_out]
+
+    def run_to(self, n_end):
+        return np.array([self.step() for _ in range(n_end - self.n)])
+
+
+@pytest.mark.parametrize("version", (2, 3), ids=["fmi2", "fmi3"])
+def test_state_round_trips_through_the_masters_instances_with_the_nn_weights(version_fmus, version):
+    """Through the instances a master ran paper case 1 on (reset, initialised
+    again by it): the steps equal the master's own run; the state taken at
+    1 s, restored after running on to 3 s, and its serialized bytes restored
+    likewise, give the same 2 s again bit for bit (the adapted NN weights are
+    in it); the master's next run is unchanged by all this."""
+    base = load_scenario(SCENARIOS / "paper_case1.toml")
+    scenario = on_fmi_version(derive(base, simulation={"stop_time": 3.0, "settle_time": 1.0,
+                                                       "output_interval": 1e-3}), version)
+    with FmuSet(version_fmus, version) as s:
+        master = s.master()
+        reference = master.run(scenario).data
+        plain = np.ascontiguousarray(reference).view(np.float64).reshape(len(reference), len(COLUMNS))
+        ctrl, plant = master._initialise(scenario)  # what a run starts with: reset, set up, initialised
+        assert ctrl.fmi_version == plant.fmi_version == version
+        loop = Stepper(ctrl, plant, scenario)
+        before = loop.run_to(1000)
+        saved = [inst.get_state() for inst in (ctrl, plant)]
+        blobs = [inst.serialize_state(st) for inst, st in zip((ctrl, plant), saved)]
+        first = loop.run_to(3000)
+        for inst, st in zip((ctrl, plant), saved):
+            inst.set_state(st)
+        loop.n = 1000
+        again = loop.run_to(3000)
+        for inst, blob in zip((ctrl, plant), blobs):
+            restored = inst.deserialize_state(blob)
+            inst.set_state(restored)
+            inst.free_state(restored)
+        loop.n = 1000
+        from_bytes = loop.run_to(3000)
+        for inst, st in zip((ctrl, plant), saved):
+            inst.free_state(st)
+        for inst in (ctrl, plant):
+            inst.terminate()
+        after = master.run(scenario).data
+    assert np.array_equal(np.vstack([before, first]), plain)  # the stepper is the master's loop
+    assert np.array_equal(first, again) and np.array_equal(first, from_bytes)
+    assert after.tobytes() == reference.tobytes()
+    weights = np.array(json.loads(blobs[0])["__law__"]["weights"])
+    assert weights.shape == (32, 2) and np.abs(weights).max() > 0  # adapted weights, in the state
+    nn = [COLUMNS.index("nn_pitch"), COLUMNS.index("nn_yaw")]
+    assert np.abs(first[:, nn]).max() > 0 and np.ptp(first[:, COLUMNS.index("theta")]) > 0.01
