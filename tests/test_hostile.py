@@ -50,9 +50,10 @@ def no_traceback(proc):
 
 
 # -- numeric extremes -----------------------------------------------------------------
-def probe(fmus, code):
-    """Run ``code`` against the built FMUs (``paths``) in a child interpreter; its JSON print."""
-    return run_fmu_probe(code, paths={k: str(v) for k, v in fmus.items()})
+def probe(fmus, code, **values):
+    """Run ``code`` against the built FMUs (``paths``) in a child interpreter, with ``values``
+    as its globals; its JSON print."""
+    return run_fmu_probe(code, paths={k: str(v) for k, v in fmus.items()}, **values)
 
 
 # The raw calls of each version's controller probe: (set, get) of its Real / Float64 variables.
@@ -135,22 +136,23 @@ def test_a_controller_refuses_invalid_steps_and_keeps_its_state(version_fmus, ve
         assert out["times"] == ["ok", "ok", "ok", "discard"]
 
 
-def test_the_plant_bounds_the_work_of_one_step(fmus):
-    out = probe(fmus, """
+@pytest.mark.parametrize("version", (2, 3), ids=["fmi2", "fmi3"])
+def test_the_plant_bounds_the_work_of_one_step(version_fmus, version):
+    out = probe(version_fmus, """
         import time
-        f = FmuFile(paths["HeliPlant"])
+        f = FmuFile(paths["HeliPlant"], fmi_version=V)
         got = {}
         for label, params, h in (("1e5 s step", {}, 1e5), ("tiny internal step", {"max_internal_step": 1e-12}, 1e-3),
                                  ("normal", {}, 1e-3)):
             i = f.instantiate()
-            i.call("setupExperiment", startTime=0.0)
+            i.setup_experiment(0.0)
             i.set(params)
-            i.call("enterInitializationMode"); i.call("exitInitializationMode")
+            i.enter_initialization_mode(); i.exit_initialization_mode()
             t0 = time.perf_counter()
             got[label] = [status(lambda: i.fmu.doStep(0.0, h)), time.perf_counter() - t0, i.last_messages(1)]
             i.free()
         print(json.dumps(got))
-    """)
+    """, V=version)
     for label in ("1e5 s step", "tiny internal step"):
         assert out[label][0] == "error" and out[label][1] < 1.0 and "substeps" in out[label][2]
     assert out["normal"][0] == "ok"
