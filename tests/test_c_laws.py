@@ -223,3 +223,16 @@ def test_the_condition_number_in_a_refusal_is_the_python_laws(driver, gamma):
     want = _problems_text("nn", params)
     assert "condition number" in want or gamma == 2e-9
     assert c_law(driver, "nn", _flat(params), ["problems"]).strip() == want
+
+
+@pytest.mark.parametrize("nominal", [
+    dict(Kpp=0.1, Kpy=0.2, Kyp=0.05, Kyy=0.1),  # rank 1: parallel rows
+    dict(Kyp=0.0, Kyy=0.0),  # no yaw thrust
+    dict(Kyp=0.0, Kyy=1e-20),  # a yaw row of 1e-20
+    dict(Kpp=0.0, Kyp=0.0),  # the pitch voltage does nothing
+], ids=["parallel-rows", "no-yaw-row", "tiny-yaw-row", "no-pitch-column"])
+def test_the_lqri_twins_refuse_a_singular_input_matrix_alike(driver, nominal):
+    params = LQRIParameters(nominal=Nominal(**nominal))
+    want = _problems_text("lqri", params)
+    assert "P(0) is singular" in want
+    assert c_law(driver, "lqri", _flat(params), ["problems"]).strip() == want
