@@ -111,6 +111,7 @@ static double det_scale(const double *a, int n) {
 static int care(const double a[N][N], const double g[N][N], const double q[N][N], double x[N][N]) {
     double z[N2 * N2], zi[N2 * N2], lhs[N * N], rhs[N * N];
     int i, j, k, iteration, converged = 0;
+    double previous = INFINITY;
     for (i = 0; i < N; i++)
         for (j = 0; j < N; j++) {
             z[i * N2 + j] = a[i][j];
@@ -128,7 +129,10 @@ static int care(const double a[N][N], const double g[N][N], const double q[N][N]
             size += fabs(next);
             z[i] = next;
         }
-        converged = change <= 1e-13 * size;
+        /* converged at 1e-13, or once the change, already small, stops falling: an ill-conditioned
+         * Hamiltonian leaves rounding noise above 1e-13 that no further step removes */
+        converged = change <= 1e-13 * size || (change <= 1e-8 * size && change >= previous);
+        previous = change;
     }
     if (!converged) return 0;
     /* the normal equations of [W12; W22 + I] X = -[W11 + I; W21] */

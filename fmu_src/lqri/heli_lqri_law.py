@@ -177,7 +177,7 @@ def care_sign(a, g, q) -> List[List[float]]:
 def _sign(z: List[float], n2: int) -> None:
     """Replace the n2 x n2 row-major ``z`` by its matrix sign function (Newton's
     iteration with determinant scaling, the C twin's loop); ValueError when it does not converge."""
-    converged = False
+    converged, previous = False, math.inf
     for _ in range(100):
         c = _det_scale(z, n2)
         zi = list(z)
@@ -189,9 +189,12 @@ def _sign(z: List[float], n2: int) -> None:
             change += abs(nxt - z[i])
             size += abs(nxt)
             z[i] = nxt
-        converged = change <= 1e-13 * size
+        # Converged at 1e-13, or once the change, already small, stops falling: an ill-conditioned
+        # Hamiltonian leaves rounding noise above 1e-13 that no further step removes.
+        converged = change <= 1e-13 * size or (change <= 1e-8 * size and change >= previous)
         if converged:
             break
+        previous = change
     if not converged:
         raise ValueError("the Riccati equation has no stabilising solution (not stabilisable)")
 
