@@ -244,10 +244,11 @@ def fmutool(path: Path):
     return subprocess.run(["fmutool", "-input", str(path), "-check"], capture_output=True, text=True)
 
 
-def run_ecos(ssp, scenario, parameter_set: str):
+def run_ecos(ssp, scenario, parameter_set: str, read=()):
     """Ecos (ecospy) on the SSP package ``ssp``: the plant's theta and phi before each of the
-    scenario's steps, as an (n_steps, 2) array.  Ecos extracts into $TMPDIR and leaves the SSP's
-    folder there: callers point TMPDIR at their test's folder."""
+    scenario's steps, as an (n_steps, 2) array, and the values of the variables ``read``
+    (``"component::variable"``) after the last step.  Ecos extracts into $TMPDIR and leaves the
+    SSP's folder there: callers point TMPDIR at their test's folder."""
     import numpy as np
     from ecospy import EcosSimulation
     sim = EcosSimulation(step_size=scenario.step_size, ssp_path=str(ssp))
@@ -257,7 +258,8 @@ def run_ecos(ssp, scenario, parameter_set: str):
         for k in range(scenario.n_steps):
             out[k] = sim.get_real("plant::theta"), sim.get_real("plant::phi")
             sim.step()
+        values = tuple(sim.get_real(name) for name in read)
     finally:
         sim.terminate()
         del sim  # its FMUs' folders go with it
-    return out
+    return out, values

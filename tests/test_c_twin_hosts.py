@@ -273,7 +273,7 @@ def test_ecos_runs_the_fmi3_export_with_the_c_twin(fmus3, tmp_path, monkeypatch)
     scenario = derive(load_scenario(SCENARIOS / "plant_mismatch.toml"), controller_fmu="HeliControllerC",
                       simulation={"stop_time": 10.0, "settle_time": 5.0, "fmi_version": 3})
     paths = {n: fmus3[n] for n in FMU_NAMES}
-    theirs = run_ecos(export_ssp(scenario, paths, tmp_path / "x3.ssp"), scenario, PARAMETER_SET)
+    theirs, _ = run_ecos(export_ssp(scenario, paths, tmp_path / "x3.ssp"), scenario, PARAMETER_SET)
     ours = _jacobi_reference(paths, scenario, 3)
     diff = max(np.abs(theirs[:, 0] - ours["theta"]).max(), np.abs(theirs[:, 1] - ours["phi"]).max())
     print(f"Ecos (FMI 3.0, HeliControllerC) against our master (Jacobi): max |difference| = {diff:.3g} rad")

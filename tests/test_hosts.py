@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 from helpers import (HOST_H, HOST_STEPS, SCENARIOS, WINE, assert_host_ended_as_documented, fmutool, host_cases,
-                     need, needed_libraries, run_host, with_description)
+                     need, needed_libraries, run_ecos, run_host, with_description)
 from heli_cosim.errors import FmuLoadError
 from heli_cosim.fmu import FmuFile
 from heli_cosim.fmuset import FmuSet
@@ -219,7 +219,6 @@ def ecos_runs(tmp_path_factory):
     back, and what it left in its $TMPDIR; each version run once per module (the FMI 3.0
     test compares with the FMI 2.0 run)."""
     pytest.importorskip("ecospy")
-    from ecospy import EcosSimulation
     runs = {}
 
     def run(version, paths):
@@ -232,17 +231,7 @@ def ecos_runs(tmp_path_factory):
         scratch.mkdir()
         with pytest.MonkeyPatch.context() as env:
             env.setenv("TMPDIR", str(scratch))  # Ecos extracts there and leaves the SSP's folder
-            sim = EcosSimulation(step_size=scenario.step_size, ssp_path=str(ssp))
-            sim.init(parameter_set=PARAMETER_SET)
-            try:
-                theirs = np.empty((scenario.n_steps, 2))
-                for k in range(scenario.n_steps):
-                    theirs[k] = sim.get_real("plant::theta"), sim.get_real("plant::phi")
-                    sim.step()
-                read_back = sim.get_real("controller::gamma"), sim.get_real("plant::Ma")
-            finally:
-                sim.terminate()
-                del sim  # its FMUs' folders go with it; the SSP's stays
+            theirs, read_back = run_ecos(ssp, scenario, PARAMETER_SET, ("controller::gamma", "plant::Ma"))
         runs[version] = theirs, read_back, sorted(p.name for p in scratch.iterdir())
         return runs[version]
     return run
