@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any, Dict, Iterator, Mapping, Optional
 
 from .errors import CosimError, InputError
+from .interrupts import shielded
 from .names import CONTROLLER_FMUS, DEFAULT_FMI_VERSION, PLANT_FMU
 from .scratch import private_folder
 
@@ -139,6 +140,7 @@ def connect(workers: Optional[int] = None, scheduler: Optional[str] = None,
         try:
             yield client
         finally:
-            client.close()
-            if cluster is not None:
-                cluster.close()
+            with shielded():  # a Ctrl-C now would leave worker processes and semaphores behind
+                client.close()
+                if cluster is not None:
+                    cluster.close()

@@ -17,7 +17,7 @@ import threading
 from typing import Iterator, List, Optional
 
 __all__ = ["deferred_signals", "raising_signals", "Deferred", "HANDLED", "exit_code", "signal_name", "blocked",
-           "pending"]
+           "pending", "shielded"]
 
 HANDLED = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
@@ -121,3 +121,28 @@ def raising_signals() -> Iterator[Deferred]:
         raise KeyboardInterrupt
     with _installed(handler, _raising, record):
         yield record
+
+
+@contextlib.contextmanager
+def shielded() -> Iterator[None]:
+    """For clean-up that should finish (stopping a local cluster): under
+    :func:`raising_signals`, a signal during it is recorded and does not
+    raise, and a second one raises as before (a second Ctrl-C still stops a
+    clean-up that hangs).  Under :func:`deferred_signals`, or outside the
+    main thread, signals already do not raise: nothing changes."""
+    if not _raising or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    record, during = _raising[-1], []
+
+    def handler(signum, frame):
+        record.signals.append(signum)
+        during.append(signum)
+        if len(during) > 1:
+            raise KeyboardInterrupt
+    previous = {sig: signal.signal(sig, handler) for sig in HANDLED}
+    try:
+        yield
+    finally:
+        for sig, old in previous.items():
+            signal.signal(sig, old)

@@ -679,6 +679,31 @@ def test_a_signal_during_initialisation_ends_the_run_at_its_start(fmus):
     assert result.status is RunStatus.INTERRUPTED and result.steps_done == 0 and "SIGINT" in result.error
 
 
+def test_a_signal_while_a_cluster_stops_is_recorded_and_a_second_one_stops_it():
+    """A sweep's own process raises on a signal anywhere, except while it
+    stops its local cluster: the first signal then is recorded (the exit code
+    says it), a second one raises as a Ctrl-C does."""
+    import os
+    from heli_cosim.interrupts import raising_signals, shielded
+    with raising_signals() as signals:
+        with shielded():
+            os.kill(os.getpid(), signal.SIGINT)
+            for _ in range(100):  # the handler runs between two bytecodes
+                pass
+        assert signals.signals == [signal.SIGINT]
+        with pytest.raises(KeyboardInterrupt):
+            with shielded():
+                os.kill(os.getpid(), signal.SIGTERM)
+                os.kill(os.getpid(), signal.SIGHUP)
+                for _ in range(100):
+                    pass
+        assert signals.signals == [signal.SIGINT, signal.SIGTERM, signal.SIGHUP]
+        with pytest.raises(KeyboardInterrupt):  # outside the shield, the first one raises again
+            os.kill(os.getpid(), signal.SIGINT)
+            for _ in range(100):
+                pass
+
+
 def test_a_write_failure_is_a_message_and_leaves_the_previous_run(tmp_path, build):
     """A file-size limit makes every write past 6 MB fail, as a full disk does."""
     s = scenario_file(tmp_path)

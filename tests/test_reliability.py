@@ -194,7 +194,7 @@ def test_sigint_during_a_run_keeps_a_complete_partial_result(tmp_path, fmus):
 @pytest.mark.slow
 def test_sigint_during_a_sweep_keeps_finished_runs_and_resumes(tmp_path, fmus):
     data = copy.deepcopy(BASE)
-    data["simulation"].update(stop_time=4.0, settle_time=2.0)
+    data["simulation"].update(stop_time=20.0, settle_time=2.0)  # runs long enough to be interrupted mid-sweep
     (tmp_path / "base.toml").write_text(toml_text(data))
     (tmp_path / "s.toml").write_text('base = "base.toml"\n[monte_carlo]\nsamples = 40\nseed = 1\n'
                                      '[monte_carlo.parameters."plant.Ma"]\ndistribution = "uniform"\n'
