@@ -256,3 +256,32 @@ def test_bad_fixed_scenarios_are_named(tune_file, extra, expect):
     with pytest.raises(InputError) as info:
         load_tune(path)
     assert any(expect in m for m in info.value.problems), info.value.problems
+
+
+@pytest.mark.slow
+def test_a_study_that_starts_from_the_scenarios_design(tune_file, tmp_path, fmus):
+    """budget.start = "scenario": the first trial is the base scenario's design
+    (gamma 0.1, k1 15), so the best is never worse than it."""
+    build = next(iter(fmus.values())).parent
+    out = tmp_path / "out"
+    path = tune_file(extra='start = "scenario"\n')
+    proc = cli("tune", path, "--workers", "1", "--trials", "3", "--out", out, "--quiet", "--build-dir", build)
+    assert proc.returncode == 0, proc.stderr
+    table = rows(out / "trials.csv")
+    first = next(r for r in table if r["trial"] == "0")
+    assert (float(first["gamma"]), float(first["k1"])) == (0.1, 15.0)
+    assert json.loads((out / "summary.json").read_text())["best"]["score"] <= float(first["score"])
+
+
+@pytest.mark.parametrize("parameters,expect", [
+    ('k1 = { low = 20.0, high = 30.0, keys = ["k1_pitch", "k1_yaw"] }',
+     'budget.start = "scenario": parameters.k1: k1_pitch = 15.0 in base lies outside the range [20.0, 30.0]'),
+    ('k = { low = 1.0, high = 30.0, keys = ["k1_pitch", "k2_pitch"] }',
+     "parameters.k: its keys hold different values in base and the FMU defaults (k1_pitch = 15.0, k2_pitch = 20.0)"),
+], ids=["outside its range", "keys that differ"])
+def test_a_start_the_ranges_do_not_hold_is_refused(tune_file, tmp_path, fmus, parameters, expect):
+    build = next(iter(fmus.values())).parent
+    proc = cli("tune", tune_file(parameters=parameters, extra='start = "scenario"\n'), "--out", tmp_path / "never",
+               "--build-dir", build)
+    assert proc.returncode == 2 and expect in proc.stderr, proc.stderr
+    assert not (tmp_path / "never").exists()

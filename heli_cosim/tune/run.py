@@ -406,6 +406,8 @@ def _run_tune(spec, plants, fmu_paths, out: Path, workers, scheduler, angle_limi
     study = optuna.create_study(study_name=spec.name, storage=journal, direction="minimize", load_if_exists=True)
     if STUDY_ATTR not in study.user_attrs:  # bound to its tuning file from now on (bind_journal)
         study.set_user_attr(STUDY_ATTR, {"fingerprint": spec.fingerprint, "parts": spec.parts})
+    if spec.first_design is not None and not study.get_trials(deepcopy=False):
+        study.enqueue_trial(dict(spec.first_design))  # budget.start = "scenario": the design to beat
     _requeue_cut_off(study, journal)
     done_before = _finished(study)
     started = time.perf_counter()

@@ -81,6 +81,7 @@ class Objective:
 
 WORST_KEYS = ("rms_deg", "rms_ratio", "effort_v", "saturated", "chatter_v", "peak_v", "peak_excess_v")
 OBJECTIVE_FORMS = ("weighted", "targets")
+STARTS = ("none", "scenario")  # budget.start: where the study's first trial is
 
 
 @dataclass
@@ -96,11 +97,15 @@ class TuneSpec:
     sampler: str
     seed: int
     pruner: str = "hopeless"
+    start: str = "none"  # "scenario": the first trial is the design the scenarios hold (see first_design)
     description: str = ""
     stop_time: Optional[float] = None
     settle_time: Optional[float] = None
     # (label, data, folder, its own RMS target [deg] or None): run once per trial on their own plant
     fixed: List[Tuple[str, Dict[str, Any], Path, Optional[float]]] = field(default_factory=list)
+    # With start = "scenario": {tuned parameter: its value in the first scenario, else the FMU's default},
+    # set by check_against_fmus; the study's first trial.
+    first_design: Optional[Dict[str, Any]] = None
 
     @property
     def runs_per_trial(self) -> int:
@@ -160,7 +165,7 @@ class TuneSpec:
                            "fixed": [(d, t) for _, d, _, t in self.fixed],
                            "plants": self.plant_spec.identity(), "parameters": [x.__dict__ for x in self.parameters],
                            "objective": self.objective.__dict__, "sampler": self.sampler, "seed": self.seed,
-                           "pruner": self.pruner}, sort_keys=True, default=list)
+                           "pruner": self.pruner, **self._start_part}, sort_keys=True, default=list)
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
@@ -180,7 +185,13 @@ class TuneSpec:
                 "plants": digest(self.plant_spec.identity()),
                 "parameter ranges": digest([x.__dict__ for x in self.parameters]),
                 "objective": digest(self.objective.__dict__),
-                "sampler": self.sampler, "seed": self.seed, "pruner": self.pruner}
+                "sampler": self.sampler, "seed": self.seed, "pruner": self.pruner, **self._start_part}
+
+    @property
+    def _start_part(self) -> Dict[str, str]:
+        """The start among what makes the study, when it is not the default (a
+        study from before the key keeps its fingerprint)."""
+        return {} if self.start == "none" else {"start": self.start}
 
     def input_files(self) -> List[Path]:
         """The files the study reads: the tuning file and its scenario files."""
@@ -327,15 +338,16 @@ def load_tune(path) -> TuneSpec:
     if objective.form != "targets" and any(t is not None for *_, t in fixed):
         p.add("fixed_scenarios", "an rms_target_deg of its own needs objective.form = \"targets\"")
     budget = p.table(data, "budget", "", default={}) or {}
-    p.unknown_keys(budget, ("trials", "sampler", "seed", "pruner"), "budget")
+    p.unknown_keys(budget, ("trials", "sampler", "seed", "pruner", "start"), "budget")
     trials = p.integer(budget, "trials", "budget", default=100, minimum=1, maximum=MAX_TRIALS)
     sampler = p.choice(budget, "sampler", "budget", SAMPLERS, default="tpe")
     seed = p.integer(budget, "seed", "budget", default=0, minimum=0, maximum=2 ** 32 - 1)
     pruner = p.choice(budget, "pruner", "budget", PRUNERS, default="hopeless")
+    start = p.choice(budget, "start", "budget", STARTS, default="none")
     p.raise_if_any()
     return TuneSpec(name=name, source=path, controller_fmu=controller, scenarios=scenarios, plant_spec=plant_spec,
                     parameters=parameters, objective=objective, trials=trials, sampler=sampler, seed=seed,
-                    pruner=pruner, description=str(data.get("description", "")), stop_time=stop_time,
+                    pruner=pruner, start=start, description=str(data.get("description", "")), stop_time=stop_time,
                     settle_time=settle_time, fixed=fixed)
 
 
@@ -390,4 +402,48 @@ def check_against_fmus(spec: TuneSpec, files) -> None:
                 if message:
                     p.add(f"parameters.{x.name}", f"{key}: {message}")
     spec.plant_spec.check(p, files["plant"])
+    if spec.start == "scenario" and not p:
+        spec.first_design = _first_design(p, spec, params)
     p.raise_if_any()
+
+
+def _start_value(variable):
+    """A variable's declared start value (a string in the modelDescription) as a Python value."""
+    if variable.type == "Real":
+        return float(variable.start)
+    if variable.type == "Integer":
+        return int(variable.start)
+    if variable.type == "Boolean":
+        return str(variable.start).lower() in ("true", "1")
+    return variable.start
+
+
+def _first_design(p: Problems, spec: TuneSpec, params) -> Dict[str, Any]:
+    """The design the first scenario holds, as the tuned parameters' values:
+    each key's value in its ``[controller]``, else the FMU's default (``params``:
+    the controller FMU's parameters).  A parameter whose keys hold different
+    values, or a value outside its range, is a problem in ``p``."""
+    controller = spec.scenarios[0][1].get("controller", {}) if spec.scenarios else {}
+    label = spec.scenarios[0][0] if spec.scenarios else "the scenario"
+    design: Dict[str, Any] = {}
+    for x in spec.parameters:
+        if x.kind == "fixed":
+            continue
+        values = [controller[k] if k in controller else _start_value(params[k]) for k in x.keys]
+        where = f"budget.start = \"scenario\": parameters.{x.name}"
+        if len(set(map(repr, values))) > 1:
+            p.add(where, f"its keys hold different values in {label} and the FMU defaults "
+                         f"({', '.join(f'{k} = {v!r}' for k, v in zip(x.keys, values))}): one first trial cannot "
+                         "start from both")
+            continue
+        value = values[0]
+        if x.kind in ("float", "int"):
+            value = float(value) if x.kind == "float" else int(value)
+            if not x.low <= value <= x.high:
+                p.add(where, f"{x.keys[0]} = {value!r} in {label} lies outside the range [{x.low!r}, {x.high!r}]")
+                continue
+        elif value not in x.choices:
+            p.add(where, f"{x.keys[0]} = {value!r} in {label} is not one of the choices {list(x.choices)}")
+            continue
+        design[x.name] = value
+    return design
