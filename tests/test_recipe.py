@@ -46,6 +46,12 @@ def test_a_design_for_another_rig_from_its_log(tmp_path, fmus):
     tuned = tmp_path / "tuned"
     proc = cli("tune", tuning, "--trials", "4", "--workers", "2", "--out", tuned, "--quiet", "--build-dir", build)
     assert proc.returncode == 0, proc.stderr
+    import csv
+    with open(tuned / "trials.csv", newline="") as fh:
+        first = next(r for r in csv.DictReader(fh) if r["trial"] == "0")
+    from fmpy import read_model_description
+    default = {v.name: v.start for v in read_model_description(str(fmus["HeliController"])).modelVariables}
+    assert float(first["k1"]) == float(default["k1_pitch"])  # the first trial: my_rig.toml's design (the default)
     best = (tuned / "best.toml").read_text()
     assert f"Jp_nom = {jp}" in best or f"Jp_nom = {jp!r}" in best
     # step 4: the design on the hidden rig (its [plant], the tuned [controller])

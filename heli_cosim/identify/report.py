@@ -62,10 +62,12 @@ def _round(x: float) -> float:
 
 
 def tuning_file(template: Mapping[str, Any], rig_file: str, name: str) -> Dict[str, Any]:
-    """A tuning file for the identified rig: ``template`` (a shipped tuning file) pointed at ``rig_file``."""
+    """A tuning file for the identified rig: ``template`` (a shipped tuning file) pointed at ``rig_file``, its
+    first trial the design ``rig_file`` holds (``budget.start = "scenario"``)."""
     data = json.loads(json.dumps(template))
     data["name"] = name
     data["scenarios"] = [rig_file]
+    data.setdefault("budget", {})["start"] = "scenario"  # the first trial: RIG.toml's design, the one to beat
     data["description"] = f"HeliController on the identified rig {rig_file}: " \
                           f"{data.get('description', '').split(': ', 1)[-1]}"
     return data
