@@ -169,10 +169,12 @@ def plot_tune_history(trials, scores, path, title: str) -> Path:
             best.append(run)
         ax.step([t for t, _ in order], best, where="post", color="k", lw=1.2, label="best so far")
         ax.set_yscale("log")
+        ax.legend(fontsize=8)
+    else:
+        ax.text(0.5, 0.5, "no trial finished with a score", ha="center", va="center", transform=ax.transAxes)
     ax.set_xlabel("trial")
     ax.set_ylabel("score [deg]")
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
     ax.set_title(title, loc="left", fontsize=10)
     return save_figure(fig, path)
 

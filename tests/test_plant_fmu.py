@@ -291,6 +291,28 @@ def test_thrust_lag_matches_the_first_order_closed_form(plant_file):
     assert_allclose(direct[:, 2], gain * t, rtol=0, atol=1e-9)
 
 
+@pytest.mark.parametrize("tau", [1e-21, 1e-6, 1e-4, 2e-4])
+def test_a_lag_far_below_the_substep_is_stable_and_next_to_none(plant_file, tau):
+    """A lag shorter than the 0.25 ms substep (RK4 on the lag's own equation diverges below
+    dt / 2.78, 90 us) stays finite: the plant then lags behind the lag-free one by at most the
+    lag plus dt / 6, the time RK4's stages sample the lag's decay at."""
+    volts, dt = 10.0, 0.25e-3
+    inst = start(plant_file, {**BARE, "thrust_time_constant": tau})
+    try:
+        _, lagged = run_steps(inst, [1e-3] * 200, [volts, 0.0, 0.0, 0.0])
+    finally:
+        inst.free()
+    inst = start(plant_file, BARE)
+    try:
+        _, direct = run_steps(inst, [1e-3] * 200, [volts, 0.0, 0.0, 0.0])
+    finally:
+        inst.free()
+    gain = TABLE1["Kpp"] / TABLE1["Jp"] * volts
+    assert np.isfinite(lagged).all()
+    behind = direct[:, 2] - lagged[:, 2]  # the rate lost to the lag [rad/s]: gain times the delay
+    assert (behind >= -1e-15).all() and behind.max() <= gain * (tau + dt / 6) * (1 + 1e-9)
+
+
 def test_pitch_stops_hold_the_angle_and_zero_the_rate(plant_file):
     inst = start(plant_file, {**BARE, "pitch_stops": 1, "pitch_min": -0.2, "pitch_max": 0.3})
     try:
@@ -403,6 +425,30 @@ def rk4(f, x, h, n):
     return x
 
 
+def rk4_lagged(p, inputs, x, h, n, tau):
+    """n RK4 steps of h / n on the four states, the thrust lag in closed form: the voltages that act at a
+    stage's time s into a substep are V + (v - V) exp(-s / tau) of the clipped command V (written
+    independently of the plant's C code); x holds the lagged voltages as states 5 and 6."""
+    clip = lambda v: max(-p["V_max"], min(p["V_max"], v))
+    V = np.array([clip(inputs[0]), clip(inputs[1])])
+    x = np.array(x, dtype=float)
+    dt = h / n
+    for _ in range(n):
+        v0 = x[4:].copy()
+
+        def f(s, angles):
+            vp, vy = V + (v0 - V) * math.exp(-s / tau)
+            return np.array(full_rhs(p, vp, vy, *inputs[2:])(0.0, list(angles))[:4])
+        a = x[:4]
+        k1 = f(0.0, a)
+        k2 = f(dt / 2, a + 0.5 * dt * k1)
+        k3 = f(dt / 2, a + 0.5 * dt * k2)
+        k4 = f(dt, a + dt * k3)
+        x[:4] = a + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        x[4:] = V + (v0 - V) * math.exp(-dt / tau)
+    return x
+
+
 @pytest.mark.parametrize("h,max_step,substeps,rig", [
     (0.1, 0.1, 1, {}), (0.1, 0.02, 5, {}), (0.05, 0.02, 3, {}), (0.06, 0.01, 6, {}), (0.27, 0.09, 3, {}),
     (0.05, 0.02, 3, {"thrust_time_constant": 0.07}), (0.06, 0.01, 6, {"pitch_stops": 1, "pitch_min": -3.0}),
@@ -417,11 +463,14 @@ def test_each_step_is_the_fewest_equal_rk4_substeps(plant_file, h, max_step, sub
     _, traj = true_run(plant_file, params, inputs, 3, h=h)
     x = [INITIAL["theta_0"], INITIAL["phi_0"], INITIAL["theta_dot_0"], INITIAL["phi_dot_0"]] + ([0.0, 0.0] if tau else [])
     f = full_rhs(ASYMMETRIC, *inputs, tau=tau)
+
+    def step(x, n):
+        return rk4_lagged(ASYMMETRIC, inputs, x, h, n, tau) if tau else rk4(f, x, h, n)
     for k in range(3):
-        x = rk4(f, x, h, substeps)
+        x = step(x, substeps)
         assert_allclose(traj[k + 1], x[:4], rtol=1e-12, atol=1e-14)
-    wrong = rk4(f, x, h, substeps + 1)  # one substep more is visibly different at these steps
-    assert np.abs(wrong[:4] - rk4(f, x, h, substeps)[:4]).max() > 1e-9
+    wrong = step(x, substeps + 1)  # one substep more is visibly different at these steps
+    assert np.abs(wrong[:4] - step(x, substeps)[:4]).max() > 1e-9
 
 
 def test_gravity_acts_on_pitch_only_and_grows_with_the_arm(plant_file):

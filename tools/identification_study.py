@@ -100,6 +100,7 @@ def _tuned_design(tmp: Path, result, rig, logs, design, build: str):
     TUNE_SAMPLES plant samples; the best design's [controller] and the tune's summary."""
     import tomllib
     import heli_cosim
+    from heli_cosim.errors import CosimError
     from heli_cosim.validation import read_toml
     from heli_cosim.identify.report import write_outputs
     from heli_cosim.scenario import resolve_scenario_path
@@ -116,6 +117,11 @@ def _tuned_design(tmp: Path, result, rig, logs, design, build: str):
     tuning["plants"]["samples"] = TUNE_SAMPLES
     written["tuning"].write_text(dumps(tuning), encoding="utf-8")
     summary = heli_cosim.tune(written["tuning"], tmp / "tune", build_dir=build, workers=1)
+    if not (tmp / "tune" / "best.toml").is_file():
+        import csv
+        with open(tmp / "tune" / "trials.csv", newline="") as fh:
+            first = next(csv.DictReader(fh), {})
+        raise CosimError(f"no trial of the tune ran to the end (its first: {first.get('reason', '?')})")
     best = tomllib.loads((tmp / "tune" / "best.toml").read_text(encoding="utf-8"))
     return best["controller"], summary
 

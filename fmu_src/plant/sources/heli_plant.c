@@ -146,8 +146,8 @@ static void derivatives(const double *v, double Vp, double Vy, const double *x, 
 }
 
 /* The right-hand side of one integration: the plant parameters and the voltages held
- * over the step.  The paper's model has the four states x; the rig's thrust lag adds
- * the two effective voltages (first-order lag of the clipped commands). */
+ * over the step.  The paper's model has the four states x; the rig's thrust lag makes
+ * the voltages that act the first-order lag of the clipped commands. */
 typedef struct {
     const double *v;
     double Vp, Vy, tau;
@@ -157,53 +157,66 @@ static void rhs_paper(const Rhs *r, const double *x, double *dx) {
     derivatives(r->v, r->Vp, r->Vy, x, dx);
 }
 
-static void rhs_rig(const Rhs *r, const double *y, double *dy) {
-    derivatives(r->v, y[4], y[5], y, dy);
-    dy[4] = r->tau > 0.0 ? (r->Vp - y[4]) / r->tau : 0.0;
-    dy[5] = r->tau > 0.0 ? (r->Vy - y[5]) / r->tau : 0.0;
-}
-
-/* One classical RK4 step of dt on the first dim (<= 6) states of y. */
-static void rk4_step(void (*f)(const Rhs *, const double *, double *), const Rhs *r, double *y, int dim,
-                     double dt) {
+/* One classical RK4 step of dt on the four states x. */
+static void rk4_step(const Rhs *r, double *x, double dt) {
     static const double c[4] = {0.0, 0.5, 0.5, 1.0};
-    double k[4][6], tmp[6];
+    double k[4][4], tmp[4];
     int s, j;
     for (s = 0; s < 4; s++) {
-        for (j = 0; j < dim; j++) tmp[j] = s == 0 ? y[j] : y[j] + c[s] * dt * k[s - 1][j];
-        f(r, tmp, k[s]);
+        for (j = 0; j < 4; j++) tmp[j] = s == 0 ? x[j] : x[j] + c[s] * dt * k[s - 1][j];
+        rhs_paper(r, tmp, k[s]);
     }
-    for (j = 0; j < dim; j++) y[j] += dt / 6.0 * (k[0][j] + 2.0 * k[1][j] + 2.0 * k[2][j] + k[3][j]);
+    for (j = 0; j < 4; j++) x[j] += dt / 6.0 * (k[0][j] + 2.0 * k[1][j] + 2.0 * k[2][j] + k[3][j]);
+}
+
+/* One RK4 step of dt on the four states x with the thrust lag: the voltages that act
+ * are the lag's exact solution over the held command, V + (v - V) e^(-s / tau), taken
+ * at each stage's time s (decay[0] = 1, decay[1] = decay[2] = e^(-dt / 2 tau),
+ * decay[3] = e^(-dt / tau)); v_eff ends at its exact value.  Exact in the lag, this is
+ * stable and smooth for any tau > 0, also far below dt (RK4 on the lag's own equation
+ * is unstable for dt > 2.78 tau). */
+static void rk4_step_lagged(const Rhs *r, double *x, double *v_eff, double dt, const double decay[4]) {
+    static const double c[4] = {0.0, 0.5, 0.5, 1.0};
+    double k[4][4], tmp[4];
+    int s, j;
+    for (s = 0; s < 4; s++) {
+        for (j = 0; j < 4; j++) tmp[j] = s == 0 ? x[j] : x[j] + c[s] * dt * k[s - 1][j];
+        derivatives(r->v, r->Vp + (v_eff[0] - r->Vp) * decay[s], r->Vy + (v_eff[1] - r->Vy) * decay[s], tmp,
+                    k[s]);
+    }
+    for (j = 0; j < 4; j++) x[j] += dt / 6.0 * (k[0][j] + 2.0 * k[1][j] + 2.0 * k[2][j] + k[3][j]);
+    v_eff[0] = r->Vp + (v_eff[0] - r->Vp) * decay[3];
+    v_eff[1] = r->Vy + (v_eff[1] - r->Vy) * decay[3];
 }
 
 /* The rig's extras, kept apart so that the paper's model runs the very same
- * arithmetic when they are off: the thrust lag (two more states, integrated in
- * the same RK4) and the pitch stops (applied after each substep: the angle held
+ * arithmetic when they are off: the thrust lag (in closed form over each substep,
+ * rk4_step_lagged) and the pitch stops (applied after each substep: the angle held
  * at the stop, an outward rate zeroed). */
 static void step_rig(ModelData *m, const Rhs *r, double *x, long n, double dt) {
     const double *v = m->v;
-    double y[6];
+    double decay[4];
     long i;
-    int j;
-    for (j = 0; j < 4; j++) y[j] = x[j];
-    y[4] = r->tau > 0.0 ? m->v_eff[0] : r->Vp;
-    y[5] = r->tau > 0.0 ? m->v_eff[1] : r->Vy;
+    if (r->tau > 0.0) {
+        decay[0] = 1.0;
+        decay[1] = decay[2] = exp(-0.5 * dt / r->tau);
+        decay[3] = exp(-dt / r->tau);
+    }
     for (i = 0; i < n; i++) {
-        rk4_step(rhs_rig, r, y, 6, dt);
+        if (r->tau > 0.0) {
+            rk4_step_lagged(r, x, m->v_eff, dt, decay);
+        } else {
+            rk4_step(r, x, dt);
+        }
         if (v[VR_pitch_stops] == 1.0) {
-            if (y[0] < v[VR_pitch_min]) {
-                y[0] = v[VR_pitch_min];
-                if (y[2] < 0.0) y[2] = 0.0;
-            } else if (y[0] > v[VR_pitch_max]) {
-                y[0] = v[VR_pitch_max];
-                if (y[2] > 0.0) y[2] = 0.0;
+            if (x[0] < v[VR_pitch_min]) {
+                x[0] = v[VR_pitch_min];
+                if (x[2] < 0.0) x[2] = 0.0;
+            } else if (x[0] > v[VR_pitch_max]) {
+                x[0] = v[VR_pitch_max];
+                if (x[2] > 0.0) x[2] = 0.0;
             }
         }
-    }
-    for (j = 0; j < 4; j++) x[j] = y[j];
-    if (r->tau > 0.0) {
-        m->v_eff[0] = y[4];
-        m->v_eff[1] = y[5];
     }
 }
 
@@ -236,7 +249,7 @@ int model_step(ModelData *m, double time, double h) {
     if (r.tau > 0.0 || v[VR_pitch_stops] == 1.0) {
         step_rig(m, &r, x, n, dt);
     } else {
-        for (i = 0; i < n; i++) rk4_step(rhs_paper, &r, x, 4, dt);
+        for (i = 0; i < n; i++) rk4_step(&r, x, dt);
     }
     for (j = 0; j < 4; j++) {
         if (!isfinite(x[j])) return 0;
