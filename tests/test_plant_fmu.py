@@ -294,9 +294,9 @@ def test_thrust_lag_matches_the_first_order_closed_form(plant_file):
 @pytest.mark.parametrize("tau", [1e-21, 1e-6, 1e-4, 2e-4])
 def test_a_lag_far_below_the_substep_is_stable_and_next_to_none(plant_file, tau):
     """A lag shorter than the 0.25 ms substep (RK4 on the lag's own equation diverges below
-    dt / 2.78, 90 us) stays finite: the plant then lags behind the lag-free one by at most the
-    lag plus dt / 6, the time RK4's stages sample the lag's decay at."""
-    volts, dt = 10.0, 0.25e-3
+    dt / 2.78, 90 us) stays finite, and the torque comes later by the lag, no more: the pitch
+    rate (the voltage's integral here) falls behind the lag-free plant's by gain * tau."""
+    volts = 10.0
     inst = start(plant_file, {**BARE, "thrust_time_constant": tau})
     try:
         _, lagged = run_steps(inst, [1e-3] * 200, [volts, 0.0, 0.0, 0.0])
@@ -310,7 +310,8 @@ def test_a_lag_far_below_the_substep_is_stable_and_next_to_none(plant_file, tau)
     gain = TABLE1["Kpp"] / TABLE1["Jp"] * volts
     assert np.isfinite(lagged).all()
     behind = direct[:, 2] - lagged[:, 2]  # the rate lost to the lag [rad/s]: gain times the delay
-    assert (behind >= -1e-15).all() and behind.max() <= gain * (tau + dt / 6) * (1 + 1e-9)
+    assert (behind >= -1e-15).all() and behind.max() <= gain * tau * (1 + 1e-9) + 1e-15
+    assert behind[-1] == pytest.approx(gain * tau, rel=1e-9, abs=1e-15)
 
 
 def test_pitch_stops_hold_the_angle_and_zero_the_rate(plant_file):
@@ -427,7 +428,8 @@ def rk4(f, x, h, n):
 
 def rk4_lagged(p, inputs, x, h, n, tau):
     """n RK4 steps of h / n on the four states, the thrust lag in closed form: the voltages that act at a
-    stage's time s into a substep are V + (v - V) exp(-s / tau) of the clipped command V (written
+    stage's time s into a substep are V + (v - V) exp(-s / tau) of the clipped command V, the first
+    stage's weight chosen so that RK4's (1, 4, 1) / 6 integrate the voltage exactly (written
     independently of the plant's C code); x holds the lagged voltages as states 5 and 6."""
     clip = lambda v: max(-p["V_max"], min(p["V_max"], v))
     V = np.array([clip(inputs[0]), clip(inputs[1])])
@@ -436,8 +438,10 @@ def rk4_lagged(p, inputs, x, h, n, tau):
     for _ in range(n):
         v0 = x[4:].copy()
 
+        first = 6 * tau / dt * (1 - math.exp(-dt / tau)) - 4 * math.exp(-dt / (2 * tau)) - math.exp(-dt / tau)
+
         def f(s, angles):
-            vp, vy = V + (v0 - V) * math.exp(-s / tau)
+            vp, vy = V + (v0 - V) * (first if s == 0 else math.exp(-s / tau))
             return np.array(full_rhs(p, vp, vy, *inputs[2:])(0.0, list(angles))[:4])
         a = x[:4]
         k1 = f(0.0, a)

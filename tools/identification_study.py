@@ -151,7 +151,7 @@ def run_case(case, build: str):
                  "noise_seed": 7, "rate_filter_cutoff": 125.0 if sensors == "rig" else 0.0,
                  "thrust_time_constant": lag, "pitch_stops": 1, "pitch_min": -0.65, "pitch_max": 0.65}
     rig_data = {"plant": rig_plant, "controller": controller}
-    row = {"plant": label, "sensors": sensors, "lag_ms": 1000 * lag, "noise": noise,
+    row = {"plant": label, "sensors": sensors, "lag_ms": 1000 * lag, "noise": noise, "truth": dict(plant),
            "hold_share": hold_share(plant)}
     from heli_cosim.build import ensure_built
     paths = ensure_built(Path(build), fmi=2, notice=lambda text: None)
@@ -208,7 +208,7 @@ def run_case(case, build: str):
 def _fmt_row(r) -> str:
     head = f"| {r['plant']} | {r['sensors']} | {r['lag_ms']:.0f} | {1e4 * r['noise']:.1f} |"
     if "error" in r:
-        return head + f" {r['error']} |" + " |" * 8
+        return head + f" {r['error']} |" + " |" * 6
     err = " ".join(f"{r['error_pct'][n]:+.2f}" for n in ESTIMATED)
     cover = sum(r["covered"].values())
     track = "; ".join(f"{v['verdict']} {v.get('rms_deg', float('nan')):.3f} deg {v.get('saturated_pct', float('nan')):.1f} %"
@@ -223,15 +223,19 @@ def _within(tracking) -> bool:
 
 
 def _key(case_or_row):
+    """What makes a case: its plant (every parameter), sensors, noise and lag; a row of another seed or
+    another --random does not match."""
     if isinstance(case_or_row, dict):
-        return case_or_row["plant"], case_or_row["sensors"], round(case_or_row["lag_ms"])
-    label, _, sensors, lag, *_ = case_or_row
-    return label, sensors, round(1000 * lag)
+        r = case_or_row
+        return (r["plant"], r["sensors"], round(r["lag_ms"]), f"{r['noise']:.12g}",
+                tuple(f"{r['truth'][n]:.12g}" for n in NAMES))
+    label, plant, sensors, lag, noise, _ = case_or_row
+    return label, sensors, round(1000 * lag), f"{noise:.12g}", tuple(f"{plant[n]:.12g}" for n in NAMES)
 
 
 def table(rows, spec: str) -> str:
     ok = [r for r in rows if "error" not in r]
-    lines = [f"Cases: {spec}. {len(ok)} of {len(rows)} identified.", "",
+    lines = [f"Cases: {spec}. {len(ok)} of {len(rows)} identified and tuned.", "",
              "| plant | sensors | lag [ms] | noise [1e-4 rad] | error [%] of " + ", ".join(ESTIMATED) +
              " | lag error [ms] | truth in 95 % interval | validation fit [%] (worst axis) | identification [s] "
              "(evaluations) | tune [s] (best score) | tracking of the paper's references on the true plant: the design "
@@ -292,7 +296,7 @@ def main() -> None:
         done = {_key(r): r for r in json.loads(Path(args.json).read_text())}
     todo = [c for c in every if _key(c) not in done]
     if args.only:
-        every = todo = [every[int(i)] for i in args.only.split(",")]
+        todo = [every[int(i)] for i in args.only.split(",")]
     t0 = time.perf_counter()
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
         for row in pool.map(run_case, todo, [args.build_dir] * len(todo)):
@@ -301,7 +305,7 @@ def main() -> None:
             if args.json:
                 write_text(Path(args.json), json.dumps([done[_key(c)] for c in every if _key(c) in done], indent=1,
                                                        default=float))
-    rows = [done[_key(c)] for c in every]
+    rows = [done[_key(c)] for c in (todo if args.only else every)]
     spec = ("reduced: Table 1 and the Quanser rig with rig sensors at lags 0, 30 and 100 ms and with ideal sensors at "
             f"30 ms; {n_random} random plants (within +-50 % of the Quanser rig) with rig sensors, one lag each "
             "(0, 30, 100 ms in turn)"

@@ -169,12 +169,15 @@ static void rk4_step(const Rhs *r, double *x, double dt) {
     for (j = 0; j < 4; j++) x[j] += dt / 6.0 * (k[0][j] + 2.0 * k[1][j] + 2.0 * k[2][j] + k[3][j]);
 }
 
-/* One RK4 step of dt on the four states x with the thrust lag: the voltages that act
- * are the lag's exact solution over the held command, V + (v - V) e^(-s / tau), taken
- * at each stage's time s (decay[0] = 1, decay[1] = decay[2] = e^(-dt / 2 tau),
- * decay[3] = e^(-dt / tau)); v_eff ends at its exact value.  Exact in the lag, this is
- * stable and smooth for any tau > 0, also far below dt (RK4 on the lag's own equation
- * is unstable for dt > 2.78 tau). */
+/* One RK4 step of dt on the four states x with the thrust lag, solved in closed form
+ * over the held command V: v(s) = V + (v0 - V) e^(-s / tau).  Each stage takes that
+ * solution at its time s (decay[1] = decay[2] = e^(-dt / 2 tau), decay[3] = e^(-dt / tau)),
+ * but the first, whose weight decay[0] makes RK4's weights (1, 4, 1) / 6 integrate
+ * v over the substep exactly: dt / 6 (decay[0] + 4 decay[1] + decay[3]) = tau (1 - decay[3]).
+ * (decay[0] is 1 - x^4 / 480 + ... for x = dt / tau small, and tends to 0 with tau, so a lag
+ * far below dt delays the torque by tau, not by the dt / 6 that e^0 = 1 would give.)
+ * Stable and smooth for any tau > 0 (RK4 on the lag's own equation diverges for
+ * dt > 2.78 tau); v_eff ends at its exact value. */
 static void rk4_step_lagged(const Rhs *r, double *x, double *v_eff, double dt, const double decay[4]) {
     static const double c[4] = {0.0, 0.5, 0.5, 1.0};
     double k[4][4], tmp[4];
@@ -195,12 +198,16 @@ static void rk4_step_lagged(const Rhs *r, double *x, double *v_eff, double dt, c
  * at the stop, an outward rate zeroed). */
 static void step_rig(ModelData *m, const Rhs *r, double *x, long n, double dt) {
     const double *v = m->v;
-    double decay[4];
+    double decay[4], ratio;
     long i;
     if (r->tau > 0.0) {
-        decay[0] = 1.0;
         decay[1] = decay[2] = exp(-0.5 * dt / r->tau);
         decay[3] = exp(-dt / r->tau);
+        ratio = dt / r->tau;
+        /* below dt / tau = 0.01 the difference cancels to 1 - r^4 / 480 + r^5 / 960: that
+         * series instead (its next term: 3e-16) */
+        decay[0] = ratio < 0.01 ? 1.0 + ratio * ratio * ratio * ratio * (ratio / 960.0 - 1.0 / 480.0)
+                                : 6.0 / ratio * -expm1(-ratio) - 4.0 * decay[1] - decay[3];
     }
     for (i = 0; i < n; i++) {
         if (r->tau > 0.0) {
