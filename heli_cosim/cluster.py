@@ -141,6 +141,8 @@ def connect(workers: Optional[int] = None, scheduler: Optional[str] = None,
             yield client
         finally:
             with shielded():  # a Ctrl-C now would leave worker processes and semaphores behind
-                client.close()
-                if cluster is not None:
-                    cluster.close()
+                try:
+                    client.close()
+                finally:
+                    if cluster is not None:
+                        cluster.close()

@@ -126,19 +126,19 @@ def raising_signals() -> Iterator[Deferred]:
 @contextlib.contextmanager
 def shielded() -> Iterator[None]:
     """For clean-up that should finish (stopping a local cluster): under
-    :func:`raising_signals`, a signal during it is recorded and does not
-    raise, and a second one raises as before (a second Ctrl-C still stops a
-    clean-up that hangs).  Under :func:`deferred_signals`, or outside the
-    main thread, signals already do not raise: nothing changes."""
+    :func:`raising_signals`, the first signal is recorded and does not raise
+    when it comes during the clean-up; the next one raises as before (a second
+    Ctrl-C still stops a clean-up that hangs, also when the first one is what
+    began the clean-up).  Under :func:`deferred_signals`, or outside the main
+    thread, signals already do not raise: nothing changes."""
     if not _raising or threading.current_thread() is not threading.main_thread():
         yield
         return
-    record, during = _raising[-1], []
+    record = _raising[-1]
 
     def handler(signum, frame):
         record.signals.append(signum)
-        during.append(signum)
-        if len(during) > 1:
+        if len(record.signals) > 1:
             raise KeyboardInterrupt
     previous = {sig: signal.signal(sig, handler) for sig in HANDLED}
     try:

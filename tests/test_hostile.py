@@ -681,27 +681,31 @@ def test_a_signal_during_initialisation_ends_the_run_at_its_start(fmus):
 
 def test_a_signal_while_a_cluster_stops_is_recorded_and_a_second_one_stops_it():
     """A sweep's own process raises on a signal anywhere, except while it
-    stops its local cluster: the first signal then is recorded (the exit code
-    says it), a second one raises as a Ctrl-C does."""
+    stops its local cluster: a first signal then is recorded (the exit code
+    says it); the next one raises as a Ctrl-C does, also when the first came
+    before the clean-up began (it is what began it)."""
     import os
+
     from heli_cosim.interrupts import raising_signals, shielded
+
+    def deliver(*signums):
+        for signum in signums:
+            os.kill(os.getpid(), signum)
+        for _ in range(100):  # the handler runs between two bytecodes
+            pass
     with raising_signals() as signals:
         with shielded():
-            os.kill(os.getpid(), signal.SIGINT)
-            for _ in range(100):  # the handler runs between two bytecodes
-                pass
+            deliver(signal.SIGINT)
         assert signals.signals == [signal.SIGINT]
-        with pytest.raises(KeyboardInterrupt):
-            with shielded():
-                os.kill(os.getpid(), signal.SIGTERM)
-                os.kill(os.getpid(), signal.SIGHUP)
-                for _ in range(100):
-                    pass
-        assert signals.signals == [signal.SIGINT, signal.SIGTERM, signal.SIGHUP]
-        with pytest.raises(KeyboardInterrupt):  # outside the shield, the first one raises again
-            os.kill(os.getpid(), signal.SIGINT)
-            for _ in range(100):
-                pass
+        with pytest.raises(KeyboardInterrupt), shielded():
+            deliver(signal.SIGTERM)
+        assert signals.signals == [signal.SIGINT, signal.SIGTERM]
+    with raising_signals() as signals:
+        with pytest.raises(KeyboardInterrupt):  # outside the shield, the first one raises
+            deliver(signal.SIGINT)
+        with pytest.raises(KeyboardInterrupt), shielded():  # the clean-up it began: the next one raises
+            deliver(signal.SIGHUP)
+        assert signals.signals == [signal.SIGINT, signal.SIGHUP]
 
 
 def test_a_write_failure_is_a_message_and_leaves_the_previous_run(tmp_path, build):

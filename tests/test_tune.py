@@ -271,17 +271,51 @@ def test_a_study_that_starts_from_the_scenarios_design(tune_file, tmp_path, fmus
     first = next(r for r in table if r["trial"] == "0")
     assert (float(first["gamma"]), float(first["k1"])) == (0.1, 15.0)
     assert json.loads((out / "summary.json").read_text())["best"]["score"] <= float(first["score"])
+    # the start is part of the study: without it, the same folder is another study, and the message says why
+    proc = cli("tune", tune_file(), "--workers", "1", "--out", out, "--quiet", "--build-dir", build)
+    assert proc.returncode == 2 and "its start changed" in proc.stderr, proc.stderr
 
 
-@pytest.mark.parametrize("parameters,expect", [
-    ('k1 = { low = 20.0, high = 30.0, keys = ["k1_pitch", "k1_yaw"] }',
-     'budget.start = "scenario": parameters.k1: k1_pitch = 15.0 in base lies outside the range [20.0, 30.0]'),
-    ('k = { low = 1.0, high = 30.0, keys = ["k1_pitch", "k2_pitch"] }',
-     "parameters.k: its keys hold different values in base and the FMU defaults (k1_pitch = 15.0, k2_pitch = 20.0)"),
-], ids=["outside its range", "keys that differ"])
-def test_a_start_the_ranges_do_not_hold_is_refused(tune_file, tmp_path, fmus, parameters, expect):
-    build = next(iter(fmus.values())).parent
-    proc = cli("tune", tune_file(parameters=parameters, extra='start = "scenario"\n'), "--out", tmp_path / "never",
-               "--build-dir", build)
-    assert proc.returncode == 2 and expect in proc.stderr, proc.stderr
-    assert not (tmp_path / "never").exists()
+@pytest.mark.parametrize("parameters,controller,expect", [
+    ('k1 = { low = 20.0, high = 30.0, keys = ["k1_pitch", "k1_yaw"] }', {},
+     'budget.start = "scenario": parameters.k1: k1_pitch = 15.0 ([controller] of base.toml) lies outside the '
+     'range [20.0, 30.0]'),
+    ('k = { low = 1.0, high = 30.0, keys = ["k1_pitch", "k2_pitch"] }', {},
+     "parameters.k: its keys hold different values, and one first trial cannot start from both: k1_pitch = 15.0 "
+     "([controller] of base.toml), k2_pitch = 20.0 ([controller] of base.toml)"),
+    ('k = { low = 1.0, high = 30.0, keys = ["k1_pitch", "k1_yaw"] }', {"k1_pitch": "fast"},
+     "parameters.k: k1_pitch = 'fast' ([controller] of base.toml): must be a number"),
+    ('n = { low = 8, high = 64, integer = true, keys = ["nn_nodes"] }', {"nn_nodes": 16.0},
+     "parameters.n: nn_nodes = 16.0 ([controller] of base.toml): must be an integer"),
+    ('g = { value = 0.5, keys = ["gamma"] }\nk1 = { low = 1.0, high = 30.0, keys = ["k1_pitch"] }', {},
+     "parameters.g: is fixed at 0.5, and gamma = 0.1 ([controller] of base.toml)"),
+], ids=["outside its range", "keys that differ", "not a number", "integer as a float", "fixed elsewhere"])
+def test_a_start_the_ranges_do_not_hold_is_refused(tmp_path, fmus, parameters, controller, expect):
+    """Checked before anything runs, every problem at once, each naming the key and where its value is."""
+    from heli_cosim.errors import InputError
+    from heli_cosim.fmuset import FmuSet
+    from heli_cosim.tune import check_against_fmus, load_tune
+    data = dict(BASE, name="base", controller={**BASE["controller"], **controller})
+    (tmp_path / "base.toml").write_text(toml_text(data))
+    path = tmp_path / "small.toml"
+    path.write_text(TUNE.format(controller="HeliController", parameters=parameters) + 'start = "scenario"\n')
+    spec = load_tune(path)
+    with FmuSet(fmus) as s, pytest.raises(InputError) as err:
+        check_against_fmus(spec, s.sections(spec.controller_fmu))
+    assert any(expect in problem for problem in err.value.problems), err.value.problems
+
+
+def test_a_start_holds_ints_and_floats_alike(tmp_path, fmus):
+    """A TOML integer is the float it spells: k1_pitch = 12 and k1_yaw = 12.0 are one start value."""
+    from heli_cosim.fmuset import FmuSet
+    from heli_cosim.tune import check_against_fmus, load_tune
+    data = dict(BASE, name="base", controller={**BASE["controller"], "k1_pitch": 12, "k1_yaw": 12.0})
+    (tmp_path / "base.toml").write_text(toml_text(data))
+    path = tmp_path / "small.toml"
+    path.write_text(TUNE.format(controller="HeliController",
+                                parameters='k1 = { low = 1.0, high = 30.0, keys = ["k1_pitch", "k1_yaw"] }')
+                    + 'start = "scenario"\n')
+    spec = load_tune(path)
+    with FmuSet(fmus) as s:
+        check_against_fmus(spec, s.sections(spec.controller_fmu))
+    assert spec.first_design == {"k1": 12.0} and isinstance(spec.first_design["k1"], float)

@@ -376,7 +376,7 @@ def bind_journal(spec: TuneSpec, path: Path) -> None:
     if isinstance(attr, dict):
         if attr.get("fingerprint") != spec.fingerprint:
             theirs, mine = attr.get("parts") or {}, spec.parts
-            changed = [k for k in mine if theirs.get(k) != mine[k]] or ["the experiment"]
+            changed = [k for k in dict.fromkeys([*mine, *theirs]) if theirs.get(k) != mine.get(k)] or ["the experiment"]
             raise InputError([f"{path}: holds the study {spec.name!r} of another experiment: its "
                               f"{', '.join(changed)} changed; resume it with its own tuning file, or choose "
                               "another --out"])

@@ -402,7 +402,7 @@ def check_against_fmus(spec: TuneSpec, files) -> None:
                 if message:
                     p.add(f"parameters.{x.name}", f"{key}: {message}")
     spec.plant_spec.check(p, files["plant"])
-    if spec.start == "scenario" and not p:
+    if spec.start == "scenario":
         spec.first_design = _first_design(p, spec, params)
     p.raise_if_any()
 
@@ -421,29 +421,46 @@ def _start_value(variable):
 def _first_design(p: Problems, spec: TuneSpec, params) -> Dict[str, Any]:
     """The design the first scenario holds, as the tuned parameters' values:
     each key's value in its ``[controller]``, else the FMU's default (``params``:
-    the controller FMU's parameters).  A parameter whose keys hold different
-    values, or a value outside its range, is a problem in ``p``."""
+    the controller FMU's parameters).  A value the key's FMU variable refuses, a
+    parameter whose keys hold different values, a value outside the range or
+    the choices, or a fixed parameter whose value the scenario does not hold, is
+    a problem in ``p`` naming the key and where its value came from."""
     controller = spec.scenarios[0][1].get("controller", {}) if spec.scenarios else {}
-    label = spec.scenarios[0][0] if spec.scenarios else "the scenario"
+    label = f"{spec.scenarios[0][0]}.toml" if spec.scenarios else "the scenario"
     design: Dict[str, Any] = {}
     for x in spec.parameters:
-        if x.kind == "fixed":
-            continue
-        values = [controller[k] if k in controller else _start_value(params[k]) for k in x.keys]
         where = f"budget.start = \"scenario\": parameters.{x.name}"
-        if len(set(map(repr, values))) > 1:
-            p.add(where, f"its keys hold different values in {label} and the FMU defaults "
-                         f"({', '.join(f'{k} = {v!r}' for k, v in zip(x.keys, values))}): one first trial cannot "
-                         "start from both")
+        if any(k not in params for k in x.keys):
+            continue  # named already: the FMU has no such parameter
+        given = [(k, controller[k], f"[controller] of {label}") if k in controller
+                 else (k, _start_value(params[k]), "the FMU's default") for k in x.keys]
+        refused = [(k, v, src, check_value(params[k], v)) for k, v, src in given]
+        for k, v, src, message in refused:
+            if message:
+                p.add(where, f"{k} = {v!r} ({src}): {message}")
+        if any(message for *_, message in refused):
             continue
-        value = values[0]
+        values = [v for _, v, _ in given]
+        if any(v != values[0] for v in values[1:]):
+            p.add(where, "its keys hold different values, and one first trial cannot start from both: " +
+                  ", ".join(f"{k} = {v!r} ({src})" for k, v, src in given))
+            continue
+        key, value, source = given[0]
+        if x.kind == "fixed":
+            if value != x.choices[0]:
+                p.add(where, f"is fixed at {x.choices[0]!r}, and {key} = {value!r} ({source}): the first trial "
+                             "would not be the scenario's design")
+            continue
         if x.kind in ("float", "int"):
+            if x.kind == "int" and (isinstance(value, bool) or value != int(value)):
+                p.add(where, f"{key} = {value!r} ({source}) is not a whole number")
+                continue
             value = float(value) if x.kind == "float" else int(value)
             if not x.low <= value <= x.high:
-                p.add(where, f"{x.keys[0]} = {value!r} in {label} lies outside the range [{x.low!r}, {x.high!r}]")
+                p.add(where, f"{key} = {value!r} ({source}) lies outside the range [{x.low!r}, {x.high!r}]")
                 continue
-        elif value not in x.choices:
-            p.add(where, f"{x.keys[0]} = {value!r} in {label} is not one of the choices {list(x.choices)}")
+        elif not any(value == c and isinstance(value, bool) == isinstance(c, bool) for c in x.choices):
+            p.add(where, f"{key} = {value!r} ({source}) is not one of the choices {list(x.choices)}")
             continue
         design[x.name] = value
     return design
