@@ -63,4 +63,4 @@ def test_a_design_for_another_rig_from_its_log(tmp_path, fmus):
     proc = cli("run", final, "--out", tmp_path / "run", "--no-plot", "--build-dir", build)
     assert proc.returncode == 0, proc.stderr
     last = proc.stdout.strip().splitlines()[-1]
-    assert last.startswith(("tracks:", "saturates:", "chatters:")), last
+    assert last.startswith("tracks:"), last  # the design tuned on the identified model, on the hidden rig
