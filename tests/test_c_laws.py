@@ -236,3 +236,45 @@ def test_the_lqri_twins_refuse_a_singular_input_matrix_alike(driver, nominal):
     want = _problems_text("lqri", params)
     assert "P(0) is singular" in want
     assert c_law(driver, "lqri", _flat(params), ["problems"]).strip() == want
+
+
+# ---- memory safety: the laws built with AddressSanitizer and UBSan -----------------------------------------
+@pytest.fixture(scope="module")
+def sanitized_driver(tmp_path_factory):
+    out = tmp_path_factory.mktemp("law_driver_asan") / "law_driver"
+    proc = subprocess.run(["cc", "-std=c99", "-O1", "-g", "-fno-omit-frame-pointer", "-fsanitize=address,undefined",
+                           "-fno-sanitize-recover=all", f"-I{C_LAWS}", str(HERE / "native_host" / "law_driver.c"),
+                           str(C_LAWS / "heli_nn_law.c"), str(C_LAWS / "heli_lqri_law.c"),
+                           str(C_LAWS / "controller_common.c"), "-lm", "-o", str(out)], capture_output=True, text=True)
+    if proc.returncode != 0 and "sanitize" in proc.stderr:
+        pytest.skip(f"no sanitizer runtime: {proc.stderr.strip()[-200:]}")
+    assert proc.returncode == 0, proc.stderr
+    return out
+
+
+def _memory_cases():
+    t = np.arange(300) * 1e-3
+    inputs = np.column_stack([0.1 * np.sin(t), 0.3 * np.sin(0.7 * t), 0.1 * np.cos(t), 0.21 * np.cos(0.7 * t),
+                              0.17 * np.sin(t), 0.43 * np.sin(t), 0.17 * np.cos(t), 0.43 * np.cos(t),
+                              -0.17 * np.sin(t), -0.43 * np.sin(t)])
+    lines = ["step " + " ".join(repr(float(x)) for x in (1e-3, *row)) for row in inputs]
+    nn = [LawParameters(), LawParameters(use_observer=False), LawParameters(nn_nodes=1),
+          LawParameters(nn_nodes=NN_MAX_NODES), LawParameters(use_nn=False, S_max=1.0)]
+    lqri = [LQRIParameters(), LQRIParameters(nominal=Nominal(Ma=0.0, la=0.0)),
+            LQRIParameters(q_angle=1e7, q_int=1e9, r=1e-6), LQRIParameters(nominal=Nominal(Kpy=0.0, Kyp=0.0))]
+    bad = [("nn", LawParameters(nn_nodes=0), ["problems"]), ("nn", LawParameters(gamma=1e-16), ["problems"]),
+           ("lqri", LQRIParameters(nominal=Nominal(Kpp=0.0, Kpy=0.0)), ["problems"])]
+    return ([("nn", p, ["problems", *lines]) for p in nn] + [("lqri", p, ["problems", "gain", *lines]) for p in lqri]
+            + bad)
+
+
+def test_the_c_laws_are_memory_safe(driver, sanitized_driver):
+    """Every path of both laws (design, refusals, steps with and without the observer and the NN, one
+    node and the most) under AddressSanitizer and UBSan: no access past an array and no undefined
+    behaviour, which no comparison of outputs sees; and the same outputs as the optimised build."""
+    for kind, params, lines in _memory_cases():
+        script = _script(_flat(params), lines)
+        checked = subprocess.run([str(sanitized_driver), kind], input=script, capture_output=True, text=True)
+        assert checked.returncode == 0, (kind, params, checked.stderr[-2000:])
+        plain = subprocess.run([str(driver), kind], input=script, capture_output=True, text=True)
+        assert checked.stdout == plain.stdout, (kind, params)
