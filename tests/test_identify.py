@@ -90,7 +90,14 @@ def test_identifies_the_hidden_rig(rig_run, tmp_path):
     last = proc.stdout.strip().splitlines()[-1]
     assert "next: heli-cosim tune" in last and str(out.with_name("my_rig_tuning.toml")) in last
     import json
+    import tomllib
     summary = json.loads(out.with_suffix(".json").read_text())
+    tuning = tomllib.loads(out.with_name("my_rig_tuning.toml").read_text())
+    # the tune's plants range around the identified rig as far as the log leaves it uncertain, with a floor,
+    # not the +-20 % of the shipped file for a rig nobody measured; its lag range holds the true lag
+    assert 0.05 <= tuning["plants"]["spread"] < 0.2 and tuning["budget"]["start"] == "scenario"
+    lo, hi = tuning["plants"]["ranges"]["thrust_time_constant"]
+    assert lo <= TRUTH["thrust_time_constant"] <= hi and hi - lo <= 0.02
     inside = 0
     for name, truth in TRUTH.items():
         entry = summary["parameters"][name]

@@ -10,7 +10,7 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
-from typing import Any, Dict, List, Mapping, Optional, Sequence
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -61,15 +61,51 @@ def _round(x: float) -> float:
     return float(f"{x:.6g}")
 
 
-def tuning_file(template: Mapping[str, Any], rig_file: str, name: str) -> Dict[str, Any]:
+SPREAD_FLOOR = 0.05  # the least relative spread of the tuning's plant samples around the identified values
+LAG_FLOOR = 0.005  # [s] the least half-width of the tuning's lag range around the identified lag
+
+
+def tuning_spread(result: Identification) -> Tuple[float, Tuple[float, float]]:
+    """How far the tuning's plant samples range around the identified rig: the
+    relative spread of the physical parameters, three times the widest 95 %
+    half-interval of an estimate but at least SPREAD_FLOOR (the intervals hold
+    the log's noise, not what drifts on a rig or a model error), and the lag
+    range, the estimate +- three half-intervals but at least LAG_FLOOR, never
+    below 0 [s]."""
+    widest = 0.0
+    for n in PARAMETERS[:10]:
+        if n in result.fixed:
+            continue
+        lo, hi = result.interval[n]
+        widest = max(widest, 0.5 * (hi - lo) / abs(result.estimate[n]))
+    tau = result.estimate["thrust_time_constant"]
+    if "thrust_time_constant" in result.fixed:
+        half = LAG_FLOOR
+    else:
+        lo, hi = result.interval["thrust_time_constant"]
+        half = max(LAG_FLOOR, 1.5 * (hi - lo))
+    return max(SPREAD_FLOOR, 3.0 * widest), (max(0.0, tau - half), tau + half)
+
+
+def tuning_file(template: Mapping[str, Any], rig_file: str, name: str,
+                result: Optional[Identification] = None) -> Dict[str, Any]:
     """A tuning file for the identified rig: ``template`` (a shipped tuning file) pointed at ``rig_file``, its
-    first trial the design ``rig_file`` holds (``budget.start = "scenario"``)."""
+    first trial the design ``rig_file`` holds (``budget.start = "scenario"``), and with ``result`` its plant
+    samples as far around the identified values as :func:`tuning_spread` says, not the template's (which
+    stands for a rig nobody measured)."""
     data = json.loads(json.dumps(template))
     data["name"] = name
     data["scenarios"] = [rig_file]
     data.setdefault("budget", {})["start"] = "scenario"  # the first trial: RIG.toml's design, the one to beat
-    data["description"] = f"HeliController on the identified rig {rig_file}: " \
-                          f"{data.get('description', '').split(': ', 1)[-1]}"
+    what = data.get("description", "").split(": ", 1)[-1]
+    if result is not None:
+        spread, lag = tuning_spread(result)
+        plants = data.setdefault("plants", {})
+        plants["spread"] = _round(spread)
+        plants.setdefault("ranges", {})["thrust_time_constant"] = [_round(lag[0]), _round(lag[1])]
+        what = (f"worst of {int(plants.get('samples', 0)) + 1} plants (+-{100 * spread:.3g} %, lag "
+                f"{1000 * lag[0]:.3g}-{1000 * lag[1]:.3g} ms around the identified values)")
+    data["description"] = f"HeliController on the identified rig {rig_file}: {what}"
     return data
 
 
@@ -189,7 +225,7 @@ def write_outputs(out: Path, result: Identification, rig: Rig, template: Mapping
              "report": out.with_suffix(".md")}
     figures = [out.with_name(f"{stem}_fit_{i + 1}.png") for i in range(len(logs))]
     scenario = rig_scenario(result, rig, template, stem, logs)
-    tuning = tuning_file(tuning_template, out.name, f"{stem}_tuning")
+    tuning = tuning_file(tuning_template, out.name, f"{stem}_tuning", result)
     summary = summary_json(result, rig, logs, options)
     header = (f"The rig identified by heli-cosim identify from {', '.join(short_name(x) for x in logs)}.\n"
               f"[plant]: the estimates (see {paths['json'].name}, {paths['report'].name}), the lag, the sensors "
