@@ -285,6 +285,8 @@ def main() -> None:
     ap.add_argument("--json", help="also write the rows as JSON, after each case")
     ap.add_argument("--resume", action="store_true", help="keep the cases already in --json, run the rest")
     ap.add_argument("--only", help="run these cases only (indices into the case list, e.g. 0,4); no docs written")
+    ap.add_argument("--no-run", action="store_true",
+                    help="run nothing: the table of the cases --json holds (the first line says how many of all)")
     args = ap.parse_args()
     from heli_cosim.build import ensure_built
     ensure_built(Path(args.build_dir), fmi=2)
@@ -297,6 +299,8 @@ def main() -> None:
     todo = [c for c in every if _key(c) not in done]
     if args.only:
         todo = [every[int(i)] for i in args.only.split(",")]
+    if args.no_run:
+        todo = []
     t0 = time.perf_counter()
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
         for row in pool.map(run_case, todo, [args.build_dir] * len(todo)):
@@ -305,7 +309,7 @@ def main() -> None:
             if args.json:
                 write_text(Path(args.json), json.dumps([done[_key(c)] for c in every if _key(c) in done], indent=1,
                                                        default=float))
-    rows = [done[_key(c)] for c in (todo if args.only else every)]
+    rows = [done[_key(c)] for c in (todo if args.only else every) if _key(c) in done]
     spec = ("reduced: Table 1 and the Quanser rig with rig sensors at lags 0, 30 and 100 ms and with ideal sensors at "
             f"30 ms; {n_random} random plants (within +-50 % of the Quanser rig) with rig sensors, one lag each "
             "(0, 30, 100 ms in turn)"
@@ -313,8 +317,10 @@ def main() -> None:
             f"Quanser rig), each with rig sensors and ideal ones, at lags 0, 30 and 100 ms")
     spec += (f" ({redrawn} draws redrawn whose pitch motor needs more than {100 * HOLD_SHARE:.0f} % of V_max to hold "
              f"the pitch level); rig sensors: encoders 4096 / 8192 counts, noise uniform in 1-3e-4 rad; "
-             f"seed {args.seed}; {time.perf_counter() - t0:.0f} s with {args.workers} worker(s)"
-             + (f" for the {len(todo)} cases run this time" if len(todo) < len(every) else ""))
+             f"seed {args.seed}"
+             + (f"; {time.perf_counter() - t0:.0f} s with {args.workers} worker(s)" if todo else "")
+             + (f" for the {len(todo)} cases run this time" if 0 < len(todo) < len(every) else "")
+             + (f"; the table holds {len(rows)} of the {len(every)} cases" if len(rows) < len(every) else ""))
     text = table(rows, spec)
     print(text)
     if args.only:
