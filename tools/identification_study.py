@@ -254,7 +254,7 @@ def table(rows, spec: str) -> str:
                   "- worst estimate error, rig sensors [%]: " + ", ".join(f"{n} {v:.2f}" for n, v in worst_rig.items()),
                   "- worst estimate error, ideal sensors [%]: " + ", ".join(f"{n} {v:.2f}" for n, v in worst_ideal.items()),
                   f"- worst lag error: {max(abs(r['lag_error_ms']) for r in ok):.2f} ms",
-                  f"- coverage of the 95 % intervals: {covered} of {total} ({100 * covered / total:.0f} %)",
+                  f"- coverage of the 95 % intervals: {covered} of {total} ({100 * covered / total:.1f} %)",
                   f"- worst validation fit: {min(r['fit_validation'] for r in ok):.2f} %",
                   f"- identification time: median {np.median([r['time_s'] for r in ok]):.0f} s, "
                   f"worst {max(r['time_s'] for r in ok):.0f} s (2 shared cores, the cases run "
