@@ -62,6 +62,7 @@ def _round(x: float) -> float:
 
 
 SPREAD_FLOOR = 0.05  # the least relative spread of the tuning's plant samples around the identified values
+SPREAD_CAP = 0.5  # and the most: every sample keeps the sign of its parameter
 LAG_FLOOR = 0.005  # [s] the least half-width of the tuning's lag range around the identified lag
 
 
@@ -71,7 +72,8 @@ def tuning_spread(result: Identification) -> Tuple[float, Tuple[float, float]]:
     half-interval of an estimate but at least SPREAD_FLOOR (the intervals hold
     the log's noise, not what drifts on a rig or a model error), and the lag
     range, the estimate +- three half-intervals but at least LAG_FLOOR, never
-    below 0 [s]."""
+    below 0 [s].  The spread is at most SPREAD_CAP, so that every sample keeps
+    its parameter's sign."""
     widest = 0.0
     for n in PARAMETERS[:10]:
         if n in result.fixed:
@@ -84,7 +86,7 @@ def tuning_spread(result: Identification) -> Tuple[float, Tuple[float, float]]:
     else:
         lo, hi = result.interval["thrust_time_constant"]
         half = max(LAG_FLOOR, 1.5 * (hi - lo))
-    return max(SPREAD_FLOOR, 3.0 * widest), (max(0.0, tau - half), tau + half)
+    return min(SPREAD_CAP, max(SPREAD_FLOOR, 3.0 * widest)), (max(0.0, tau - half), tau + half)
 
 
 def tuning_file(template: Mapping[str, Any], rig_file: str, name: str,
