@@ -31,9 +31,12 @@ class Module:
 # law's own tests decide nearly every mutant; the FMU files catch what only shows
 # inside an FMU or a closed loop.
 MODULES: Dict[str, Module] = {
-    "lqri": Module("fmu_src/lqri/heli_lqri_law.py", ("tests/test_lqri.py", "tests/test_defaults.py")),
+    # The Python laws with their C twins' law-level back-to-back tests (tests/test_c_laws.py): a mutant of one
+    # twin that the other does not share is a difference those tests see (the LQR+I design is bit-identical).
+    "lqri": Module("fmu_src/lqri/heli_lqri_law.py", ("tests/test_lqri.py", "tests/test_defaults.py",
+                                                    "tests/test_c_laws.py")),
     "nn_law": Module("fmu_src/controller/heli_nn_law.py",
-                     ("tests/test_heli_nn_law.py", "tests/test_controller_fmu.py")),
+                     ("tests/test_heli_nn_law.py", "tests/test_controller_fmu.py", "tests/test_c_laws.py")),
     "nominal": Module("fmu_src/common/heli_nominal.py",
                       ("tests/test_heli_nominal.py", "tests/test_heli_nn_law.py", "tests/test_lqri.py", "tests/test_c_model.py",
                        "tests/test_plant_fmu.py")),
