@@ -65,22 +65,32 @@ def deferred_signals() -> Iterator[Deferred]:
 
 
 @contextlib.contextmanager
-def _installed(handler, registry: List[Deferred], record: Deferred) -> Iterator[None]:
-    """``handler`` for every handled signal and ``record`` in ``registry``, for the
-    duration; the previous handlers come back afterwards."""
+def _handling(handler) -> Iterator[None]:
+    """``handler`` for every handled signal, for the duration; the previous
+    handlers come back afterwards."""
     previous = {}
     try:
         for sig in HANDLED:
             previous[sig] = signal.signal(sig, handler)
     except ValueError:  # pragma: no cover - not the main interpreter
         pass
-    registry.append(record)
     try:
         yield
     finally:
-        registry.remove(record)
         for sig, old in previous.items():
             signal.signal(sig, old)
+
+
+@contextlib.contextmanager
+def _installed(handler, registry: List[Deferred], record: Deferred) -> Iterator[None]:
+    """``handler`` for every handled signal and ``record`` in ``registry``, for the
+    duration; the previous handlers come back afterwards."""
+    with _handling(handler):
+        registry.append(record)
+        try:
+            yield
+        finally:
+            registry.remove(record)
 
 
 def pending() -> Optional[int]:
@@ -140,9 +150,5 @@ def shielded() -> Iterator[None]:
         record.signals.append(signum)
         if len(record.signals) > 1:
             raise KeyboardInterrupt
-    previous = {sig: signal.signal(sig, handler) for sig in HANDLED}
-    try:
+    with _handling(handler):
         yield
-    finally:
-        for sig, old in previous.items():
-            signal.signal(sig, old)

@@ -23,6 +23,7 @@ from typing import Any, Dict, List, Mapping
 
 from .names import C_TWINS
 from .paths import SOURCE_ROOT
+from .validation import typed_value
 
 __all__ = ["LAWS", "law_module", "law_parameters", "controller_problems"]
 
@@ -69,15 +70,6 @@ def law_module(controller_fmu: str) -> ModuleType:
                 sys.modules[_NOMINAL] = previous
 
 
-def _typed(var, value) -> Any:
-    """``value`` as the FMU holds a parameter of ``var``'s type (fmpy gives start values as text)."""
-    if var.type == "Boolean":
-        return value if isinstance(value, bool) else str(value).strip().lower() in ("true", "1")
-    if var.type == "Integer":
-        return int(value)
-    return float(value)
-
-
 def law_parameters(controller_fmu: str, values: Mapping[str, Any]):
     """The parameters object the FMU's law is made from, given every parameter
     of the FMU by name (``*_nom``: the nominal model), as its interface makes it."""
@@ -105,5 +97,5 @@ def controller_problems(controller_fmu: str, overrides: Mapping[str, Any], contr
         var = variables[name]
         value = overrides.get(name, var.start)
         if value is not None:
-            values[name] = _typed(var, value)
+            values[name] = typed_value(var, value)
     return law_parameters(controller_fmu, values).problems()

@@ -207,6 +207,17 @@ def open_input(path, what: str, allowed_keys: Iterable[str]):
     return data, p, p.name(data.get("name", path.stem))
 
 
+def typed_value(var, value: Any) -> Any:
+    """``value`` as the FMU holds a parameter of ``var``'s type (fmpy gives start values as text)."""
+    if var.type == "Boolean":
+        return value if isinstance(value, bool) else str(value).strip().lower() in ("true", "1")
+    if var.type == "Integer":
+        return int(value)
+    if var.type == "String":
+        return value
+    return float(value)
+
+
 def check_value(var, value: Any) -> Optional[str]:
     """A message when ``value`` is not acceptable for the model variable ``var``
     (:class:`heli_cosim.fmu.Variable`: type, finiteness, 32-bit range, min/max),

@@ -13,7 +13,7 @@ from ..errors import InputError
 from ..names import CONTROLLER_FMUS, DEFAULT_CONTROLLER, DEFAULT_FMI_VERSION, PHYSICAL_PARAMETERS, twin_of
 from ..plants import PlantSpec, parse_plants
 from ..scenario import derive, fmi_version_of, resolve_scenario_path, with_fmi_version
-from ..validation import Problems, check_value, open_input, read_toml
+from ..validation import Problems, check_value, open_input, read_toml, typed_value
 
 __all__ = ["TuneSpec", "Parameter", "Objective", "load_tune", "check_against_fmus", "plant_overrides", "SAMPLERS",
            "PRUNERS", "PLANT_PARAMETERS"]
@@ -407,17 +407,6 @@ def check_against_fmus(spec: TuneSpec, files) -> None:
     p.raise_if_any()
 
 
-def _start_value(variable):
-    """A variable's declared start value (a string in the modelDescription) as a Python value."""
-    if variable.type == "Real":
-        return float(variable.start)
-    if variable.type == "Integer":
-        return int(variable.start)
-    if variable.type == "Boolean":
-        return str(variable.start).lower() in ("true", "1")
-    return variable.start
-
-
 def _first_design(p: Problems, spec: TuneSpec, params) -> Dict[str, Any]:
     """The design the first scenario holds, as the tuned parameters' values:
     each key's value in its ``[controller]``, else the FMU's default (``params``:
@@ -433,7 +422,7 @@ def _first_design(p: Problems, spec: TuneSpec, params) -> Dict[str, Any]:
         if any(k not in params for k in x.keys):
             continue  # named already: the FMU has no such parameter
         given = [(k, controller[k], f"[controller] of {label}") if k in controller
-                 else (k, _start_value(params[k]), "the FMU's default") for k in x.keys]
+                 else (k, typed_value(params[k], params[k].start), "the FMU's default") for k in x.keys]
         refused = [(k, v, src, check_value(params[k], v)) for k, v, src in given]
         for k, v, src, message in refused:
             if message:
